@@ -1,0 +1,174 @@
+//! The electromagnetic actuator, first version: a force map F(I, stroke) through the paper's points
+//! and a first-order closed current loop, for all four corners. The electromagnetics issue deepens
+//! this behind the same [`Actuator`] interface (coil dynamics, field model, faults).
+//!
+//! - Force at zero stroke: k_f I with k_f = 122.2 N/A, |I| <= 1.8 A (paper: 1 A -> 122.2 N,
+//!   1.8 A -> 220 N).
+//! - Force falls with stroke (the coil leaves the centre of the magnet array): by g(|I|) N per mm of
+//!   |stroke|, with g through (0.5 A, 0.187), (1.0 A, 0.376), (1.5 A, 0.618), interpolated linearly
+//!   and extended along the last segment; the force never changes sign. Stroke is the suspension
+//!   deflection, so the coil is centred at static equilibrium (a project choice).
+//! - Current: i' = (i_cmd - i) / tau with tau = 1 / (2 pi 1 kHz), solved exactly over the step. The
+//!   force held over a step uses the step's mean current, so the impulse delivered is right.
+//! - Power drawn: R i^2 + F v (copper loss plus mechanical power; back-EMF constant = k_f), with
+//!   v the stroke velocity. Negative power is regenerated.
+//!
+//! Pure model: no bus, no clock.
+
+use emsus_bus::scenario::ActuatorParams;
+
+/// What one corner's actuator did over a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CornerOutput {
+    /// Force held over the step, +F on the body corner, -F on the wheel (N).
+    pub force_n: f64,
+    /// Mean actual coil current over the step (A).
+    pub current_a: f64,
+    /// Coil voltage (V): R i + k_f v.
+    pub voltage_v: f64,
+    /// Electrical power drawn (W); negative is regenerated.
+    pub power_w: f64,
+    /// True when the command was at the current limit.
+    pub saturated: bool,
+}
+
+/// Four corners of actuators with the same parameters.
+#[derive(Debug, Clone)]
+pub struct Actuator {
+    force_constant_n_per_a: f64,
+    max_current_a: f64,
+    current_time_constant_s: f64,
+    /// Attenuation segments (from current A, value N/mm, slope N/mm per A), from 0 A up.
+    attenuation: Vec<(f64, f64, f64)>,
+    coil_resistance_ohm: f64,
+    current_a: [f64; 4],
+}
+
+impl Actuator {
+    /// Actuators at rest (zero current) with validated parameters.
+    pub fn new(p: &ActuatorParams) -> Self {
+        let mut points = vec![(0.0, 0.0)];
+        points.extend(
+            p.attenuation_current_a
+                .iter()
+                .copied()
+                .zip(p.attenuation_n_per_mm.iter().copied()),
+        );
+        // Each segment runs from its point to the next; the last one extends the last slope.
+        let mut attenuation: Vec<(f64, f64, f64)> = points
+            .windows(2)
+            .map(|w| (w[0].0, w[0].1, (w[1].1 - w[0].1) / (w[1].0 - w[0].0)))
+            .collect();
+        if attenuation.is_empty() {
+            // No attenuation points given: the force does not fall with stroke.
+            attenuation.push((0.0, 0.0, 0.0));
+        }
+        Self {
+            force_constant_n_per_a: p.force_constant_n_per_a,
+            max_current_a: p.max_current_a,
+            current_time_constant_s: p.current_time_constant_s,
+            attenuation,
+            coil_resistance_ohm: p.coil_resistance_ohm,
+            current_a: [0.0; 4],
+        }
+    }
+
+    /// Force lost per mm of stroke at current magnitude `i` (N/mm).
+    fn attenuation_n_per_mm(&self, i: f64) -> f64 {
+        let seg = self
+            .attenuation
+            .iter()
+            .rev()
+            .find(|&&(from, _, _)| from <= i)
+            .unwrap_or(&self.attenuation[0]);
+        seg.1 + seg.2 * (i - seg.0)
+    }
+
+    /// Force (N) at current `i` (A) and stroke `stroke_m` (m).
+    pub fn force_n(&self, i: f64, stroke_m: f64) -> f64 {
+        let magnitude = self.force_constant_n_per_a * i.abs()
+            - self.attenuation_n_per_mm(i.abs()) * (stroke_m * 1000.0).abs();
+        magnitude.max(0.0).copysign(i)
+    }
+
+    /// Advances every corner over one step of `dt_s` with the commands (A) and the stroke and
+    /// stroke velocity (m, m/s) at the step's start.
+    pub fn step(
+        &mut self,
+        command_a: &[f64; 4],
+        stroke_m: &[f64; 4],
+        stroke_m_per_s: &[f64; 4],
+        dt_s: f64,
+    ) -> [CornerOutput; 4] {
+        let tau = self.current_time_constant_s;
+        let decay = if tau > 0.0 { (-dt_s / tau).exp() } else { 0.0 };
+        // Mean of (i0 - c) e^(-t/tau) over the step, relative to (i0 - c).
+        let mean_factor = if tau > 0.0 { tau / dt_s * (1.0 - decay) } else { 0.0 };
+        std::array::from_fn(|i| {
+            let limit = self.max_current_a;
+            let command = command_a[i].clamp(-limit, limit);
+            let start = self.current_a[i];
+            self.current_a[i] = command + (start - command) * decay;
+            let current_a = command + (start - command) * mean_factor;
+            let force_n = self.force_n(current_a, stroke_m[i]);
+            let v = stroke_m_per_s[i];
+            CornerOutput {
+                force_n,
+                current_a,
+                voltage_v: self.coil_resistance_ohm * current_a + self.force_constant_n_per_a * v,
+                power_w: self.coil_resistance_ohm * current_a * current_a + force_n * v,
+                saturated: command_a[i].abs() >= limit,
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn force_map_passes_the_papers_points() {
+        let a = Actuator::new(&ActuatorParams::default());
+        let close = |x: f64, want: f64| ((x - want) / want).abs() < 0.01;
+        assert!(close(a.force_n(1.0, 0.0), 122.2));
+        assert!(close(a.force_n(-1.0, 0.0), -122.0));
+        assert!(close(a.force_n(1.8, 0.0), 220.9));
+        assert!(close(a.force_n(-1.8, 0.0), -219.8));
+        for (i, g) in [(0.5, 0.187), (1.0, 0.376), (1.5, 0.618)] {
+            let drop = a.force_n(i, 0.0) - a.force_n(i, 0.010);
+            assert!(close(drop, 10.0 * g), "{i} A: {drop} N over 10 mm");
+            // Symmetric in stroke direction and current sign.
+            assert_eq!(a.force_n(-i, -0.010), -a.force_n(i, 0.010));
+        }
+        assert_eq!(a.force_n(0.0, 0.05), 0.0);
+    }
+
+    #[test]
+    fn no_attenuation_points_means_no_attenuation() {
+        let p = ActuatorParams {
+            attenuation_current_a: vec![],
+            attenuation_n_per_mm: vec![],
+            ..ActuatorParams::default()
+        };
+        let a = Actuator::new(&p);
+        assert_eq!(a.force_n(1.0, 0.02), 122.2);
+    }
+
+    #[test]
+    fn current_follows_the_command_with_the_loop_lag() {
+        let p = ActuatorParams::default();
+        let mut a = Actuator::new(&p);
+        let out = a.step(&[1.0; 4], &[0.0; 4], &[0.0; 4], 0.001);
+        // Mean over the first ms of 1 - e^(-t/tau) with tau = 0.159 ms.
+        let tau = p.current_time_constant_s;
+        let want = 1.0 - tau / 0.001 * (1.0 - (-0.001 / tau).exp());
+        assert!((out[0].current_a - want).abs() < 1e-12);
+        let out = a.step(&[1.0; 4], &[0.0; 4], &[0.0; 4], 0.001);
+        assert!((out[0].current_a - 1.0).abs() < 0.01);
+        // Commands beyond the limit are clamped and flagged.
+        let out = a.step(&[5.0, 0.0, 0.0, 0.0], &[0.0; 4], &[0.0; 4], 0.001);
+        assert!(out[0].saturated && !out[1].saturated);
+        assert!(out[0].current_a <= 1.8);
+    }
+}

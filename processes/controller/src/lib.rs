@@ -1,0 +1,269 @@
+//! Per-corner suspension controllers: fuzzy self-tuning PID (the paper's), PID, skyhook and passive.
+//! Each turns what a sensor at its corner measures into a current command (A), clamped to the
+//! actuator's range.
+//!
+//! Choices the paper leaves open (PAPER.md, Section 5.2), all settable in `[controller]`:
+//! - Set point 0 for the body acceleration; each corner's controller sees the body acceleration at
+//!   its own corner (a strut-top accelerometer), not the centroid's, since it runs on its own.
+//! - e = 0 - a_corner, so a positive error commands a positive current, which pushes the body up.
+//!   The integral of e is minus the corner's velocity: K_i acts like skyhook damping of about
+//!   K_i * 122.2 N s/m. It is leaky (high-passed, `integral_leak_s`) because the integral of a
+//!   measured acceleration drifts, and it stops while the output saturates (anti-windup).
+//! - The derivative is taken on the filtered error (`derivative_filter_s`); the plant outputs of step
+//!   k use the force of step k - 1, so there is no algebraic loop, only a one-step delay.
+//! - Fuzzy tuning: K = max(0, K0 + w u) with u in [-3, 3] from Mamdani inference on
+//!   E = e_scale * e and EC = ec_scale * de/dt; the paper's Table 8 or 9 for Delta-Kp, the classic
+//!   Delta-Ki / Delta-Kd tables for the others.
+//!
+//! Pure models: no bus, no clock. Time enters as `dt_s`.
+
+pub mod fuzzy;
+
+use emsus_bus::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};
+
+use fuzzy::{CLASSIC_DELTA_KD, CLASSIC_DELTA_KI, PAPER_TABLE_8, PAPER_TABLE_9, RuleTable, infer_all};
+
+/// What the sensors at one corner measure.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CornerMeasurement {
+    /// Body vertical acceleration at the corner (m/s^2).
+    pub body_acc_m_per_s2: f64,
+    /// Body absolute vertical velocity at the corner (m/s), from an integrated accelerometer.
+    pub body_m_per_s: f64,
+    /// Suspension deflection (m).
+    pub deflection_m: f64,
+    /// Suspension deflection rate (m/s).
+    pub deflection_m_per_s: f64,
+}
+
+/// PID gains (A per m/s^2, A per m/s, A per m/s^3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// Proportional.
+    pub kp: f64,
+    /// Integral.
+    pub ki: f64,
+    /// Derivative.
+    pub kd: f64,
+}
+
+/// The PID core shared by PID and fuzzy PID: leaky integral with anti-windup, filtered derivative.
+#[derive(Debug, Clone)]
+pub struct PidCore {
+    integral_leak_s: f64,
+    derivative_filter_s: f64,
+    max_current_a: f64,
+    integral: f64,
+    derivative: f64,
+    last_error: Option<f64>,
+}
+
+impl PidCore {
+    fn new(p: &ControllerParams, max_current_a: f64) -> Self {
+        Self {
+            integral_leak_s: p.integral_leak_s(),
+            derivative_filter_s: p.derivative_filter_s(),
+            max_current_a,
+            integral: 0.0,
+            derivative: 0.0,
+            last_error: None,
+        }
+    }
+
+    /// Updates the filtered derivative of the error and returns it.
+    fn update_derivative(&mut self, error: f64, dt_s: f64) -> f64 {
+        let raw = self.last_error.map_or(0.0, |last| (error - last) / dt_s);
+        self.last_error = Some(error);
+        self.derivative += dt_s / (self.derivative_filter_s + dt_s) * (raw - self.derivative);
+        self.derivative
+    }
+
+    /// The clamped output for `gains`, integrating unless that would deepen saturation.
+    fn output(&mut self, error: f64, gains: Gains, dt_s: f64) -> f64 {
+        let held = self.integral;
+        self.integral += dt_s * (error - self.integral / self.integral_leak_s);
+        let u = gains.kp * error + gains.ki * self.integral + gains.kd * self.derivative;
+        if u.abs() > self.max_current_a && u.signum() == error.signum() {
+            self.integral = held;
+        }
+        let u = gains.kp * error + gains.ki * self.integral + gains.kd * self.derivative;
+        u.clamp(-self.max_current_a, self.max_current_a)
+    }
+}
+
+/// Fuzzy self-tuning PID.
+#[derive(Debug, Clone)]
+pub struct FuzzyPid {
+    base: Gains,
+    weights: [f64; 3],
+    e_scale: f64,
+    ec_scale: f64,
+    kp_rules: &'static RuleTable,
+    core: PidCore,
+    gains: Gains,
+}
+
+impl FuzzyPid {
+    /// The gains used at the last step.
+    pub fn gains(&self) -> Gains {
+        self.gains
+    }
+}
+
+/// One corner's controller.
+#[derive(Debug, Clone)]
+pub enum Controller {
+    /// Zero current.
+    Passive,
+    /// Fixed-gain PID on e = -a_corner.
+    Pid { gains: Gains, core: Box<PidCore> },
+    /// Fuzzy self-tuning PID.
+    FuzzyPid(Box<FuzzyPid>),
+    /// Skyhook: F = -c v_body, I = F / k_f.
+    Skyhook {
+        /// Current per unit of body velocity (A s/m).
+        a_s_per_m: f64,
+        /// Current limit (A).
+        max_current_a: f64,
+    },
+}
+
+impl Controller {
+    /// A controller of `kind` with parameters `p`, for an actuator of force constant
+    /// `force_constant_n_per_a` and current limit `max_current_a`.
+    pub fn new(
+        kind: ControllerKind,
+        p: &ControllerParams,
+        force_constant_n_per_a: f64,
+        max_current_a: f64,
+    ) -> Self {
+        let base = Gains {
+            kp: p.kp(),
+            ki: p.ki(),
+            kd: p.kd(),
+        };
+        match kind {
+            ControllerKind::Passive => Controller::Passive,
+            ControllerKind::Pid => Controller::Pid {
+                gains: base,
+                core: Box::new(PidCore::new(p, max_current_a)),
+            },
+            ControllerKind::FuzzyPid => Controller::FuzzyPid(Box::new(FuzzyPid {
+                base,
+                weights: p.gain_weights(),
+                e_scale: p.e_scale(),
+                ec_scale: p.ec_scale(),
+                kp_rules: match p.rules() {
+                    RuleChoice::PaperC => &PAPER_TABLE_8,
+                    RuleChoice::PaperBump => &PAPER_TABLE_9,
+                },
+                core: PidCore::new(p, max_current_a),
+                gains: base,
+            })),
+            ControllerKind::Skyhook => Controller::Skyhook {
+                a_s_per_m: p.skyhook_n_s_per_m() / force_constant_n_per_a,
+                max_current_a,
+            },
+        }
+    }
+
+    /// The current command (A) for this step's measurement.
+    pub fn next_current(&mut self, m: &CornerMeasurement, dt_s: f64) -> f64 {
+        let error = -m.body_acc_m_per_s2;
+        match self {
+            Controller::Passive => 0.0,
+            Controller::Pid { gains, core } => {
+                core.update_derivative(error, dt_s);
+                core.output(error, *gains, dt_s)
+            }
+            Controller::FuzzyPid(f) => {
+                let rate = f.core.update_derivative(error, dt_s);
+                let (e, ec) = (f.e_scale * error, f.ec_scale * rate);
+                let du = infer_all([f.kp_rules, &CLASSIC_DELTA_KI, &CLASSIC_DELTA_KD], e, ec);
+                f.gains = Gains {
+                    kp: (f.base.kp + f.weights[0] * du[0]).max(0.0),
+                    ki: (f.base.ki + f.weights[1] * du[1]).max(0.0),
+                    kd: (f.base.kd + f.weights[2] * du[2]).max(0.0),
+                };
+                f.core.output(error, f.gains, dt_s)
+            }
+            Controller::Skyhook {
+                a_s_per_m,
+                max_current_a,
+            } => (-*a_s_per_m * m.body_m_per_s).clamp(-*max_current_a, *max_current_a),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(kind: ControllerKind) -> ControllerParams {
+        ControllerParams {
+            kind,
+            ..ControllerParams::default()
+        }
+    }
+
+    fn falling(acc: f64) -> CornerMeasurement {
+        CornerMeasurement {
+            body_acc_m_per_s2: acc,
+            body_m_per_s: -0.1,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn every_active_controller_pushes_a_falling_body_up() {
+        for kind in [ControllerKind::Pid, ControllerKind::FuzzyPid, ControllerKind::Skyhook] {
+            let mut c = Controller::new(kind, &params(kind), 122.2, 1.8);
+            let mut i = 0.0;
+            for _ in 0..50 {
+                i = c.next_current(&falling(-1.0), 0.001);
+            }
+            assert!(i > 0.0, "{kind:?} commanded {i} A");
+        }
+        let mut passive = Controller::new(ControllerKind::Passive, &params(ControllerKind::Passive), 122.2, 1.8);
+        assert_eq!(passive.next_current(&falling(-1.0), 0.001), 0.0);
+    }
+
+    #[test]
+    fn output_is_clamped_and_the_integral_does_not_wind_up() {
+        let p = params(ControllerKind::Pid);
+        let mut c = Controller::new(ControllerKind::Pid, &p, 122.2, 1.8);
+        for _ in 0..5000 {
+            assert_eq!(c.next_current(&falling(-10.0), 0.001), 1.8);
+        }
+        // After a long saturation the output leaves the limit as soon as the error reverses.
+        let back = c.next_current(&falling(10.0), 0.001);
+        assert!(back < 0.0, "wound up: {back} A");
+    }
+
+    #[test]
+    fn fuzzy_tuning_moves_gains_within_their_weights() {
+        let p = params(ControllerKind::FuzzyPid);
+        let mut c = Controller::new(ControllerKind::FuzzyPid, &p, 122.2, 1.8);
+        c.next_current(&falling(-3.0), 0.001);
+        let Controller::FuzzyPid(f) = &c else {
+            panic!("not fuzzy")
+        };
+        let g = f.gains();
+        // E = +3 saturates: Delta-Kp row PB, EC = 0 column Z -> NM; centroid of NM is -2.
+        assert!((g.kp - (1.0 - 2.0 / 6.0)).abs() < 1e-9, "{g:?}");
+        assert!(g.ki >= 20.0 * 0.5 - 1e-9 && g.ki <= 20.0 * 1.5 + 1e-9);
+    }
+
+    #[test]
+    fn skyhook_is_proportional_to_body_velocity() {
+        let mut c = Controller::new(ControllerKind::Skyhook, &params(ControllerKind::Skyhook), 122.2, 1.8);
+        let m = CornerMeasurement {
+            body_m_per_s: -0.05,
+            ..Default::default()
+        };
+        let i = c.next_current(&m, 0.001);
+        assert!((i - 2500.0 * 0.05 / 122.2).abs() < 1e-12, "{i}");
+        // Faster than the current limit allows: clamped.
+        assert_eq!(c.next_current(&falling(0.0), 0.001), 1.8);
+    }
+}

@@ -1,0 +1,229 @@
+//! ISO 8608 random road by harmonic superposition.
+//!
+//! G_d(n) = G_d(n0) (n / n0)^-2 with n0 = 0.1 cycle/m (waviness 2). The band is split into
+//! `harmonics` log-spaced intervals; each interval contributes one cosine at a seeded random
+//! frequency inside it, with the interval's exact power (amplitude sqrt(2 * integral of G_d)) and a
+//! seeded random phase. So the variance over the band is exact for every seed, while the
+//! frequencies do not repeat (no periodic road).
+//!
+//! Left and right: the right track's harmonic j is `gamma_j * left_j + sqrt(1 - gamma_j^2) *
+//! independent_j` at the same frequency, so the tracks have the same PSD and coherence gamma_j^2:
+//! gamma = 0 independent, 1 identical, exp(-n L_c) correlated (coherence falls to 1/e^2 at the
+//! wavelength L_c, by default the track width: long waves lift both wheels, short ones do not).
+//!
+//! The sum is evaluated once onto a grid (default 5 mm, 70 points per wavelength at 2.83 cycle/m)
+//! and linearly interpolated, so a step costs a lookup instead of thousands of cosines.
+
+use emsus_bus::scenario::Tracks;
+
+use crate::rng::SplitMix64;
+use crate::track_correlation;
+
+/// Reference spatial frequency n0 (cycle/m).
+pub const N0_CYCLES_PER_M: f64 = 0.1;
+
+/// Variance (m^2) of an ISO 8608 road with G_d(n0) = `gd_n0_m3` between `lo` and `hi` cycle/m.
+pub fn iso_band_variance_m2(gd_n0_m3: f64, lo: f64, hi: f64) -> f64 {
+    gd_n0_m3 * N0_CYCLES_PER_M * N0_CYCLES_PER_M * (1.0 / lo - 1.0 / hi)
+}
+
+/// What to generate.
+#[derive(Debug, Clone)]
+pub struct IsoSpec {
+    /// G_d(n0) (m^3).
+    pub gd_n0_m3: f64,
+    /// Band [low, high] (cycle/m).
+    pub band_cycles_per_m: [f64; 2],
+    /// Number of harmonics.
+    pub harmonics: usize,
+    /// Left/right relation.
+    pub tracks: Tracks,
+    /// Coherence length for correlated tracks (m).
+    pub coherence_length_m: f64,
+    /// Grid start (m).
+    pub from_m: f64,
+    /// Grid end (m).
+    pub to_m: f64,
+    /// Grid spacing (m).
+    pub grid_step_m: f64,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+/// A generated road on a grid.
+#[derive(Debug, Clone)]
+pub struct IsoRoad {
+    from_m: f64,
+    per_step_m: f64,
+    left_m: Vec<f64>,
+    right_m: Vec<f64>,
+}
+
+impl IsoRoad {
+    /// Generates both tracks for `spec`.
+    pub fn generate(spec: &IsoSpec) -> Self {
+        let points = ((spec.to_m - spec.from_m) / spec.grid_step_m).ceil() as usize + 1;
+        let mut left_m = vec![0.0; points];
+        let mut right_m = vec![0.0; points];
+        let mut freq_rng = SplitMix64::stream(spec.seed, 0);
+        let mut left_rng = SplitMix64::stream(spec.seed, 1);
+        let mut right_rng = SplitMix64::stream(spec.seed, 2);
+        let [lo, hi] = spec.band_cycles_per_m;
+        let ratio = hi / lo;
+        let tau = 2.0 * std::f64::consts::PI;
+        for j in 0..spec.harmonics {
+            let n_lo = lo * ratio.powf(j as f64 / spec.harmonics as f64);
+            let n_hi = lo * ratio.powf((j + 1) as f64 / spec.harmonics as f64);
+            let n = n_lo + freq_rng.next_f64() * (n_hi - n_lo);
+            let amplitude_m = (2.0 * iso_band_variance_m2(spec.gd_n0_m3, n_lo, n_hi)).sqrt();
+            let phase_left = tau * left_rng.next_f64();
+            let phase_right = tau * right_rng.next_f64();
+            let gamma = track_correlation(spec.tracks, spec.coherence_length_m, n);
+            let own = (1.0 - gamma * gamma).max(0.0).sqrt();
+            let theta0_left = tau * n * spec.from_m + phase_left;
+            let theta0_right = tau * n * spec.from_m + phase_right;
+            let delta = tau * n * spec.grid_step_m;
+            let (sin_d, cos_d) = delta.sin_cos();
+            let (mut sl, mut cl, mut sr, mut cr) = (0.0, 0.0, 0.0, 0.0);
+            for m in 0..points {
+                // Rotate the phasors point by point, re-anchoring exactly every 256 points so that
+                // round-off cannot build up over a long grid.
+                if m % 256 == 0 {
+                    let mm = m as f64;
+                    (sl, cl) = (theta0_left + mm * delta).sin_cos();
+                    (sr, cr) = (theta0_right + mm * delta).sin_cos();
+                } else {
+                    (sl, cl) = (sl * cos_d + cl * sin_d, cl * cos_d - sl * sin_d);
+                    (sr, cr) = (sr * cos_d + cr * sin_d, cr * cos_d - sr * sin_d);
+                }
+                left_m[m] += amplitude_m * cl;
+                right_m[m] += amplitude_m * (gamma * cl + own * cr);
+            }
+        }
+        Self {
+            from_m: spec.from_m,
+            per_step_m: 1.0 / spec.grid_step_m,
+            left_m,
+            right_m,
+        }
+    }
+
+    /// Grid values of one track (m), spaced `grid_step_m` from `from_m`.
+    pub fn grid_m(&self, left: bool) -> &[f64] {
+        if left { &self.left_m } else { &self.right_m }
+    }
+
+    /// Linearly interpolated height (m); held at the grid's ends outside it.
+    pub fn height_m(&self, left: bool, s_m: f64) -> f64 {
+        let g = self.grid_m(left);
+        let x = ((s_m - self.from_m) * self.per_step_m).max(0.0);
+        let i = (x as usize).min(g.len() - 2); // truncation is floor for x >= 0
+        let frac = (x - i as f64).min(1.0);
+        g[i] + frac * (g[i + 1] - g[i])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use emsus_bus::scenario::IsoClass;
+
+    fn spec(seed: u64, to_m: f64, grid_step_m: f64) -> IsoSpec {
+        IsoSpec {
+            gd_n0_m3: IsoClass::C.gd_n0_m3(),
+            band_cycles_per_m: [0.011, 2.83],
+            harmonics: 2000,
+            tracks: Tracks::Independent,
+            coherence_length_m: 1.61,
+            from_m: 0.0,
+            to_m,
+            grid_step_m,
+            seed,
+        }
+    }
+
+    fn rms(x: &[f64]) -> f64 {
+        (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
+    }
+
+    #[test]
+    fn class_c_has_about_15_mm_rms_over_the_default_band() {
+        let expected = iso_band_variance_m2(IsoClass::C.gd_n0_m3(), 0.011, 2.83).sqrt();
+        assert!((expected - 0.0152).abs() < 0.0002, "{expected}");
+        let seeds = 10;
+        let mean: f64 = (0..seeds)
+            .map(|seed| rms(IsoRoad::generate(&spec(seed, 2000.0, 0.05)).grid_m(true)))
+            .sum::<f64>()
+            / seeds as f64;
+        assert!((mean - expected).abs() < 0.1 * expected, "mean rms {mean} m");
+    }
+
+    /// Hann-windowed periodogram, averaged over seeds, integrated over each octave band.
+    #[test]
+    fn class_c_matches_the_iso_psd_in_every_octave_band() {
+        let dx = 0.05;
+        let n = 16_384;
+        let length = n as f64 * dx;
+        let window: Vec<f64> = (0..n)
+            .map(|m| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * m as f64 / n as f64).cos())
+            .collect();
+        let window_power = window.iter().map(|w| w * w).sum::<f64>() / n as f64;
+        let edges = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6];
+        let octaves: Vec<(f64, f64)> = edges
+            .windows(2)
+            .map(|w| (w[0], w[1]))
+            .chain([(1.0, 2.0)])
+            .collect();
+        let mut measured = vec![0.0; octaves.len()];
+        let seeds = 8;
+        for seed in 0..seeds {
+            let road = IsoRoad::generate(&spec(100 + seed, length, dx));
+            let x = &road.grid_m(seed % 2 == 0)[..n];
+            let top_bin = (2.0 * length) as usize + 1;
+            for bin in (0.05 * length) as usize..=top_bin {
+                let f = bin as f64 / length;
+                let w = 2.0 * std::f64::consts::PI * bin as f64 / n as f64;
+                let (mut re, mut im) = (0.0, 0.0);
+                for (m, (xm, wm)) in x.iter().zip(&window).enumerate() {
+                    let (s, c) = (w * m as f64).sin_cos();
+                    re += xm * wm * c;
+                    im -= xm * wm * s;
+                }
+                let power = 2.0 * (re * re + im * im) / (n as f64 * n as f64) / window_power;
+                for (b, &(lo, hi)) in octaves.iter().enumerate() {
+                    if f >= lo && f < hi {
+                        measured[b] += power / seeds as f64;
+                    }
+                }
+            }
+        }
+        for (b, &(lo, hi)) in octaves.iter().enumerate() {
+            let expected = iso_band_variance_m2(IsoClass::C.gd_n0_m3(), lo, hi);
+            let ratio = measured[b] / expected;
+            assert!(
+                (0.75..=1.25).contains(&ratio),
+                "band {lo}-{hi} cycle/m: measured {:.3e} m^2, ISO {expected:.3e} m^2 (ratio {ratio:.3})",
+                measured[b]
+            );
+        }
+    }
+
+    #[test]
+    fn correlated_tracks_sit_between_independent_and_identical() {
+        let corr = |tracks| {
+            let mut s = spec(9, 2000.0, 0.05);
+            s.tracks = tracks;
+            let r = IsoRoad::generate(&s);
+            let (l, rr) = (r.grid_m(true), r.grid_m(false));
+            let c: f64 = l.iter().zip(rr).map(|(a, b)| a * b).sum();
+            c / (l.iter().map(|a| a * a).sum::<f64>() * rr.iter().map(|b| b * b).sum::<f64>()).sqrt()
+        };
+        let identical = corr(Tracks::Identical);
+        let correlated = corr(Tracks::Correlated);
+        let independent = corr(Tracks::Independent);
+        assert!((identical - 1.0).abs() < 1e-12);
+        // Most of the variance sits at long wavelengths, where gamma is near 1.
+        assert!(correlated > 0.5 && correlated < 0.999, "{correlated}");
+        assert!(independent.abs() < 0.5, "{independent}");
+    }
+}

@@ -1,0 +1,49 @@
+//! A seeded generator written out here rather than taken from `rand`: the road a seed gives must
+//! stay the same across dependency upgrades, and SplitMix64 is ten lines with a fixed definition.
+
+/// SplitMix64 (Steele, Lea, Flood 2014).
+#[derive(Debug, Clone)]
+pub struct SplitMix64 {
+    state: u64,
+}
+
+impl SplitMix64 {
+    /// A generator for one independent stream of a run's seed (left phases, right phases, ...).
+    pub fn stream(seed: u64, stream: u64) -> Self {
+        let mut g = Self {
+            state: seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03),
+        };
+        g.next_u64(); // decorrelate nearby seeds
+        g
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1) with 53 random bits.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn streams_are_reproducible_and_uniform() {
+        let mut a = SplitMix64::stream(42, 1);
+        let mut b = SplitMix64::stream(42, 1);
+        let xs: Vec<f64> = (0..10_000).map(|_| a.next_f64()).collect();
+        assert!(xs.iter().all(|&x| x == b.next_f64() && (0.0..1.0).contains(&x)));
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        assert!((mean - 0.5).abs() < 0.01, "{mean}");
+        assert_ne!(SplitMix64::stream(42, 2).next_u64(), SplitMix64::stream(42, 1).next_u64());
+    }
+}

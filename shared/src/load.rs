@@ -1,0 +1,382 @@
+//! Loading a scenario file: TOML into the typed [`Scenario`], `--set KEY=VALUE` overrides, and
+//! diagnostics that name the file, the line and the key of every problem.
+
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+use crate::scenario::{Problem, RoadKind, Scenario};
+
+/// One located problem of a scenario.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Diagnostic {
+    /// The scenario file.
+    pub file: PathBuf,
+    /// 1-based line of the offending key or value, where it can be found.
+    pub line: Option<usize>,
+    /// Dotted key path (`vehicle.body_mass_kg`, `fault[0].kind`), where there is one.
+    pub key: Option<String>,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+impl fmt::Display for Diagnostic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(line) = self.line {
+            write!(f, ":{line}")?;
+        }
+        match &self.key {
+            Some(key) => write!(f, ": `{key}` {}", self.message),
+            None => write!(f, ": {}", self.message),
+        }
+    }
+}
+
+/// Why a scenario could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read at all.
+    #[error("cannot read scenario file {}: {source}", path.display())]
+    Read {
+        /// The file that was asked for.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A `--set KEY=VALUE` override is malformed.
+    #[error("--set `{assignment}`: {message}")]
+    Override {
+        /// The override as given.
+        assignment: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The file was read but is not a valid scenario; every problem found.
+    #[error("{}", display_all(diagnostics))]
+    Invalid {
+        /// Every problem, in file order where known.
+        diagnostics: Vec<Diagnostic>,
+    },
+}
+
+fn display_all(diagnostics: &[Diagnostic]) -> String {
+    let lines: Vec<String> = diagnostics.iter().map(|d| format!("error: {d}")).collect();
+    lines.join("\n")
+}
+
+/// A parsed and validated scenario with where it came from.
+#[derive(Debug, Clone)]
+pub struct LoadedScenario {
+    /// The scenario, with relative paths already resolved against the file's folder.
+    pub scenario: Scenario,
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// The TOML text after overrides, kept to locate later problems (for example in a profile file).
+    text: String,
+}
+
+impl LoadedScenario {
+    /// A diagnostic for a key of this scenario, located at its line when the key is in the file.
+    pub fn diagnostic(&self, key: &str, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            file: self.path.clone(),
+            line: line_of_key(&self.text, key),
+            key: Some(key.to_string()),
+            message: message.into(),
+        }
+    }
+}
+
+/// Reads, overrides, parses and validates a scenario file.
+///
+/// `overrides` are `KEY=VALUE` strings as given to `--set`: the key is a dotted path
+/// (`vehicle.body_mass_kg`), the value TOML (`1500`, `[1, 2, 3, 4]`, `"C"`) or a bare string.
+pub fn load_scenario(path: &Path, overrides: &[String]) -> Result<LoadedScenario, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_scenario(path, &text, overrides)
+}
+
+/// As [`load_scenario`], from text already read; `path` names the file in diagnostics and is the
+/// base of relative paths.
+pub fn parse_scenario(
+    path: &Path,
+    text: &str,
+    overrides: &[String],
+) -> Result<LoadedScenario, ScenarioError> {
+    let at = |line: Option<usize>, key: Option<String>, message: String| Diagnostic {
+        file: path.to_path_buf(),
+        line,
+        key,
+        message,
+    };
+    if text.trim().is_empty() {
+        return Err(ScenarioError::Invalid {
+            diagnostics: vec![at(
+                Some(1),
+                None,
+                "the file is empty; a scenario needs at least name, duration_s, speed_kmh and a [road] table"
+                    .into(),
+            )],
+        });
+    }
+    let text = apply_overrides(path, text, overrides)?;
+    let mut scenario: Scenario = match toml::from_str(&text) {
+        Ok(s) => s,
+        Err(e) => {
+            let span = e.span();
+            let line = span.as_ref().map(|s| line_of_offset(&text, s.start));
+            let key = span.and_then(|s| key_at_offset(&text, s));
+            let message = e.message().trim().to_string();
+            return Err(ScenarioError::Invalid {
+                diagnostics: vec![at(line, key, message)],
+            });
+        }
+    };
+    let problems = scenario.validate();
+    if !problems.is_empty() {
+        let mut diagnostics: Vec<Diagnostic> = problems
+            .into_iter()
+            .map(|Problem { key, message }| at(line_of_key(&text, &key), Some(key), message))
+            .collect();
+        // File order; problems without a line (defaults) last, stable otherwise.
+        diagnostics.sort_by_key(|d| d.line.unwrap_or(usize::MAX));
+        return Err(ScenarioError::Invalid { diagnostics });
+    }
+    if scenario.road.kind == RoadKind::Profile
+        && let Some(file) = &scenario.road.file
+        && file.is_relative()
+    {
+        let base = path.parent().unwrap_or(Path::new("."));
+        scenario.road.file = Some(base.join(file));
+    }
+    Ok(LoadedScenario {
+        scenario,
+        path: path.to_path_buf(),
+        text,
+    })
+}
+
+fn apply_overrides(path: &Path, text: &str, overrides: &[String]) -> Result<String, ScenarioError> {
+    if overrides.is_empty() {
+        return Ok(text.to_string());
+    }
+    let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| {
+        let line = e.span().map(|s| line_of_offset(text, s.start));
+        ScenarioError::Invalid {
+            diagnostics: vec![Diagnostic {
+                file: path.to_path_buf(),
+                line,
+                key: None,
+                message: e.message().to_string(),
+            }],
+        }
+    })?;
+    for assignment in overrides {
+        let bad = |message: &str| ScenarioError::Override {
+            assignment: assignment.clone(),
+            message: message.to_string(),
+        };
+        let (key, value) = assignment
+            .split_once('=')
+            .ok_or_else(|| bad("expected KEY=VALUE, for example vehicle.body_mass_kg=1500"))?;
+        let parts: Vec<&str> = key.trim().split('.').collect();
+        if parts.iter().any(|p| p.is_empty()) {
+            return Err(bad("the key must be a dotted path such as road.class"));
+        }
+        let value = value.trim();
+        let value: toml_edit::Value = value
+            .parse()
+            .unwrap_or_else(|_| toml_edit::Value::from(value));
+        let (last, tables) = parts.split_last().ok_or_else(|| bad("empty key"))?;
+        let mut table = doc.as_table_mut();
+        for part in tables {
+            let item = table
+                .entry(part)
+                .or_insert_with(|| toml_edit::Item::Table(toml_edit::Table::new()));
+            table = item
+                .as_table_mut()
+                .ok_or_else(|| bad(&format!("`{part}` is not a table")))?;
+        }
+        table.insert(last, toml_edit::Item::Value(value));
+    }
+    Ok(doc.to_string())
+}
+
+fn line_of_offset(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Splits `fault[1].at_s` into segments `fault`, `[1]`, `at_s`.
+enum Segment<'a> {
+    Key(&'a str),
+    Index(usize),
+}
+
+fn segments(key: &str) -> Vec<Segment<'_>> {
+    let mut out = Vec::new();
+    for part in key.split('.') {
+        match part.split_once('[') {
+            Some((name, rest)) => {
+                out.push(Segment::Key(name));
+                if let Ok(i) = rest.trim_end_matches(']').parse() {
+                    out.push(Segment::Index(i));
+                }
+            }
+            None => out.push(Segment::Key(part)),
+        }
+    }
+    out
+}
+
+/// The line of a dotted key in the text, or of the nearest enclosing table that is there.
+fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    let root = DeTable::parse(text).ok()?;
+    let mut span: Option<Range<usize>> = None;
+    let mut value: Option<&DeValue> = None;
+    let mut table: &DeTable = root.get_ref();
+    for seg in segments(key) {
+        let next: Option<&Spanned<DeValue>> = match (seg, value) {
+            (Segment::Key(k), _) => {
+                let found = table.iter().find(|(name, _)| name.get_ref() == k);
+                if let Some((name, _)) = found {
+                    span = Some(name.span());
+                }
+                found.map(|(_, v)| v)
+            }
+            (Segment::Index(i), Some(DeValue::Array(a))) => a.get(i),
+            (Segment::Index(_), _) => None,
+        };
+        let Some(next) = next else { break };
+        if !matches!(next.get_ref(), DeValue::Table(_) | DeValue::Array(_)) {
+            span = Some(next.span());
+        }
+        value = Some(next.get_ref());
+        if let DeValue::Table(t) = next.get_ref() {
+            table = t;
+        }
+        if let (DeValue::Table(_), true) = (next.get_ref(), span.is_none()) {
+            span = Some(next.span());
+        }
+    }
+    span.map(|s| line_of_offset(text, s.start))
+}
+
+/// The dotted key path whose key or value covers `span` (the deepest one), if any.
+fn key_at_offset(text: &str, span: Range<usize>) -> Option<String> {
+    let root = DeTable::parse(text).ok()?;
+    find_in_table(root.get_ref(), span.start)
+}
+
+fn covers(s: &Range<usize>, offset: usize) -> bool {
+    s.start <= offset && offset < s.end.max(s.start + 1)
+}
+
+/// Depth-first: a header table's span is its header only, so every entry is searched.
+fn find_in_table(table: &DeTable, offset: usize) -> Option<String> {
+    for (name, value) in table.iter() {
+        let here = name.get_ref().to_string();
+        if let Some(inner) = find_in_value(value.get_ref(), offset) {
+            return Some(if inner.starts_with('[') {
+                format!("{here}{inner}")
+            } else {
+                format!("{here}.{inner}")
+            });
+        }
+        if covers(&name.span(), offset) || covers(&value.span(), offset) {
+            return Some(here);
+        }
+    }
+    None
+}
+
+fn find_in_value(value: &DeValue, offset: usize) -> Option<String> {
+    match value {
+        DeValue::Table(t) => find_in_table(t, offset),
+        DeValue::Array(a) => a.iter().enumerate().find_map(|(i, item)| match item.get_ref() {
+            DeValue::Table(t) => find_in_table(t, offset).map(|inner| format!("[{i}].{inner}")),
+            _ => None,
+        }),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+name = "t"
+duration_s = 1.0
+speed_kmh = 20
+
+[vehicle]
+body_mass_kg = 1836
+
+[road]
+kind = "flat"
+
+[[fault]]
+at_s = 0.5
+target = "actuator:FL"
+kind = "open-circuit"
+"#;
+
+    fn errors(text: &str) -> Vec<Diagnostic> {
+        match parse_scenario(Path::new("s.toml"), text, &[]) {
+            Err(ScenarioError::Invalid { diagnostics }) => diagnostics,
+            other => panic!("expected invalid, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_good_scenario_loads_with_defaults() {
+        let s = parse_scenario(Path::new("s.toml"), GOOD, &[]).expect("valid");
+        assert_eq!(s.scenario.dt_s, 0.001);
+        assert_eq!(s.scenario.vehicle.tyre_n_per_m, [230_000.0; 4]);
+        assert_eq!(s.scenario.steps(), 1000);
+    }
+
+    #[test]
+    fn unknown_keys_are_named_with_their_line() {
+        let text = GOOD.replace("body_mass_kg = 1836", "body_mas_kg = 1836");
+        let d = errors(&text);
+        assert_eq!(d.len(), 1);
+        assert_eq!(d[0].line, Some(7));
+        assert_eq!(d[0].key.as_deref(), Some("vehicle.body_mas_kg"));
+        assert!(d[0].message.contains("unknown field"), "{}", d[0].message);
+    }
+
+    #[test]
+    fn validation_reports_every_problem_at_its_line() {
+        let text = GOOD
+            .replace("body_mass_kg = 1836", "body_mass_kg = -1")
+            .replace("at_s = 0.5", "at_s = 5.0");
+        let d = errors(&text);
+        assert_eq!(d.len(), 2, "{d:?}");
+        assert_eq!(d[0].key.as_deref(), Some("vehicle.body_mass_kg"));
+        assert_eq!(d[0].line, Some(7));
+        assert_eq!(d[1].key.as_deref(), Some("fault[0].at_s"));
+        assert_eq!(d[1].line, Some(13));
+    }
+
+    #[test]
+    fn overrides_replace_and_add_keys() {
+        let s = parse_scenario(
+            Path::new("s.toml"),
+            GOOD,
+            &["vehicle.body_mass_kg=1500".into(), "seed=7".into()],
+        )
+        .expect("valid");
+        assert_eq!(s.scenario.vehicle.body_mass_kg, 1500.0);
+        assert_eq!(s.scenario.seed, 7);
+        let bad = parse_scenario(Path::new("s.toml"), GOOD, &["seed".into()]);
+        assert!(matches!(bad, Err(ScenarioError::Override { .. })));
+    }
+}

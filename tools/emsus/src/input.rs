@@ -1,0 +1,48 @@
+//! From a scenario file to the parts of a run, with every input problem reported as an
+//! [`InputError`] (exit code 2) that names the file, the line and the key.
+
+use std::path::Path;
+
+use emsus_bus::scenario::RoadKind;
+use emsus_bus::{LoadedScenario, ScenarioError, load_scenario};
+use emsus_road::{Profile, Road};
+
+/// Bad input from the user: the message is complete (file, line, key) and the exit code is 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Loads and validates a scenario, with `--set` overrides and an optional seed override.
+pub fn load(path: &Path, overrides: &[String], seed: Option<u64>) -> Result<LoadedScenario, InputError> {
+    let mut loaded = load_scenario(path, overrides).map_err(|e| match e {
+        ScenarioError::Invalid { .. } => InputError(e.to_string()),
+        other => InputError(format!("error: {other}")),
+    })?;
+    if let Some(seed) = seed {
+        loaded.scenario.seed = seed;
+    }
+    Ok(loaded)
+}
+
+/// Builds the scenario's road, reading its profile file when it has one.
+pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
+    let s = &loaded.scenario;
+    let fail = |msg: String| InputError(format!("error: {}", loaded.diagnostic("road.file", msg)));
+    let profile = match (&s.road.kind, &s.road.file) {
+        (RoadKind::Profile, Some(file)) => {
+            let text = std::fs::read_to_string(file)
+                .map_err(|e| fail(format!("cannot read profile {}: {e}", file.display())))?;
+            Some(Profile::parse(&text).map_err(|e| fail(format!("{}: {e}", file.display())))?)
+        }
+        _ => None,
+    };
+    Road::new(
+        &s.road,
+        &s.vehicle,
+        s.speed_m_per_s(),
+        s.duration_s,
+        s.seed,
+        profile,
+    )
+    .map_err(|e| fail(e.to_string()))
+}

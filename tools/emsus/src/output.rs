@@ -1,0 +1,184 @@
+//! What a run writes: the run directory, `timeseries.csv`, `summary.json` and the printed table.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use anyhow::Context as _;
+use emsus_bus::Corner;
+use serde::Serialize;
+
+use crate::metrics::Metrics;
+use crate::runner::StepRow;
+
+/// Creates `DIR` when given, else `runs/<scenario>-<UTC time>/` (with a suffix if taken).
+pub fn run_dir(out: Option<&Path>, scenario_name: &str, what: &str) -> anyhow::Result<PathBuf> {
+    let dir = match out {
+        Some(dir) => dir.to_path_buf(),
+        None => {
+            let name: String = scenario_name
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+                .collect();
+            let base = PathBuf::from("runs").join(format!("{name}{what}-{}", utc_stamp()));
+            let mut dir = base.clone();
+            let mut n = 1;
+            while dir.exists() {
+                dir = PathBuf::from(format!("{}-{n}", base.display()));
+                n += 1;
+            }
+            dir
+        }
+    };
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create run directory {}", dir.display()))?;
+    Ok(dir)
+}
+
+/// `YYYYmmdd-HHMMSS` in UTC.
+fn utc_stamp() -> String {
+    let secs = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// Column names of `timeseries.csv`: those of `golden/passive_bump.csv` first, then the actuator
+/// and the road per corner.
+pub fn csv_header() -> String {
+    let mut cols = vec!["t".to_string(), "heave_acc".into(), "pitch_acc".into(), "roll_acc".into()];
+    for prefix in ["defl", "tyre", "current", "command", "force", "road"] {
+        cols.extend(Corner::ALL.iter().map(|c| format!("{prefix}_{}", c.suffix())));
+    }
+    cols.join(",")
+}
+
+/// One CSV line for a row (shortest round-trip formatting, so the file is exact and stable).
+pub fn csv_line(row: &StepRow, line: &mut String) {
+    line.clear();
+    let o = &row.outputs;
+    let _ = write!(line, "{},{},{},{}", row.t_s, o.heave_acc_m_per_s2, o.pitch_acc_rad_per_s2, o.roll_acc_rad_per_s2);
+    let mut put = |xs: [f64; 4]| {
+        for x in xs {
+            let _ = write!(line, ",{x}");
+        }
+    };
+    put(o.corners.map(|c| c.deflection_m));
+    put(o.corners.map(|c| c.tyre_load_n));
+    put(row.actuator.map(|a| a.current_a));
+    put(row.command_a);
+    put(row.actuator.map(|a| a.force_n));
+    put(row.road_m);
+    line.push('\n');
+}
+
+/// Writes rows to `timeseries.csv` as they come.
+pub struct CsvWriter {
+    out: std::io::BufWriter<std::fs::File>,
+    line: String,
+    path: PathBuf,
+}
+
+impl CsvWriter {
+    /// Creates `dir/timeseries.csv` with its header.
+    pub fn create(dir: &Path) -> anyhow::Result<Self> {
+        let path = dir.join("timeseries.csv");
+        let file = std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        let mut out = std::io::BufWriter::new(file);
+        writeln!(out, "{}", csv_header())?;
+        Ok(Self { out, line: String::new(), path })
+    }
+
+    /// Appends a row.
+    pub fn write(&mut self, row: &StepRow) -> anyhow::Result<()> {
+        csv_line(row, &mut self.line);
+        self.out
+            .write_all(self.line.as_bytes())
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+
+    /// Flushes the file.
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.out.flush().with_context(|| format!("cannot write {}", self.path.display()))
+    }
+}
+
+/// `summary.json` of a run.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario file as given.
+    pub scenario_file: String,
+    /// Seed used.
+    pub seed: u64,
+    /// Controller kind used at every corner.
+    pub controller: String,
+    /// emsus version.
+    pub emsus_version: &'static str,
+    /// How the run was executed.
+    pub mode: &'static str,
+    /// Steps integrated.
+    pub steps: u64,
+    /// Step (s).
+    pub dt_s: f64,
+    /// Simulated duration (s).
+    pub duration_s: f64,
+    /// Wall time of the stepping loop (s).
+    pub wall_s: f64,
+    /// Steps per wall second.
+    pub steps_per_s: f64,
+    /// Scheduled faults that this version parses but does not apply yet.
+    pub faults_not_applied: usize,
+    /// The metrics.
+    pub metrics: Metrics,
+}
+
+/// Writes `value` as pretty JSON to `path`.
+pub fn write_json(path: &Path, value: &impl Serialize) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The printed table of a run's metrics.
+pub fn metrics_table(m: &Metrics) -> String {
+    let mut t = String::new();
+    let _ = writeln!(t, "{:<34} {:>12} {:>12}  unit", "quantity", "RMS", "peak");
+    let mut row = |name: String, rms: f64, peak: Option<f64>, unit: &str| {
+        let peak = peak.map_or(String::from("-"), |p| format!("{p:.5}"));
+        let _ = writeln!(t, "{name:<34} {rms:>12.5} {peak:>12}  {unit}");
+    };
+    row("body heave acceleration".into(), m.heave_acc_rms, Some(m.heave_acc_peak), "m/s^2");
+    row("body pitch acceleration".into(), m.pitch_acc_rms, Some(m.pitch_acc_peak), "rad/s^2");
+    row("body roll acceleration".into(), m.roll_acc_rms, Some(m.roll_acc_peak), "rad/s^2");
+    for c in Corner::ALL {
+        let i = c.index();
+        row(format!("deflection {c}"), m.deflection_rms[i] * 1000.0, Some(m.deflection_peak[i] * 1000.0), "mm");
+    }
+    for c in Corner::ALL {
+        let i = c.index();
+        row(format!("dynamic tyre load {c}"), m.tyre_load_rms[i], Some(m.tyre_load_peak[i]), "N");
+    }
+    row("heave acc. ISO 2631-1 Wk".into(), m.heave_acc_wk_rms, None, "m/s^2");
+    row("heave acc. VDV (Wk)".into(), m.heave_acc_vdv, None, "m/s^1.75");
+    for c in Corner::ALL {
+        let i = c.index();
+        row(format!("actuator current {c}"), m.current_rms[i], None, "A");
+        row(format!("actuator force {c}"), m.force_rms[i], None, "N");
+    }
+    let sat: Vec<String> = m.saturated_fraction.iter().map(|f| format!("{:.1}%", f * 100.0)).collect();
+    let lift: Vec<String> = m.lift_off_s.iter().map(|s| format!("{:.3}", s)).collect();
+    let _ = writeln!(t, "{:<34} {}", "time at current limit FL FR RL RR", sat.join(" "));
+    let _ = writeln!(t, "{:<34} {:.2} J drawn, {:.2} J regenerated", "actuator energy (all corners)", m.energy_drawn_j, m.energy_regenerated_j);
+    let _ = writeln!(t, "{:<34} {} s", "tyre lift-off FL FR RL RR", lift.join(" "));
+    t
+}

@@ -1,0 +1,97 @@
+//! The in-process runner: the step protocol of DESIGN.md executed in one thread, in order.
+//! For step k: (1) road sample of [t_k, t_k+1]; (2) plant outputs at t_k with the force held over
+//! the previous step; (3) each corner's controller; (4) the actuator; (5) the plant integrates
+//! [t_k, t_k+1] with that force held. Rows are reported for k = 0 ..= steps.
+
+use emsus_actuator::{Actuator, CornerOutput};
+use emsus_bus::Scenario;
+use emsus_bus::scenario::ControllerKind;
+use emsus_controller::{Controller, CornerMeasurement};
+use emsus_plant::{Plant, PlantOutputs};
+use emsus_road::Road;
+
+/// Everything of one step that leaves the runner.
+#[derive(Debug, Clone, Copy)]
+pub struct StepRow {
+    /// Step index.
+    pub k: u64,
+    /// t_k = k dt (s).
+    pub t_s: f64,
+    /// Plant outputs at t_k.
+    pub outputs: PlantOutputs,
+    /// Current commands of step k (A).
+    pub command_a: [f64; 4],
+    /// Actuator output held over step k.
+    pub actuator: [CornerOutput; 4],
+    /// Road height under each wheel at t_k (m).
+    pub road_m: [f64; 4],
+    /// False for the last row, which no step follows.
+    pub held_over_step: bool,
+}
+
+/// The parts of a run, built from a validated scenario.
+pub struct Simulation<'a> {
+    scenario: &'a Scenario,
+    road: &'a Road,
+    plant: Plant,
+    controllers: [Controller; 4],
+    actuator: Actuator,
+}
+
+impl<'a> Simulation<'a> {
+    /// A car at rest at static equilibrium, with `kind` controllers at every corner.
+    pub fn new(scenario: &'a Scenario, road: &'a Road, kind: ControllerKind) -> Self {
+        let a = &scenario.actuator;
+        let controller = Controller::new(
+            kind,
+            &scenario.controller,
+            a.force_constant_n_per_a,
+            a.max_current_a,
+        );
+        Self {
+            scenario,
+            road,
+            plant: Plant::new(&scenario.vehicle),
+            controllers: std::array::from_fn(|_| controller.clone()),
+            actuator: Actuator::new(a),
+        }
+    }
+
+    /// Runs every step, handing each row to `on_row`. Returns the number of steps integrated.
+    pub fn run(mut self, mut on_row: impl FnMut(&StepRow)) -> u64 {
+        let steps = self.scenario.steps();
+        let dt = self.scenario.dt_s;
+        for k in 0..=steps {
+            let window = self.road.window(k, dt);
+            let outputs = self.plant.outputs(&window.start_m);
+            let command_a: [f64; 4] = std::array::from_fn(|i| {
+                let c = &outputs.corners[i];
+                let m = CornerMeasurement {
+                    body_acc_m_per_s2: c.body_acc_m_per_s2,
+                    body_m_per_s: c.body_m_per_s,
+                    deflection_m: c.deflection_m,
+                    deflection_m_per_s: c.deflection_m_per_s,
+                };
+                self.controllers[i].next_current(&m, dt)
+            });
+            let stroke = outputs.corners.map(|c| c.deflection_m);
+            let stroke_rate = outputs.corners.map(|c| c.deflection_m_per_s);
+            let actuator = self.actuator.step(&command_a, &stroke, &stroke_rate, dt);
+            let held_over_step = k < steps;
+            on_row(&StepRow {
+                k,
+                t_s: k as f64 * dt,
+                outputs,
+                command_a,
+                actuator,
+                road_m: window.start_m,
+                held_over_step,
+            });
+            if held_over_step {
+                let force = actuator.map(|a| a.force_n);
+                self.plant.advance(&window, &force, dt);
+            }
+        }
+        steps
+    }
+}
