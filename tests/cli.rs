@@ -1,1 +1,407 @@
+//! Whole-program tests: the real `emsus` binary on the shipped scenarios and on bad input.
 
+mod support;
+
+use std::path::{Path, PathBuf};
+
+use support::{DEADLINE, emsus, read_csv, root};
+
+fn out_arg(dir: &Path) -> &str {
+    dir.to_str().expect("utf-8 path")
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+#[test]
+fn c_grade_road_run_writes_summary_csv_and_table() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("run");
+    let run = emsus(
+        &[
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--csv",
+            "--out",
+            out_arg(&out),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    for row in [
+        "body heave acceleration",
+        "deflection RR",
+        "dynamic tyre load FL",
+        "ISO 2631-1 Wk",
+    ] {
+        assert!(
+            run.stdout.contains(row),
+            "table lacks `{row}`:\n{}",
+            run.stdout
+        );
+    }
+    let s = summary(&out);
+    assert_eq!(s["steps"], 5000);
+    assert_eq!(s["scenario"], "c-grade-road");
+    assert_eq!(s["controller"], "fuzzy-pid");
+    assert!(s["wall_s"].as_f64().expect("wall_s") > 0.0);
+    assert!(s["steps_per_s"].as_f64().expect("steps_per_s") > 0.0);
+    let m = &s["metrics"];
+    for key in ["heave_acc_rms", "pitch_acc_rms", "roll_acc_rms"] {
+        let v = m[key].as_f64().unwrap_or_else(|| panic!("{key}"));
+        assert!(v.is_finite() && v > 0.0, "{key} = {v}");
+    }
+    for key in ["deflection_rms", "tyre_load_rms"] {
+        let a = m[key].as_array().unwrap_or_else(|| panic!("{key}"));
+        assert_eq!(a.len(), 4, "{key}");
+        assert!(
+            a.iter().all(|v| v.as_f64().is_some_and(|x| x > 0.0)),
+            "{key}: {a:?}"
+        );
+    }
+    let csv = read_csv(&out.join("timeseries.csv"));
+    assert_eq!(csv.rows, 5001, "one row per t_k, k = 0 ..= 5000");
+    for col in [
+        "t",
+        "heave_acc",
+        "defl_fl",
+        "tyre_rr",
+        "current_fl",
+        "force_rr",
+        "road_rl",
+    ] {
+        assert!(csv.columns.contains_key(col), "missing column {col}");
+    }
+    // The metrics are those of the rows written.
+    let heave = &csv.columns["heave_acc"];
+    let rms = (heave.iter().map(|x| x * x).sum::<f64>() / heave.len() as f64).sqrt();
+    let reported = m["heave_acc_rms"].as_f64().expect("number");
+    assert!(
+        (rms - reported).abs() < 1e-12 * reported.max(1.0),
+        "{rms} vs {reported}"
+    );
+    // The actuator obeys its limit and the road is the class-C road.
+    assert!(
+        csv.columns["current_fl"]
+            .iter()
+            .all(|i| i.abs() <= 1.8 + 1e-12)
+    );
+    let road = &csv.columns["road_fl"];
+    let road_rms = (road.iter().map(|x| x * x).sum::<f64>() / road.len() as f64).sqrt();
+    assert!(road_rms > 0.003 && road_rms < 0.05, "road rms {road_rms} m");
+    assert!(out.join("emsus.log").is_file());
+}
+
+#[test]
+fn the_same_scenario_and_seed_give_byte_identical_outputs() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let mut files = Vec::new();
+    for name in ["a", "b"] {
+        let out = tmp.path().join(name);
+        let run = emsus(
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--set",
+                "duration_s=1",
+                "--csv",
+                "--out",
+                out_arg(&out),
+            ],
+            DEADLINE,
+        );
+        assert_eq!(run.code, Some(0), "{}", run.stderr);
+        files.push(std::fs::read(out.join("timeseries.csv")).expect("csv"));
+    }
+    assert_eq!(files[0], files[1]);
+    let other = tmp.path().join("seed");
+    let run = emsus(
+        &[
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--set",
+            "duration_s=1",
+            "--seed",
+            "99",
+            "--csv",
+            "--out",
+            out_arg(&other),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    assert_ne!(
+        files[0],
+        std::fs::read(other.join("timeseries.csv")).expect("csv"),
+        "--seed changes the road"
+    );
+}
+
+#[test]
+fn active_control_reduces_body_acceleration_against_passive() {
+    // Skyhook through the real runner: with the actuator's sign wrong (force on the wheel only, or
+    // on both masses as in the paper's equations) this would not hold.
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let mut rms = Vec::new();
+    for kind in ["passive", "skyhook"] {
+        let out = tmp.path().join(kind);
+        let run = emsus(
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--controller",
+                kind,
+                "--out",
+                out_arg(&out),
+            ],
+            DEADLINE,
+        );
+        assert_eq!(run.code, Some(0), "{}", run.stderr);
+        rms.push(
+            summary(&out)["metrics"]["heave_acc_rms"]
+                .as_f64()
+                .expect("number"),
+        );
+    }
+    assert!(
+        rms[1] < 0.9 * rms[0],
+        "skyhook {} vs passive {} m/s^2",
+        rms[1],
+        rms[0]
+    );
+}
+
+#[test]
+fn every_shipped_scenario_validates() {
+    let mut files: Vec<PathBuf> = Vec::new();
+    for dir in ["scenarios", "scenarios/examples"] {
+        for entry in std::fs::read_dir(root().join(dir)).expect("scenarios") {
+            let path = entry.expect("entry").path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    assert!(files.len() >= 5, "{files:?}");
+    for f in files {
+        let run = emsus(&["validate", f.to_str().expect("utf-8")], DEADLINE);
+        assert_eq!(run.code, Some(0), "{}: {}", f.display(), run.stderr);
+        assert!(run.stdout.starts_with("ok: "), "{}", run.stdout);
+    }
+}
+
+#[test]
+fn measured_profile_example_runs() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("run");
+    let run = emsus(
+        &[
+            "run",
+            "scenarios/examples/measured-profile.toml",
+            "--csv",
+            "--out",
+            out_arg(&out),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let csv = read_csv(&out.join("timeseries.csv"));
+    // The pothole is under the left track only.
+    let min_left = csv.columns["road_fl"]
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let min_right = csv.columns["road_fr"]
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        min_left < -0.03 && min_right > -0.01,
+        "{min_left} {min_right}"
+    );
+}
+
+/// Every file of `tests/bad-scenarios/` declares what it expects in its header:
+/// `# expect: FRAGMENT`, optionally `# line: N` and `# key: KEY`.
+#[test]
+fn bad_scenarios_are_rejected_with_file_line_and_key() {
+    let dir = root().join("tests/bad-scenarios");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("bad-scenarios")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 25, "only {} bad scenarios", files.len());
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for file in files {
+        let text = std::fs::read_to_string(&file).expect("read");
+        let header = |tag: &str| {
+            text.lines()
+                .find_map(|l| l.strip_prefix(&format!("# {tag}: ")))
+                .map(str::to_string)
+        };
+        let expect = header("expect").unwrap_or_else(|| "the file is empty".to_string());
+        let rel = file
+            .strip_prefix(root())
+            .expect("inside root")
+            .to_str()
+            .expect("utf-8")
+            .to_string();
+        let out = tmp.path().join(file.file_stem().expect("stem"));
+        for args in [
+            vec!["validate", rel.as_str()],
+            vec!["run", rel.as_str(), "--out", out_arg(&out)],
+        ] {
+            let run = emsus(&args, DEADLINE);
+            let what = format!("{args:?}: stderr:\n{}", run.stderr);
+            assert_eq!(run.code, Some(2), "{what}");
+            assert!(!run.stderr.contains("panicked"), "{what}");
+            assert!(run.stderr.contains(&expect), "expected `{expect}`; {what}");
+            let located = match header("line") {
+                Some(line) => format!("{rel}:{line}:"),
+                None => rel.clone(),
+            };
+            assert!(
+                run.stderr.contains(&located),
+                "expected `{located}`; {what}"
+            );
+            if let Some(key) = header("key") {
+                assert!(
+                    run.stderr.contains(&format!("`{key}`")),
+                    "expected key `{key}`; {what}"
+                );
+            }
+        }
+        assert!(
+            !out.exists(),
+            "{rel}: a rejected run must not create its directory"
+        );
+    }
+}
+
+#[test]
+fn bad_command_lines_are_rejected_with_exit_code_2() {
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["run", "scenarios/c-grade-road.toml", "--controller", "lqr"],
+            "unknown controller `lqr`",
+        ),
+        (
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--set",
+                "vehicle.body_mas_kg=1",
+            ],
+            "`vehicle.body_mas_kg` unknown field",
+        ),
+        (
+            &["run", "scenarios/c-grade-road.toml", "--set", "seed"],
+            "expected KEY=VALUE",
+        ),
+        (
+            &["run", "no/such/scenario.toml"],
+            "cannot read scenario file no/such/scenario.toml",
+        ),
+        (
+            &["compare", "scenarios/c-grade-road.toml", "--seeds", "0"],
+            "--seeds",
+        ),
+    ];
+    for (args, fragment) in cases {
+        let run = emsus(args, DEADLINE);
+        assert_eq!(run.code, Some(2), "{args:?}: {}", run.stderr);
+        assert!(
+            run.stderr.contains(fragment),
+            "{args:?}: expected `{fragment}` in {}",
+            run.stderr
+        );
+        assert!(!run.stderr.contains("panicked"));
+    }
+}
+
+#[test]
+fn compare_reports_every_paper_quantity_with_the_papers_claims() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("cmp");
+    let run = emsus(
+        &[
+            "compare",
+            "scenarios/c-grade-road.toml",
+            "--seeds",
+            "2",
+            "--set",
+            "duration_s=2",
+            "--out",
+            out_arg(&out),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    assert!(run.stdout.contains("over 2 seeds"), "{}", run.stdout);
+    let cmp: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("compare.json")).expect("compare.json"),
+    )
+    .expect("json");
+    let rows = cmp["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 13);
+    assert_eq!(rows[0]["paper_change_pct"].as_f64(), Some(-59.08));
+    assert!(
+        rows[0]["change_pct_mean"].as_f64().expect("number") < 0.0,
+        "fuzzy PID must reduce body acceleration"
+    );
+    assert!(out.join("compare.txt").is_file());
+}
+
+#[test]
+fn fuzzy_surface_grid_covers_the_universe() {
+    let run = emsus(
+        &["fuzzy-surface", "--table", "paper-c", "--step", "1"],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let rows: Vec<Vec<f64>> = run
+        .stdout
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().expect("number")).collect())
+        .collect();
+    assert_eq!(rows.len(), 49);
+    assert!(rows.iter().all(|r| (-3.0..=3.0).contains(&r[2])));
+    // At the term centres one rule fires fully: NB/NB -> PB, whose half set has centroid 8/3.
+    assert_eq!(rows[0], vec![-3.0, -3.0, 2.666667]);
+    // Table 8 row Z, column Z is Z.
+    assert_eq!(rows[24], vec![0.0, 0.0, 0.0]);
+    let bump = emsus(
+        &["fuzzy-surface", "--table", "paper-bump", "--step", "1"],
+        DEADLINE,
+    );
+    // Table 9 differs from Table 8 in row PM (e = 2) only.
+    let mut differs_in_pm = 0;
+    for (a, b) in run.stdout.lines().zip(bump.stdout.lines()).skip(1) {
+        let e: f64 = a.split(',').next().expect("e").parse().expect("number");
+        if e == 2.0 {
+            differs_in_pm += usize::from(a != b);
+        } else {
+            assert_eq!(a, b);
+        }
+    }
+    // PM row: `PS Z NS NM NM NM NB` (8) vs `PS Z NS NS NM NB NB` (9), columns Z and PM.
+    assert_eq!(differs_in_pm, 2);
+}
+
+#[test]
+fn bench_reports_in_process_steps_per_second_as_json() {
+    let run = emsus(
+        &["bench", "--in-process", "--json", "--repeats", "1"],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let b: serde_json::Value = serde_json::from_str(&run.stdout).expect("json");
+    assert!(b["in_process_steps_per_s"].as_f64().expect("number") > 0.0);
+    assert_eq!(b["steps"], 5000);
+}

@@ -299,10 +299,13 @@ fn find_in_table(table: &DeTable, offset: usize) -> Option<String> {
 fn find_in_value(value: &DeValue, offset: usize) -> Option<String> {
     match value {
         DeValue::Table(t) => find_in_table(t, offset),
-        DeValue::Array(a) => a.iter().enumerate().find_map(|(i, item)| match item.get_ref() {
-            DeValue::Table(t) => find_in_table(t, offset).map(|inner| format!("[{i}].{inner}")),
-            _ => None,
-        }),
+        DeValue::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, item)| match item.get_ref() {
+                DeValue::Table(t) => find_in_table(t, offset).map(|inner| format!("[{i}].{inner}")),
+                _ => None,
+            }),
         _ => None,
     }
 }

@@ -77,7 +77,7 @@ impl Scenario {
         p.positive("duration_s", self.duration_s);
         p.positive("dt_s", self.dt_s);
         p.positive("speed_kmh", self.speed_kmh);
-        if self.duration_s.is_finite() && self.dt_s.is_finite() && self.dt_s >= self.duration_s {
+        if self.duration_s > 0.0 && self.dt_s.is_finite() && self.dt_s >= self.duration_s {
             p.add(
                 "dt_s",
                 format!("must be shorter than duration_s = {}", self.duration_s),
@@ -141,7 +141,10 @@ impl Problems {
     /// A key that was given although it does not apply to the chosen kind.
     fn not_for<T>(&mut self, key: &str, v: &Option<T>, kind: &str) {
         if v.is_some() {
-            self.add(key, format!("does not apply to kind = \"{kind}\"; remove it"));
+            self.add(
+                key,
+                format!("does not apply to kind = \"{kind}\"; remove it"),
+            );
         }
     }
 }
@@ -411,21 +414,22 @@ impl RoadParams {
         if let Some(l) = self.coherence_length_m {
             p.non_negative("road.coherence_length_m", l);
         }
-        if let Some([lo, hi]) = self.band_cycles_per_m {
-            if p.finite("road.band_cycles_per_m", lo) && p.finite("road.band_cycles_per_m", hi) {
-                if lo <= 0.0 || hi <= lo {
-                    p.add(
-                        "road.band_cycles_per_m",
-                        format!("must be [low, high] with 0 < low < high, got [{lo}, {hi}]"),
-                    );
-                } else if hi > 10.0 {
-                    p.add(
-                        "road.band_cycles_per_m",
-                        format!(
-                            "high end {hi} cycle/m is past the tyre envelope limit of about 10 cycle/m"
-                        ),
-                    );
-                }
+        if let Some([lo, hi]) = self.band_cycles_per_m
+            && p.finite("road.band_cycles_per_m", lo)
+            && p.finite("road.band_cycles_per_m", hi)
+        {
+            if lo <= 0.0 || hi <= lo {
+                p.add(
+                    "road.band_cycles_per_m",
+                    format!("must be [low, high] with 0 < low < high, got [{lo}, {hi}]"),
+                );
+            } else if hi > 10.0 {
+                p.add(
+                    "road.band_cycles_per_m",
+                    format!(
+                        "high end {hi} cycle/m is past the tyre envelope limit of about 10 cycle/m"
+                    ),
+                );
             }
         }
         if self.harmonics == Some(0) {
@@ -461,7 +465,10 @@ impl RoadParams {
             }
             match self.wavelength_m {
                 Some(w) => p.positive("road.wavelength_m", w),
-                None => p.add("road.wavelength_m", "is required for kind = \"sine\"".into()),
+                None => p.add(
+                    "road.wavelength_m",
+                    "is required for kind = \"sine\"".into(),
+                ),
             }
         }
     }
@@ -640,8 +647,9 @@ impl ControllerParams {
         p.non_negative("controller.kd", self.kd());
         p.positive("controller.e_scale", self.e_scale());
         p.positive("controller.ec_scale", self.ec_scale());
-        for w in self.gain_weights() {
-            p.non_negative("controller.gain_weights", w);
+        // Only weights the user wrote: the default ones follow kp, ki, kd, already checked.
+        for w in self.gain_weights.iter().flatten() {
+            p.non_negative("controller.gain_weights", *w);
         }
         p.positive("controller.integral_leak_s", self.integral_leak_s());
         p.non_negative("controller.derivative_filter_s", self.derivative_filter_s());
@@ -745,7 +753,13 @@ pub struct FaultSpec {
 /// Processes a `process:` fault may name.
 pub const PROCESS_NAMES: [&str; 5] = ["road", "plant", "actuator", "controller", "logger"];
 /// Streams a `stream:` fault may name.
-pub const STREAM_NAMES: [&str; 5] = ["road", "plant-state", "current-command", "actuator-output", "events"];
+pub const STREAM_NAMES: [&str; 5] = [
+    "road",
+    "plant-state",
+    "current-command",
+    "actuator-output",
+    "events",
+];
 
 impl FaultSpec {
     /// The fault kinds that fit a target, or an explanation of why the target is unknown.
@@ -818,9 +832,15 @@ impl FaultSpec {
         param("delay_ms", &self.delay_ms, "delay", p);
         param("fraction", &self.fraction, "drop", p);
         match (k, self.factor, self.delay_ms, self.fraction) {
-            ("derate", None, _, _) => p.add(&key("factor"), "is required for kind = \"derate\"".into()),
-            ("delay", _, None, _) => p.add(&key("delay_ms"), "is required for kind = \"delay\"".into()),
-            ("drop", _, _, None) => p.add(&key("fraction"), "is required for kind = \"drop\"".into()),
+            ("derate", None, _, _) => {
+                p.add(&key("factor"), "is required for kind = \"derate\"".into())
+            }
+            ("delay", _, None, _) => {
+                p.add(&key("delay_ms"), "is required for kind = \"delay\"".into())
+            }
+            ("drop", _, _, None) => {
+                p.add(&key("fraction"), "is required for kind = \"drop\"".into())
+            }
             _ => {}
         }
         for (name, v) in [("factor", self.factor), ("fraction", self.fraction)] {

@@ -103,7 +103,11 @@ impl Actuator {
         let tau = self.current_time_constant_s;
         let decay = if tau > 0.0 { (-dt_s / tau).exp() } else { 0.0 };
         // Mean of (i0 - c) e^(-t/tau) over the step, relative to (i0 - c).
-        let mean_factor = if tau > 0.0 { tau / dt_s * (1.0 - decay) } else { 0.0 };
+        let mean_factor = if tau > 0.0 {
+            tau / dt_s * (1.0 - decay)
+        } else {
+            0.0
+        };
         std::array::from_fn(|i| {
             let limit = self.max_current_a;
             let command = command_a[i].clamp(-limit, limit);

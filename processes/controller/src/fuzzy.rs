@@ -126,9 +126,18 @@ pub fn centroid(w: &[f64; 7]) -> f64 {
         let m = w[j].min(w[j + 1]).min(0.5);
         m * (1.0 - m)
     };
-    let (o0, o1, o2, o3, o4, o5) = (overlap(0), overlap(1), overlap(2), overlap(3), overlap(4), overlap(5));
+    let (o0, o1, o2, o3, o4, o5) = (
+        overlap(0),
+        overlap(1),
+        overlap(2),
+        overlap(3),
+        overlap(4),
+        overlap(5),
+    );
     let area = ((s1 + s2) + (s3 + s4)) + ((s5 + a0) + a6) - ((o0 + o1) + (o2 + o3) + (o4 + o5));
-    let moment = ((s5 - s1) * 2.0 + (s4 - s2)) + 3.0 * (a6 - a0) + (m0 - m6)
+    let moment = ((s5 - s1) * 2.0 + (s4 - s2))
+        + 3.0 * (a6 - a0)
+        + (m0 - m6)
         + (((o0 - o5) * 2.5 + (o1 - o4) * 1.5) + (o2 - o3) * 0.5);
     if area > 1e-15 { moment / area } else { 0.0 }
 }

@@ -21,7 +21,9 @@ pub mod fuzzy;
 
 use emsus_bus::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};
 
-use fuzzy::{CLASSIC_DELTA_KD, CLASSIC_DELTA_KI, PAPER_TABLE_8, PAPER_TABLE_9, RuleTable, infer_all};
+use fuzzy::{
+    CLASSIC_DELTA_KD, CLASSIC_DELTA_KI, PAPER_TABLE_8, PAPER_TABLE_9, RuleTable, infer_all,
+};
 
 /// What the sensors at one corner measure.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -216,7 +218,11 @@ mod tests {
 
     #[test]
     fn every_active_controller_pushes_a_falling_body_up() {
-        for kind in [ControllerKind::Pid, ControllerKind::FuzzyPid, ControllerKind::Skyhook] {
+        for kind in [
+            ControllerKind::Pid,
+            ControllerKind::FuzzyPid,
+            ControllerKind::Skyhook,
+        ] {
             let mut c = Controller::new(kind, &params(kind), 122.2, 1.8);
             let mut i = 0.0;
             for _ in 0..50 {
@@ -224,7 +230,12 @@ mod tests {
             }
             assert!(i > 0.0, "{kind:?} commanded {i} A");
         }
-        let mut passive = Controller::new(ControllerKind::Passive, &params(ControllerKind::Passive), 122.2, 1.8);
+        let mut passive = Controller::new(
+            ControllerKind::Passive,
+            &params(ControllerKind::Passive),
+            122.2,
+            1.8,
+        );
         assert_eq!(passive.next_current(&falling(-1.0), 0.001), 0.0);
     }
 
@@ -256,7 +267,12 @@ mod tests {
 
     #[test]
     fn skyhook_is_proportional_to_body_velocity() {
-        let mut c = Controller::new(ControllerKind::Skyhook, &params(ControllerKind::Skyhook), 122.2, 1.8);
+        let mut c = Controller::new(
+            ControllerKind::Skyhook,
+            &params(ControllerKind::Skyhook),
+            122.2,
+            1.8,
+        );
         let m = CornerMeasurement {
             body_m_per_s: -0.05,
             ..Default::default()

@@ -9,8 +9,8 @@
 //!
 //! This crate must not do I/O, read a clock or know about the bus: it is a pure model.
 
-use emsus_bus::{Corner, RoadWindow};
 use emsus_bus::scenario::VehicleParams;
+use emsus_bus::{Corner, RoadWindow};
 
 mod modal;
 pub use modal::{Mode, ModeShape, natural_modes};
@@ -216,10 +216,11 @@ impl FullCar {
             let (xb, vb) = self.body_corner(s, i);
             let w = &s.wheels[i];
             // Spring, damper and actuator act between body corner and wheel: +F on the body.
-            let strut =
-                self.spring_n_per_m[i] * (w.height_m - xb) + self.damping_n_s_per_m[i] * (w.height_m_per_s - vb);
+            let strut = self.spring_n_per_m[i] * (w.height_m - xb)
+                + self.damping_n_s_per_m[i] * (w.height_m_per_s - vb);
             on_body[i] = strut + force_n[i];
-            let contact = (self.static_load_n[i] + self.tyre_n_per_m[i] * (road_m[i] - w.height_m)).max(0.0);
+            let contact =
+                (self.static_load_n[i] + self.tyre_n_per_m[i] * (road_m[i] - w.height_m)).max(0.0);
             let tyre_load = contact - self.static_load_n[i];
             wheel_acc[i] = (tyre_load - on_body[i]) / self.wheel_mass_kg[i];
             corners[i] = CornerOutputs {
@@ -232,10 +233,17 @@ impl FullCar {
             };
         }
         let heave_acc = on_body.iter().sum::<f64>() / self.body_mass_kg;
-        let pitch_acc = (0..4).map(|i| self.pitch_lever_m[i] * on_body[i]).sum::<f64>() / self.pitch_inertia_kg_m2;
-        let roll_acc = (0..4).map(|i| self.roll_lever_m[i] * on_body[i]).sum::<f64>() / self.roll_inertia_kg_m2;
+        let pitch_acc = (0..4)
+            .map(|i| self.pitch_lever_m[i] * on_body[i])
+            .sum::<f64>()
+            / self.pitch_inertia_kg_m2;
+        let roll_acc = (0..4)
+            .map(|i| self.roll_lever_m[i] * on_body[i])
+            .sum::<f64>()
+            / self.roll_inertia_kg_m2;
         for (i, c) in corners.iter_mut().enumerate() {
-            c.body_acc_m_per_s2 = heave_acc + self.pitch_lever_m[i] * pitch_acc + self.roll_lever_m[i] * roll_acc;
+            c.body_acc_m_per_s2 =
+                heave_acc + self.pitch_lever_m[i] * pitch_acc + self.roll_lever_m[i] * roll_acc;
         }
         let b = &s.body;
         Evaluation {
@@ -270,9 +278,15 @@ impl FullCar {
     /// One RK4 step of length `dt_s` with the force held and the road sampled at t, t + dt/2, t + dt.
     pub fn step(&self, s: &CarState, road: &RoadWindow, force_n: &[f64; 4], dt_s: f64) -> CarState {
         let k1 = self.evaluate(s, &road.start_m, force_n).slope;
-        let k2 = self.evaluate(&s.plus(dt_s / 2.0, &k1), &road.mid_m, force_n).slope;
-        let k3 = self.evaluate(&s.plus(dt_s / 2.0, &k2), &road.mid_m, force_n).slope;
-        let k4 = self.evaluate(&s.plus(dt_s, &k3), &road.end_m, force_n).slope;
+        let k2 = self
+            .evaluate(&s.plus(dt_s / 2.0, &k1), &road.mid_m, force_n)
+            .slope;
+        let k3 = self
+            .evaluate(&s.plus(dt_s / 2.0, &k2), &road.mid_m, force_n)
+            .slope;
+        let k4 = self
+            .evaluate(&s.plus(dt_s, &k3), &road.end_m, force_n)
+            .slope;
         s.plus(dt_s, &CarState::rk4_slope(&k1, &k2, &k3, &k4))
     }
 
@@ -283,13 +297,13 @@ impl FullCar {
         let mut e = 0.5 * self.body_mass_kg * b.heave_m_per_s.powi(2)
             + 0.5 * self.pitch_inertia_kg_m2 * b.pitch_rad_per_s.powi(2)
             + 0.5 * self.roll_inertia_kg_m2 * b.roll_rad_per_s.powi(2);
-        for i in 0..4 {
+        for (i, road) in road_m.iter().enumerate() {
             let (xb, _) = self.body_corner(s, i);
             let w = &s.wheels[i];
             e += 0.5 * self.wheel_mass_kg[i] * w.height_m_per_s.powi(2);
             e += 0.5 * self.spring_n_per_m[i] * (w.height_m - xb).powi(2);
             // Unilateral tyre: potential of max(0, N + k dz) relative to N, continuous at lift-off.
-            let dz = road_m[i] - w.height_m;
+            let dz = road - w.height_m;
             let n = self.static_load_n[i];
             let k = self.tyre_n_per_m[i];
             e += if n + k * dz > 0.0 {
@@ -334,7 +348,8 @@ impl Plant {
     /// Outputs at t_k: the state at t_k with the force held over the previous step (step 2 of the
     /// protocol).
     pub fn outputs(&self, road_now_m: &[f64; 4]) -> PlantOutputs {
-        self.car.outputs(&self.state, road_now_m, &self.held_force_n)
+        self.car
+            .outputs(&self.state, road_now_m, &self.held_force_n)
     }
 
     /// Integrates [t_k, t_k+1] with `force_n` held (step 5 of the protocol).
@@ -406,7 +421,10 @@ mod tests {
         // Settled: the strut extends, the body rises, and the tyre load is unchanged (the force is
         // internal, the weight on the road is still the weight of the car).
         assert!(plant.state().body.heave_m > 0.0);
-        assert!(plant.state().wheels[0].height_m < 0.0, "wheel must be pushed down");
+        assert!(
+            plant.state().wheels[0].height_m < 0.0,
+            "wheel must be pushed down"
+        );
         for c in &out.corners {
             assert!(c.deflection_m > 0.0);
             assert!(c.tyre_load_n.abs() < 1e-6, "tyre load {}", c.tyre_load_n);

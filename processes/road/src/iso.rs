@@ -155,7 +155,10 @@ mod tests {
             .map(|seed| rms(IsoRoad::generate(&spec(seed, 2000.0, 0.05)).grid_m(true)))
             .sum::<f64>()
             / seeds as f64;
-        assert!((mean - expected).abs() < 0.1 * expected, "mean rms {mean} m");
+        assert!(
+            (mean - expected).abs() < 0.1 * expected,
+            "mean rms {mean} m"
+        );
     }
 
     /// Hann-windowed periodogram, averaged over seeds, integrated over each octave band.
@@ -216,7 +219,8 @@ mod tests {
             let r = IsoRoad::generate(&s);
             let (l, rr) = (r.grid_m(true), r.grid_m(false));
             let c: f64 = l.iter().zip(rr).map(|(a, b)| a * b).sum();
-            c / (l.iter().map(|a| a * a).sum::<f64>() * rr.iter().map(|b| b * b).sum::<f64>()).sqrt()
+            c / (l.iter().map(|a| a * a).sum::<f64>() * rr.iter().map(|b| b * b).sum::<f64>())
+                .sqrt()
         };
         let identical = corr(Tracks::Identical);
         let correlated = corr(Tracks::Correlated);

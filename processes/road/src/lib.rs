@@ -47,8 +47,16 @@ pub enum RoadError {
 #[derive(Debug, Clone)]
 enum Surface {
     Flat,
-    Sine { amplitude_m: f64, wavelength_m: f64 },
-    Bump { start_m: f64, top_m: f64, base_m: f64, height_m: f64 },
+    Sine {
+        amplitude_m: f64,
+        wavelength_m: f64,
+    },
+    Bump {
+        start_m: f64,
+        top_m: f64,
+        base_m: f64,
+        height_m: f64,
+    },
     Iso(IsoRoad),
     Profile(Profile),
 }
@@ -250,8 +258,12 @@ mod tests {
             let t = 0.6 + k as f64 * 0.01;
             let now = r.heights_m(t);
             let before = r.heights_m(t - delay_s);
-            assert!((now[Corner::RearLeft.index()] - before[Corner::FrontLeft.index()]).abs() < 1e-9);
-            assert!((now[Corner::RearRight.index()] - before[Corner::FrontRight.index()]).abs() < 1e-9);
+            assert!(
+                (now[Corner::RearLeft.index()] - before[Corner::FrontLeft.index()]).abs() < 1e-9
+            );
+            assert!(
+                (now[Corner::RearRight.index()] - before[Corner::FrontRight.index()]).abs() < 1e-9
+            );
         }
     }
 

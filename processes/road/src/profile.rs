@@ -18,7 +18,9 @@ pub enum ProfileError {
         message: String,
     },
     /// Distances must increase strictly from row to row.
-    #[error("line {line}: distance {distance_m} m does not increase (the row before is at {previous_m} m)")]
+    #[error(
+        "line {line}: distance {distance_m} m does not increase (the row before is at {previous_m} m)"
+    )]
     NotIncreasing {
         /// Line of the row.
         line: usize,
@@ -107,7 +109,10 @@ impl Profile {
 
     /// First and last distance (m).
     pub fn range_m(&self) -> (f64, f64) {
-        (self.distance_m[0], self.distance_m[self.distance_m.len() - 1])
+        (
+            self.distance_m[0],
+            self.distance_m[self.distance_m.len() - 1],
+        )
     }
 
     /// Linearly interpolated height (m); held at the ends outside the profile.
@@ -139,10 +144,22 @@ mod tests {
             ("", "header"),
             ("d,l,r\n0,0,0\n1,0,0\n", "header"),
             ("distance_m,left_m,right_m\n0,0,0\n", "at least two rows"),
-            ("distance_m,left_m,right_m\n0,0,0\n1,0\n", "line 3: expected 3"),
-            ("distance_m,left_m,right_m\n0,0,0\n1,x,0\n", "line 3: `x` is not"),
-            ("distance_m,left_m,right_m\n0,0,0\n1,nan,0\n", "not a finite"),
-            ("distance_m,left_m,right_m\n0,0,0\n0,0,0\n", "line 3: distance 0 m does not increase"),
+            (
+                "distance_m,left_m,right_m\n0,0,0\n1,0\n",
+                "line 3: expected 3",
+            ),
+            (
+                "distance_m,left_m,right_m\n0,0,0\n1,x,0\n",
+                "line 3: `x` is not",
+            ),
+            (
+                "distance_m,left_m,right_m\n0,0,0\n1,nan,0\n",
+                "not a finite",
+            ),
+            (
+                "distance_m,left_m,right_m\n0,0,0\n0,0,0\n",
+                "line 3: distance 0 m does not increase",
+            ),
         ];
         for (text, fragment) in cases {
             let e = Profile::parse(text).expect_err(text).to_string();

@@ -41,9 +41,15 @@ mod tests {
         let mut a = SplitMix64::stream(42, 1);
         let mut b = SplitMix64::stream(42, 1);
         let xs: Vec<f64> = (0..10_000).map(|_| a.next_f64()).collect();
-        assert!(xs.iter().all(|&x| x == b.next_f64() && (0.0..1.0).contains(&x)));
+        assert!(
+            xs.iter()
+                .all(|&x| x == b.next_f64() && (0.0..1.0).contains(&x))
+        );
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
         assert!((mean - 0.5).abs() < 0.01, "{mean}");
-        assert_ne!(SplitMix64::stream(42, 2).next_u64(), SplitMix64::stream(42, 1).next_u64());
+        assert_ne!(
+            SplitMix64::stream(42, 2).next_u64(),
+            SplitMix64::stream(42, 1).next_u64()
+        );
     }
 }

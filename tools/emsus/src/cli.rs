@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use emsus_bus::scenario::ControllerKind;
 use emsus_bus::{LoadedScenario, parse_scenario};
 use emsus_controller::fuzzy::{self, RuleTable};
+use emsus_road::Road;
 use serde::Serialize;
 
 use crate::compare::Comparison;
@@ -156,7 +157,10 @@ fn parse_controller(s: &str) -> Result<ControllerKind, String> {
         .find(|k| k.name() == s)
         .ok_or_else(|| {
             let names: Vec<&str> = ControllerKind::ALL.iter().map(|k| k.name()).collect();
-            format!("unknown controller `{s}`; expected one of {}", names.join(", "))
+            format!(
+                "unknown controller `{s}`; expected one of {}",
+                names.join(", ")
+            )
         })
 }
 
@@ -166,7 +170,11 @@ pub fn run(args: Args) -> ExitCode {
         Command::Run(a) => cmd_run(&a),
         Command::Validate { scenario, set } => cmd_validate(&scenario, &set),
         Command::Compare(a) => cmd_compare(&a),
-        Command::FuzzySurface { table, points, step } => cmd_fuzzy_surface(table, points.as_deref(), step),
+        Command::FuzzySurface {
+            table,
+            points,
+            step,
+        } => cmd_fuzzy_surface(table, points.as_deref(), step),
         Command::Bench {
             in_process: _,
             json,
@@ -202,7 +210,8 @@ fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
     let file = match dir {
         Some(dir) => {
             let path = dir.join("emsus.log");
-            let f = std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+            let f = std::fs::File::create(&path)
+                .with_context(|| format!("cannot create {}", path.display()))?;
             Some(
                 tracing_subscriber::fmt::layer()
                     .with_ansi(false)
@@ -213,7 +222,10 @@ fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
         None => None,
     };
     // A second initialisation (tests calling twice) keeps the first subscriber; that is fine.
-    let _ = tracing_subscriber::registry().with(stderr).with(file).try_init();
+    let _ = tracing_subscriber::registry()
+        .with(stderr)
+        .with(file)
+        .try_init();
     Ok(())
 }
 
@@ -225,13 +237,17 @@ struct RunResult {
 }
 
 /// Steps a loaded scenario in process with `kind` controllers; rows also go to `csv` if given.
-fn simulate(loaded: &LoadedScenario, kind: ControllerKind, mut csv: Option<&mut CsvWriter>) -> anyhow::Result<RunResult> {
-    let road = input::road(loaded)?;
+fn simulate(
+    loaded: &LoadedScenario,
+    road: &Road,
+    kind: ControllerKind,
+    mut csv: Option<&mut CsvWriter>,
+) -> anyhow::Result<RunResult> {
     let s = &loaded.scenario;
     let mut acc = MetricsAccumulator::new(s.dt_s);
     let mut write_error = None;
     let start = Instant::now();
-    let steps = Simulation::new(s, &road, kind).run(|row| {
+    let steps = Simulation::new(s, road, kind).run(|row| {
         acc.add(row);
         if let Some(w) = csv.as_deref_mut()
             && write_error.is_none()
@@ -255,9 +271,12 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     let loaded = input::load(&a.scenario, &a.set, a.seed)?;
     let s = &loaded.scenario;
     let kind = a.controller.unwrap_or(s.controller.kind);
+    // Every input problem (the profile file too) is found before anything is written.
+    let road = input::road(&loaded)?;
     let dir = output::run_dir(a.out.as_deref(), &s.name, "")?;
     init_logging(Some(&dir))?;
-    let span = tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = kind.name());
+    let span =
+        tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = kind.name());
     let _guard = span.enter();
     tracing::info!(dir = %dir.display(), "in-process run");
     if !s.faults.is_empty() {
@@ -266,8 +285,12 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
             "scheduled faults are validated but not applied by this version"
         );
     }
-    let mut csv = if a.csv { Some(CsvWriter::create(&dir)?) } else { None };
-    let r = simulate(&loaded, kind, csv.as_mut())?;
+    let mut csv = if a.csv {
+        Some(CsvWriter::create(&dir)?)
+    } else {
+        None
+    };
+    let r = simulate(&loaded, &road, kind, csv.as_mut())?;
     if let Some(w) = csv {
         w.finish()?;
     }
@@ -323,21 +346,32 @@ fn cmd_validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
 fn cmd_compare(a: &CompareArgs) -> anyhow::Result<()> {
     let base = input::load(&a.scenario, &a.set, None)?;
     let kind = a.controller.unwrap_or(base.scenario.controller.kind);
+    input::road(&base)?;
     let dir = output::run_dir(a.out.as_deref(), &base.scenario.name, "-compare")?;
     init_logging(Some(&dir))?;
-    let seeds: Vec<u64> = (0..a.seeds).map(|i| base.scenario.seed.wrapping_add(i)).collect();
+    let seeds: Vec<u64> = (0..a.seeds)
+        .map(|i| base.scenario.seed.wrapping_add(i))
+        .collect();
     let mut pairs = Vec::new();
     for &seed in &seeds {
         let mut loaded = base.clone();
         loaded.scenario.seed = seed;
-        let passive = simulate(&loaded, ControllerKind::Passive, None)?;
-        let active = simulate(&loaded, kind, None)?;
+        let road = input::road(&loaded)?;
+        let passive = simulate(&loaded, &road, ControllerKind::Passive, None)?;
+        let active = simulate(&loaded, &road, kind, None)?;
         pairs.push((passive.metrics, active.metrics));
     }
-    let cmp = Comparison::new(&base.scenario.name, kind.name(), base.scenario.road.kind, seeds, &pairs);
+    let cmp = Comparison::new(
+        &base.scenario.name,
+        kind.name(),
+        base.scenario.road.kind,
+        seeds,
+        &pairs,
+    );
     let table = cmp.table();
     output::write_json(&dir.join("compare.json"), &cmp)?;
-    std::fs::write(dir.join("compare.txt"), &table).with_context(|| format!("cannot write {}", dir.display()))?;
+    std::fs::write(dir.join("compare.txt"), &table)
+        .with_context(|| format!("cannot write {}", dir.display()))?;
     print!("{table}");
     println!("wrote {}", dir.display());
     Ok(())
@@ -349,24 +383,36 @@ fn cmd_fuzzy_surface(table: SurfaceTable, points: Option<&Path>, step: f64) -> a
         Some(path) => read_points(path)?,
         None => {
             if !(step.is_finite() && step > 0.0) {
-                return Err(InputError(format!("error: --step must be a positive number, got {step}")).into());
+                return Err(InputError(format!(
+                    "error: --step must be a positive number, got {step}"
+                ))
+                .into());
             }
             let n = (6.0 / step).round() as i64;
             let axis: Vec<f64> = (0..=n).map(|i| -3.0 + 6.0 * i as f64 / n as f64).collect();
-            axis.iter().flat_map(|&e| axis.iter().map(move |&ec| (e, ec))).collect()
+            axis.iter()
+                .flat_map(|&e| axis.iter().map(move |&ec| (e, ec)))
+                .collect()
         }
     };
     let mut out = String::from("e,ec,u\n");
     for (e, ec) in pts {
-        out.push_str(&format!("{e:.6},{ec:.6},{:.6}\n", fuzzy::infer(rules, e, ec)));
+        out.push_str(&format!(
+            "{e:.6},{ec:.6},{:.6}\n",
+            fuzzy::infer(rules, e, ec)
+        ));
     }
     print!("{out}");
     Ok(())
 }
 
 fn read_points(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| InputError(format!("error: cannot read points file {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        InputError(format!(
+            "error: cannot read points file {}: {e}",
+            path.display()
+        ))
+    })?;
     let mut pts = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -374,7 +420,11 @@ fn read_points(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
             continue;
         }
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let parsed: Option<Vec<f64>> = fields.iter().take(2).map(|f| f.parse::<f64>().ok().filter(|x| x.is_finite())).collect();
+        let parsed: Option<Vec<f64>> = fields
+            .iter()
+            .take(2)
+            .map(|f| f.parse::<f64>().ok().filter(|x| x.is_finite()))
+            .collect();
         match parsed {
             Some(v) if v.len() == 2 => pts.push((v[0], v[1])),
             _ => {
@@ -437,7 +487,13 @@ fn cmd_bench(json: bool, scenario: Option<&Path>, repeats: u32) -> anyhow::Resul
     } else {
         println!(
             "{} ({}), {} steps x {}: in-process {:.0} steps/s best, {:.0} median; road set-up {:.3} s",
-            b.scenario, b.controller, b.steps, b.repeats, b.in_process_steps_per_s, b.in_process_steps_per_s_median, b.setup_s
+            b.scenario,
+            b.controller,
+            b.steps,
+            b.repeats,
+            b.in_process_steps_per_s,
+            b.in_process_steps_per_s_median,
+            b.setup_s
         );
     }
     Ok(())

@@ -12,24 +12,43 @@ use crate::metrics::Metrics;
 /// The paper's claimed RMS reductions (%), Sections 5.3 and 5.4, in the order of [`quantities`].
 fn paper_reduction_pct(road: RoadKind) -> Option<[f64; 11]> {
     match road {
-        RoadKind::Iso8608 => Some([59.08, 3.06, 3.54, 13.20, 9.84, 11.98, 16.42, 2.87, 1.42, 2.09, 5.04]),
-        RoadKind::Bump => Some([33.34, 4.82, 4.10, 21.26, 21.40, 25.01, 24.24, 11.43, 11.91, 14.91, 15.03]),
+        RoadKind::Iso8608 => Some([
+            59.08, 3.06, 3.54, 13.20, 9.84, 11.98, 16.42, 2.87, 1.42, 2.09, 5.04,
+        ]),
+        RoadKind::Bump => Some([
+            33.34, 4.82, 4.10, 21.26, 21.40, 25.01, 24.24, 11.43, 11.91, 14.91, 15.03,
+        ]),
         _ => None,
     }
 }
 
+/// Named values of one run, in a fixed order.
+pub type Quantities = Vec<(String, f64)>;
+
 /// Every compared quantity: the paper's eleven, then the comfort measures.
-pub fn quantities(m: &Metrics) -> Vec<(String, f64)> {
+pub fn quantities(m: &Metrics) -> Quantities {
     let mut q = vec![
         ("body acceleration RMS (m/s^2)".to_string(), m.heave_acc_rms),
-        ("roll acceleration RMS (rad/s^2)".to_string(), m.roll_acc_rms),
-        ("pitch acceleration RMS (rad/s^2)".to_string(), m.pitch_acc_rms),
+        (
+            "roll acceleration RMS (rad/s^2)".to_string(),
+            m.roll_acc_rms,
+        ),
+        (
+            "pitch acceleration RMS (rad/s^2)".to_string(),
+            m.pitch_acc_rms,
+        ),
     ];
     for c in Corner::ALL {
-        q.push((format!("deflection {c} RMS (mm)"), m.deflection_rms[c.index()] * 1000.0));
+        q.push((
+            format!("deflection {c} RMS (mm)"),
+            m.deflection_rms[c.index()] * 1000.0,
+        ));
     }
     for c in Corner::ALL {
-        q.push((format!("tyre dynamic load {c} RMS (N)"), m.tyre_load_rms[c.index()]));
+        q.push((
+            format!("tyre dynamic load {c} RMS (N)"),
+            m.tyre_load_rms[c.index()],
+        ));
     }
     q.push(("body acc. Wk RMS (m/s^2)".to_string(), m.heave_acc_wk_rms));
     q.push(("body acc. VDV (m/s^1.75)".to_string(), m.heave_acc_vdv));
@@ -70,10 +89,18 @@ pub struct Comparison {
 
 impl Comparison {
     /// Builds the rows from paired passive and active metrics, one pair per seed.
-    pub fn new(scenario: &str, controller: &str, road: RoadKind, seeds: Vec<u64>, pairs: &[(Metrics, Metrics)]) -> Self {
+    pub fn new(
+        scenario: &str,
+        controller: &str,
+        road: RoadKind,
+        seeds: Vec<u64>,
+        pairs: &[(Metrics, Metrics)],
+    ) -> Self {
         let paper = paper_reduction_pct(road);
-        let per_seed: Vec<(Vec<(String, f64)>, Vec<(String, f64)>)> =
-            pairs.iter().map(|(p, a)| (quantities(p), quantities(a))).collect();
+        let per_seed: Vec<(Quantities, Quantities)> = pairs
+            .iter()
+            .map(|(p, a)| (quantities(p), quantities(a)))
+            .collect();
         let n = pairs.len() as f64;
         let count = per_seed.first().map_or(0, |(p, _)| p.len());
         let rows = (0..count)
@@ -123,7 +150,11 @@ impl Comparison {
             self.scenario,
             self.controller,
             if seeds == 1 { "" } else { "s" },
-            self.seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
+            self.seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         let _ = writeln!(
             t,
@@ -131,12 +162,20 @@ impl Comparison {
             "quantity", "passive", "active", "change%", "std", "min..max", "paper%"
         );
         for r in &self.rows {
-            let paper = r.paper_change_pct.map_or("-".to_string(), |p| format!("{p:.2}"));
+            let paper = r
+                .paper_change_pct
+                .map_or("-".to_string(), |p| format!("{p:.2}"));
             let range = format!("{:.1}..{:.1}", r.change_pct_range[0], r.change_pct_range[1]);
             let _ = writeln!(
                 t,
                 "{:<34} {:>11.5} {:>11.5} {:>9.2} {:>8.2} {:>17} {:>8}",
-                r.quantity, r.passive_mean, r.active_mean, r.change_pct_mean, r.change_pct_std, range, paper
+                r.quantity,
+                r.passive_mean,
+                r.active_mean,
+                r.change_pct_mean,
+                r.change_pct_std,
+                range,
+                paper
             );
         }
         t

@@ -13,7 +13,11 @@ use emsus_road::{Profile, Road};
 pub struct InputError(pub String);
 
 /// Loads and validates a scenario, with `--set` overrides and an optional seed override.
-pub fn load(path: &Path, overrides: &[String], seed: Option<u64>) -> Result<LoadedScenario, InputError> {
+pub fn load(
+    path: &Path,
+    overrides: &[String],
+    seed: Option<u64>,
+) -> Result<LoadedScenario, InputError> {
     let mut loaded = load_scenario(path, overrides).map_err(|e| match e {
         ScenarioError::Invalid { .. } => InputError(e.to_string()),
         other => InputError(format!("error: {other}")),

@@ -20,7 +20,11 @@ impl Stat {
         self.peak = self.peak.max(x.abs());
     }
     fn rms(&self, n: u64) -> f64 {
-        if n == 0 { 0.0 } else { (self.sum2 / n as f64).sqrt() }
+        if n == 0 {
+            0.0
+        } else {
+            (self.sum2 / n as f64).sqrt()
+        }
     }
 }
 
@@ -156,12 +160,20 @@ impl MetricsAccumulator {
             deflection_peak: per(&self.deflection, |s, _| s.peak),
             tyre_load_rms: per(&self.tyre, Stat::rms),
             tyre_load_peak: per(&self.tyre, |s, _| s.peak),
-            heave_acc_wk_rms: if n == 0 { 0.0 } else { (self.wk_sum2 / n as f64).sqrt() },
+            heave_acc_wk_rms: if n == 0 {
+                0.0
+            } else {
+                (self.wk_sum2 / n as f64).sqrt()
+            },
             heave_acc_vdv: self.wk_sum4.powf(0.25),
             current_rms: per(&self.current, Stat::rms),
             force_rms: per(&self.force, Stat::rms),
             saturated_fraction: std::array::from_fn(|i| {
-                if n == 0 { 0.0 } else { self.saturated_rows[i] as f64 / n as f64 }
+                if n == 0 {
+                    0.0
+                } else {
+                    self.saturated_rows[i] as f64 / n as f64
+                }
             }),
             energy_drawn_j: self.energy_drawn_j,
             energy_regenerated_j: self.energy_regenerated_j,

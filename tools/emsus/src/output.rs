@@ -19,7 +19,13 @@ pub fn run_dir(out: Option<&Path>, scenario_name: &str, what: &str) -> anyhow::R
         None => {
             let name: String = scenario_name
                 .chars()
-                .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
                 .collect();
             let base = PathBuf::from("runs").join(format!("{name}{what}-{}", utc_stamp()));
             let mut dir = base.clone();
@@ -31,13 +37,17 @@ pub fn run_dir(out: Option<&Path>, scenario_name: &str, what: &str) -> anyhow::R
             dir
         }
     };
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create run directory {}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("cannot create run directory {}", dir.display()))?;
     Ok(dir)
 }
 
 /// `YYYYmmdd-HHMMSS` in UTC.
 fn utc_stamp() -> String {
-    let secs = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     let (days, rem) = (secs / 86_400, secs % 86_400);
     // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
     let z = days as i64 + 719_468;
@@ -49,15 +59,29 @@ fn utc_stamp() -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
 }
 
 /// Column names of `timeseries.csv`: those of `golden/passive_bump.csv` first, then the actuator
 /// and the road per corner.
 pub fn csv_header() -> String {
-    let mut cols = vec!["t".to_string(), "heave_acc".into(), "pitch_acc".into(), "roll_acc".into()];
+    let mut cols = vec![
+        "t".to_string(),
+        "heave_acc".into(),
+        "pitch_acc".into(),
+        "roll_acc".into(),
+    ];
     for prefix in ["defl", "tyre", "current", "command", "force", "road"] {
-        cols.extend(Corner::ALL.iter().map(|c| format!("{prefix}_{}", c.suffix())));
+        cols.extend(
+            Corner::ALL
+                .iter()
+                .map(|c| format!("{prefix}_{}", c.suffix())),
+        );
     }
     cols.join(",")
 }
@@ -66,7 +90,11 @@ pub fn csv_header() -> String {
 pub fn csv_line(row: &StepRow, line: &mut String) {
     line.clear();
     let o = &row.outputs;
-    let _ = write!(line, "{},{},{},{}", row.t_s, o.heave_acc_m_per_s2, o.pitch_acc_rad_per_s2, o.roll_acc_rad_per_s2);
+    let _ = write!(
+        line,
+        "{},{},{},{}",
+        row.t_s, o.heave_acc_m_per_s2, o.pitch_acc_rad_per_s2, o.roll_acc_rad_per_s2
+    );
     let mut put = |xs: [f64; 4]| {
         for x in xs {
             let _ = write!(line, ",{x}");
@@ -92,10 +120,15 @@ impl CsvWriter {
     /// Creates `dir/timeseries.csv` with its header.
     pub fn create(dir: &Path) -> anyhow::Result<Self> {
         let path = dir.join("timeseries.csv");
-        let file = std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        let file = std::fs::File::create(&path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
         let mut out = std::io::BufWriter::new(file);
         writeln!(out, "{}", csv_header())?;
-        Ok(Self { out, line: String::new(), path })
+        Ok(Self {
+            out,
+            line: String::new(),
+            path,
+        })
     }
 
     /// Appends a row.
@@ -108,7 +141,9 @@ impl CsvWriter {
 
     /// Flushes the file.
     pub fn finish(mut self) -> anyhow::Result<()> {
-        self.out.flush().with_context(|| format!("cannot write {}", self.path.display()))
+        self.out
+            .flush()
+            .with_context(|| format!("cannot write {}", self.path.display()))
     }
 }
 
@@ -157,28 +192,81 @@ pub fn metrics_table(m: &Metrics) -> String {
         let peak = peak.map_or(String::from("-"), |p| format!("{p:.5}"));
         let _ = writeln!(t, "{name:<34} {rms:>12.5} {peak:>12}  {unit}");
     };
-    row("body heave acceleration".into(), m.heave_acc_rms, Some(m.heave_acc_peak), "m/s^2");
-    row("body pitch acceleration".into(), m.pitch_acc_rms, Some(m.pitch_acc_peak), "rad/s^2");
-    row("body roll acceleration".into(), m.roll_acc_rms, Some(m.roll_acc_peak), "rad/s^2");
+    row(
+        "body heave acceleration".into(),
+        m.heave_acc_rms,
+        Some(m.heave_acc_peak),
+        "m/s^2",
+    );
+    row(
+        "body pitch acceleration".into(),
+        m.pitch_acc_rms,
+        Some(m.pitch_acc_peak),
+        "rad/s^2",
+    );
+    row(
+        "body roll acceleration".into(),
+        m.roll_acc_rms,
+        Some(m.roll_acc_peak),
+        "rad/s^2",
+    );
     for c in Corner::ALL {
         let i = c.index();
-        row(format!("deflection {c}"), m.deflection_rms[i] * 1000.0, Some(m.deflection_peak[i] * 1000.0), "mm");
+        row(
+            format!("deflection {c}"),
+            m.deflection_rms[i] * 1000.0,
+            Some(m.deflection_peak[i] * 1000.0),
+            "mm",
+        );
     }
     for c in Corner::ALL {
         let i = c.index();
-        row(format!("dynamic tyre load {c}"), m.tyre_load_rms[i], Some(m.tyre_load_peak[i]), "N");
+        row(
+            format!("dynamic tyre load {c}"),
+            m.tyre_load_rms[i],
+            Some(m.tyre_load_peak[i]),
+            "N",
+        );
     }
-    row("heave acc. ISO 2631-1 Wk".into(), m.heave_acc_wk_rms, None, "m/s^2");
-    row("heave acc. VDV (Wk)".into(), m.heave_acc_vdv, None, "m/s^1.75");
+    row(
+        "heave acc. ISO 2631-1 Wk".into(),
+        m.heave_acc_wk_rms,
+        None,
+        "m/s^2",
+    );
+    row(
+        "heave acc. VDV (Wk)".into(),
+        m.heave_acc_vdv,
+        None,
+        "m/s^1.75",
+    );
     for c in Corner::ALL {
         let i = c.index();
         row(format!("actuator current {c}"), m.current_rms[i], None, "A");
         row(format!("actuator force {c}"), m.force_rms[i], None, "N");
     }
-    let sat: Vec<String> = m.saturated_fraction.iter().map(|f| format!("{:.1}%", f * 100.0)).collect();
+    let sat: Vec<String> = m
+        .saturated_fraction
+        .iter()
+        .map(|f| format!("{:.1}%", f * 100.0))
+        .collect();
     let lift: Vec<String> = m.lift_off_s.iter().map(|s| format!("{:.3}", s)).collect();
-    let _ = writeln!(t, "{:<34} {}", "time at current limit FL FR RL RR", sat.join(" "));
-    let _ = writeln!(t, "{:<34} {:.2} J drawn, {:.2} J regenerated", "actuator energy (all corners)", m.energy_drawn_j, m.energy_regenerated_j);
-    let _ = writeln!(t, "{:<34} {} s", "tyre lift-off FL FR RL RR", lift.join(" "));
+    let _ = writeln!(
+        t,
+        "{:<34} {}",
+        "time at current limit FL FR RL RR",
+        sat.join(" ")
+    );
+    let _ = writeln!(
+        t,
+        "{:<34} {:.2} J drawn, {:.2} J regenerated",
+        "actuator energy (all corners)", m.energy_drawn_j, m.energy_regenerated_j
+    );
+    let _ = writeln!(
+        t,
+        "{:<34} {} s",
+        "tyre lift-off FL FR RL RR",
+        lift.join(" ")
+    );
     t
 }

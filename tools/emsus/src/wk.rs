@@ -48,9 +48,10 @@ fn sections() -> [Analog; 4] {
             a: [1.0, 1.0 / (q4 * w4), 1.0 / (w4 * w4)],
             prewarp_hz: 12.5,
         },
+        // Upward step: gain (f5 / f6)^2 = 1/2 below f5 rising to 1 above f6 (ISO 2631-1 A.2.4).
         Analog {
-            b: [1.0, 1.0 / (q5 * w5), 1.0 / (w5 * w5)],
-            a: [1.0, 1.0 / (q6 * w6), 1.0 / (w6 * w6)],
+            b: [w5 * w5, w5 / q5, 1.0],
+            a: [w6 * w6, w6 / q6, 1.0],
             prewarp_hz: 2.37,
         },
     ]
@@ -89,7 +90,10 @@ impl Biquad {
                 (2.0 * b0 - 2.0 * b2 * k2) / d0,
                 (b2 * k2 - b1 * k + b0) / d0,
             ],
-            a: [(2.0 * a0 - 2.0 * a2 * k2) / d0, (a2 * k2 - a1 * k + a0) / d0],
+            a: [
+                (2.0 * a0 - 2.0 * a2 * k2) / d0,
+                (a2 * k2 - a1 * k + a0) / d0,
+            ],
             z: [0.0; 2],
         }
     }
@@ -130,7 +134,14 @@ mod tests {
     /// ISO 2631-1 Table 3 (W_k, as factor).
     #[test]
     fn analogue_weighting_matches_the_iso_table() {
-        for (f, want) in [(0.5, 0.418), (1.0, 0.482), (2.0, 0.531), (4.0, 0.967), (8.0, 1.036), (16.0, 0.768)] {
+        for (f, want) in [
+            (0.5, 0.418),
+            (1.0, 0.482),
+            (2.0, 0.531),
+            (4.0, 0.967),
+            (8.0, 1.036),
+            (16.0, 0.768),
+        ] {
             let g = wk_gain(f);
             assert!(((g - want) / want).abs() < 0.02, "{f} Hz: {g} vs {want}");
         }
@@ -150,7 +161,10 @@ mod tests {
                 }
             }
             let gain = (2.0 * sum2 / (n / 2) as f64).sqrt();
-            assert!(((gain - wk_gain(f)) / wk_gain(f)).abs() < 0.01, "{f} Hz: {gain}");
+            assert!(
+                ((gain - wk_gain(f)) / wk_gain(f)).abs() < 0.01,
+                "{f} Hz: {gain}"
+            );
         }
     }
 }
