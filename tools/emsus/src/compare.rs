@@ -83,6 +83,8 @@ pub struct Comparison {
     pub controller: String,
     /// Seeds run.
     pub seeds: Vec<u64>,
+    /// False when the road does not depend on the seed, so every seed gives the same run.
+    pub seed_matters: bool,
     /// Rows.
     pub rows: Vec<CompareRow>,
 }
@@ -136,6 +138,7 @@ impl Comparison {
             scenario: scenario.to_string(),
             controller: controller.to_string(),
             seeds,
+            seed_matters: road == RoadKind::Iso8608,
             rows,
         }
     }
@@ -156,6 +159,12 @@ impl Comparison {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        if !self.seed_matters && seeds > 1 {
+            let _ = writeln!(
+                t,
+                "(this road does not depend on the seed: every seed gives the same run)"
+            );
+        }
         let _ = writeln!(
             t,
             "{:<34} {:>11} {:>11} {:>9} {:>8} {:>17} {:>8}",
