@@ -4,7 +4,7 @@ mod support;
 
 use std::path::{Path, PathBuf};
 
-use support::{DEADLINE, emsus, read_csv, root};
+use support::{DEADLINE, emsus, read_csv, root, toml_files};
 
 fn out_arg(dir: &Path) -> &str {
     dir.to_str().expect("utf-8 path")
@@ -175,16 +175,10 @@ fn active_control_reduces_body_acceleration_against_passive() {
 
 #[test]
 fn every_shipped_scenario_validates() {
-    let mut files: Vec<PathBuf> = Vec::new();
-    for dir in ["scenarios", "scenarios/examples"] {
-        for entry in std::fs::read_dir(root().join(dir)).expect("scenarios") {
-            let path = entry.expect("entry").path();
-            if path.extension().is_some_and(|e| e == "toml") {
-                files.push(path);
-            }
-        }
-    }
-    files.sort();
+    let files: Vec<PathBuf> = ["scenarios", "scenarios/examples"]
+        .into_iter()
+        .flat_map(toml_files)
+        .collect();
     assert!(files.len() >= 5, "{files:?}");
     for f in files {
         let run = emsus(&["validate", f.to_str().expect("utf-8")], DEADLINE);
@@ -228,13 +222,7 @@ fn measured_profile_example_runs() {
 /// `# expect: FRAGMENT`, optionally `# line: N` and `# key: KEY`.
 #[test]
 fn bad_scenarios_are_rejected_with_file_line_and_key() {
-    let dir = root().join("tests/bad-scenarios");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .expect("bad-scenarios")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
+    let files = toml_files("tests/bad-scenarios");
     assert!(files.len() >= 25, "only {} bad scenarios", files.len());
     let tmp = tempfile::tempdir().expect("temp dir");
     for file in files {

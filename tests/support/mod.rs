@@ -65,6 +65,17 @@ pub fn emsus(args: &[&str], deadline: Duration) -> Run {
     }
 }
 
+/// The `.toml` files of a folder under the workspace root, sorted.
+pub fn toml_files(dir: &str) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root().join(dir))
+        .unwrap_or_else(|e| panic!("read {dir}: {e}"))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
 /// The usual deadline of one command.
 pub const DEADLINE: Duration = Duration::from_secs(120);
 
