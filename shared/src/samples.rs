@@ -12,3 +12,214 @@ pub struct RoadWindow {
     /// At t_k + dt.
     pub end_m: [f64; 4],
 }
+
+// The fixed layouts on shared memory. iceoryx2 checks each payload's type name, size and alignment
+// when a port opens a service, so every change of a layout bumps the version in its type name.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::bus::{RunId, Stamped};
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(
+        impl Stamped for $t {
+            fn run_id(&self) -> RunId {
+                self.run_id
+            }
+            fn step(&self) -> u64 {
+                self.step
+            }
+        }
+    )*};
+}
+
+/// `RoadSample{k}`: road heights under the wheels (FL FR RL RR) over step k.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.RoadSample.v1")]
+pub struct RoadSample {
+    /// Run id.
+    pub run_id: RunId,
+    /// Step k.
+    pub step: u64,
+    /// Heights at t_k (m).
+    pub start_m: [f64; 4],
+    /// Heights at t_k + dt/2 (m).
+    pub mid_m: [f64; 4],
+    /// Heights at t_k + dt (m).
+    pub end_m: [f64; 4],
+}
+
+impl RoadSample {
+    /// The heights as the plant uses them.
+    pub fn window(&self) -> RoadWindow {
+        RoadWindow {
+            start_m: self.start_m,
+            mid_m: self.mid_m,
+            end_m: self.end_m,
+        }
+    }
+}
+
+/// One corner of [`PlantState`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.PlantCorner.v1")]
+pub struct PlantCorner {
+    /// Suspension deflection, body corner minus wheel (m).
+    pub deflection_m: f64,
+    /// Deflection rate (m/s).
+    pub deflection_m_per_s: f64,
+    /// Body vertical acceleration at the corner (m/s^2).
+    pub body_acc_m_per_s2: f64,
+    /// Body vertical velocity at the corner (m/s).
+    pub body_m_per_s: f64,
+    /// Dynamic tyre load (N).
+    pub tyre_load_n: f64,
+    /// 1 while the tyre touches the road, else 0.
+    pub in_contact: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
+}
+
+/// `PlantState{k}`: the plant's outputs at t_k (with the force of step k - 1 held).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.PlantState.v1")]
+pub struct PlantState {
+    /// Run id.
+    pub run_id: RunId,
+    /// Step k.
+    pub step: u64,
+    /// Heave acceleration (m/s^2).
+    pub heave_acc_m_per_s2: f64,
+    /// Pitch acceleration (rad/s^2).
+    pub pitch_acc_rad_per_s2: f64,
+    /// Roll acceleration (rad/s^2).
+    pub roll_acc_rad_per_s2: f64,
+    /// Per corner, FL FR RL RR.
+    pub corners: [PlantCorner; 4],
+    /// Road height under each wheel at t_k (m).
+    pub road_m: [f64; 4],
+}
+
+/// `CurrentCommand{k, corner}`: one controller's current command for step k.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.CurrentCommand.v1")]
+pub struct CurrentCommand {
+    /// Run id.
+    pub run_id: RunId,
+    /// Step k.
+    pub step: u64,
+    /// Corner index (FL 0, FR 1, RL 2, RR 3).
+    pub corner: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
+    /// Commanded current (A).
+    pub current_a: f64,
+}
+
+/// One corner of [`ActuatorOutput`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.ActuatorCorner.v1")]
+pub struct ActuatorCorner {
+    /// The command it acted on (A).
+    pub command_a: f64,
+    /// Force held over the step, on the body (N).
+    pub force_n: f64,
+    /// Mean actual current (A).
+    pub current_a: f64,
+    /// Coil voltage (V).
+    pub voltage_v: f64,
+    /// Electrical power drawn (W).
+    pub power_w: f64,
+    /// 1 when the command was at the current limit.
+    pub saturated: u32,
+    /// Health code: 0 healthy (faults issue adds the others).
+    pub health: u32,
+}
+
+/// `ActuatorOutput{k}`: what the four actuators do over step k.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.ActuatorOutput.v1")]
+pub struct ActuatorOutput {
+    /// Run id.
+    pub run_id: RunId,
+    /// Step k.
+    pub step: u64,
+    /// Per corner, FL FR RL RR.
+    pub corners: [ActuatorCorner; 4],
+}
+
+/// What a role reports to the supervisor.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.RoleStatus.v1")]
+pub struct RoleStatus {
+    /// Run id.
+    pub run_id: RunId,
+    /// Last step handled.
+    pub step: u64,
+    /// [`crate::Role::code`] of the sender.
+    pub role: u32,
+    /// A [`RoleState`] as u32.
+    pub state: u32,
+    /// Samples rejected for a wrong run id or step.
+    pub rejected: u64,
+    /// Steps that missed their real-time deadline (plant, `--realtime`).
+    pub deadline_misses: u64,
+    /// 99th percentile of the step latency (ns, plant, `--realtime`).
+    pub latency_p99_ns: u64,
+    /// Largest step latency (ns, plant, `--realtime`).
+    pub latency_max_ns: u64,
+}
+
+/// States in [`RoleStatus::state`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum RoleState {
+    /// Ports open, waiting for the start.
+    Ready = 1,
+    /// Finished every step.
+    Done = 2,
+}
+
+/// Supervisor commands.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.Control.v1")]
+pub struct Control {
+    /// Run id.
+    pub run_id: RunId,
+    /// Unused, 0.
+    pub step: u64,
+    /// A [`ControlCommand`] as u32.
+    pub command: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
+    /// Wall-clock start of step 0 for `--realtime`, as nanoseconds after the Unix epoch; 0 for
+    /// as fast as possible.
+    pub realtime_start_ns: u64,
+}
+
+/// Commands in [`Control::command`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ControlCommand {
+    /// Every role is ready: start stepping.
+    Start = 1,
+    /// Every sample of the run has been consumed: exit.
+    Finish = 2,
+}
+
+stamped!(
+    RoadSample,
+    PlantState,
+    CurrentCommand,
+    ActuatorOutput,
+    RoleStatus,
+    Control
+);

@@ -15,7 +15,55 @@
 //!
 //! Pure model: no bus, no clock.
 
+pub mod role;
+
+use emsus_bus::bus::RunId;
+use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
 use emsus_bus::scenario::ActuatorParams;
+
+/// Stroke and stroke velocity of each corner (m, m/s): the suspension deflection and its rate.
+pub fn stroke(state: &PlantState) -> ([f64; 4], [f64; 4]) {
+    (
+        state.corners.map(|c| c.deflection_m),
+        state.corners.map(|c| c.deflection_m_per_s),
+    )
+}
+
+/// The `ActuatorOutput{k}` sample of a step.
+pub fn to_sample(
+    run_id: RunId,
+    step: u64,
+    command_a: &[f64; 4],
+    out: &[CornerOutput; 4],
+) -> ActuatorOutput {
+    ActuatorOutput {
+        run_id,
+        step,
+        corners: std::array::from_fn(|i| ActuatorCorner {
+            command_a: command_a[i],
+            force_n: out[i].force_n,
+            current_a: out[i].current_a,
+            voltage_v: out[i].voltage_v,
+            power_w: out[i].power_w,
+            saturated: u32::from(out[i].saturated),
+            health: 0,
+        }),
+    }
+}
+
+/// Commands and outputs back from a sample.
+pub fn from_sample(s: &ActuatorOutput) -> ([f64; 4], [CornerOutput; 4]) {
+    (
+        s.corners.map(|c| c.command_a),
+        s.corners.map(|c| CornerOutput {
+            force_n: c.force_n,
+            current_a: c.current_a,
+            voltage_v: c.voltage_v,
+            power_w: c.power_w,
+            saturated: c.saturated != 0,
+        }),
+    )
+}
 
 /// What one corner's actuator did over a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -108,22 +156,24 @@ impl Actuator {
         } else {
             0.0
         };
-        std::array::from_fn(|i| {
-            let limit = self.max_current_a;
+        let limit = self.max_current_a;
+        let mut out = [CornerOutput::default(); 4];
+        for (i, o) in out.iter_mut().enumerate() {
             let command = command_a[i].clamp(-limit, limit);
             let start = self.current_a[i];
             self.current_a[i] = command + (start - command) * decay;
             let current_a = command + (start - command) * mean_factor;
             let force_n = self.force_n(current_a, stroke_m[i]);
             let v = stroke_m_per_s[i];
-            CornerOutput {
+            *o = CornerOutput {
                 force_n,
                 current_a,
                 voltage_v: self.coil_resistance_ohm * current_a + self.force_constant_n_per_a * v,
                 power_w: self.coil_resistance_ohm * current_a * current_a + force_n * v,
                 saturated: command_a[i].abs() >= limit,
-            }
-        })
+            };
+        }
+        out
     }
 }
 

@@ -18,7 +18,9 @@
 //! Pure models: no bus, no clock. Time enters as `dt_s`.
 
 pub mod fuzzy;
+pub mod role;
 
+use emsus_bus::samples::PlantCorner;
 use emsus_bus::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};
 
 use fuzzy::{
@@ -36,6 +38,16 @@ pub struct CornerMeasurement {
     pub deflection_m: f64,
     /// Suspension deflection rate (m/s).
     pub deflection_m_per_s: f64,
+}
+
+/// What the sensors at a corner read, from that corner of a `PlantState` sample.
+pub fn measurement(c: &PlantCorner) -> CornerMeasurement {
+    CornerMeasurement {
+        body_acc_m_per_s2: c.body_acc_m_per_s2,
+        body_m_per_s: c.body_m_per_s,
+        deflection_m: c.deflection_m,
+        deflection_m_per_s: c.deflection_m_per_s,
+    }
 }
 
 /// PID gains (A per m/s^2, A per m/s, A per m/s^3).

@@ -9,10 +9,13 @@
 //!
 //! This crate must not do I/O, read a clock or know about the bus: it is a pure model.
 
+use emsus_bus::bus::RunId;
+use emsus_bus::samples::{PlantCorner, PlantState};
 use emsus_bus::scenario::VehicleParams;
 use emsus_bus::{Corner, RoadWindow};
 
 mod modal;
+pub mod role;
 pub use modal::{Mode, ModeShape, natural_modes};
 
 /// Body (sprung mass) state, deviations from static equilibrium.
@@ -143,6 +146,46 @@ pub struct PlantOutputs {
     pub roll_acc_rad_per_s2: f64,
     /// Per-corner outputs, FL FR RL RR.
     pub corners: [CornerOutputs; 4],
+}
+
+impl PlantOutputs {
+    /// The `PlantState{k}` sample of these outputs, with the road under the wheels at t_k.
+    pub fn to_sample(&self, run_id: RunId, step: u64, road_m: &[f64; 4]) -> PlantState {
+        PlantState {
+            run_id,
+            step,
+            heave_acc_m_per_s2: self.heave_acc_m_per_s2,
+            pitch_acc_rad_per_s2: self.pitch_acc_rad_per_s2,
+            roll_acc_rad_per_s2: self.roll_acc_rad_per_s2,
+            corners: self.corners.map(|c| PlantCorner {
+                deflection_m: c.deflection_m,
+                deflection_m_per_s: c.deflection_m_per_s,
+                body_acc_m_per_s2: c.body_acc_m_per_s2,
+                body_m_per_s: c.body_m_per_s,
+                tyre_load_n: c.tyre_load_n,
+                in_contact: u32::from(c.in_contact),
+                reserved: 0,
+            }),
+            road_m: *road_m,
+        }
+    }
+
+    /// The outputs carried by a `PlantState` sample.
+    pub fn from_sample(s: &PlantState) -> Self {
+        Self {
+            heave_acc_m_per_s2: s.heave_acc_m_per_s2,
+            pitch_acc_rad_per_s2: s.pitch_acc_rad_per_s2,
+            roll_acc_rad_per_s2: s.roll_acc_rad_per_s2,
+            corners: s.corners.map(|c| CornerOutputs {
+                deflection_m: c.deflection_m,
+                deflection_m_per_s: c.deflection_m_per_s,
+                body_acc_m_per_s2: c.body_acc_m_per_s2,
+                body_m_per_s: c.body_m_per_s,
+                tyre_load_n: c.tyre_load_n,
+                in_contact: c.in_contact != 0,
+            }),
+        }
+    }
 }
 
 /// The car's parameters in the form the equations use.

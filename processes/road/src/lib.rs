@@ -14,6 +14,7 @@ use emsus_bus::{Corner, RoadWindow};
 mod iso;
 mod profile;
 mod rng;
+pub mod role;
 
 pub use iso::{IsoRoad, iso_band_variance_m2};
 pub use profile::{Profile, ProfileError};

@@ -4,14 +4,16 @@
 //! written), 2 bad input (scenario, profile, points file or command line), with a message naming
 //! the file, the line and the key.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
+use emsus_bus::bus::WaitStrategy;
 use emsus_bus::scenario::ControllerKind;
-use emsus_bus::{LoadedScenario, parse_scenario};
+use emsus_bus::{LoadedScenario, Role, parse_scenario};
 use emsus_controller::fuzzy::{self, RuleTable};
 use emsus_road::Road;
 use serde::Serialize;
@@ -20,7 +22,8 @@ use crate::compare::Comparison;
 use crate::input::{self, InputError};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::output::{self, CsvWriter, Summary};
-use crate::runner::Simulation;
+use crate::runner::{Simulation, StepRow};
+use crate::supervisor;
 
 /// The shipped C-grade road scenario, the default workload of `emsus bench`.
 const C_GRADE_ROAD: &str = include_str!("../../../scenarios/c-grade-road.toml");
@@ -61,9 +64,9 @@ pub enum Command {
         #[arg(long, default_value_t = 0.5)]
         step: f64,
     },
-    /// Measure stepping speed.
+    /// Measure stepping speed: in-process, and multi-process for each wait strategy.
     Bench {
-        /// Measure the in-process loop (the only runner of this version).
+        /// Measure only the in-process loop.
         #[arg(long)]
         in_process: bool,
         /// Print JSON instead of text.
@@ -81,6 +84,11 @@ pub enum Command {
         /// The scenario file.
         scenario: Option<PathBuf>,
     },
+    /// Remove the shared-memory resources of dead runs (through iceoryx2's dead-node clean-up).
+    Clean,
+    /// Run one role of a run (started by the supervisor, or by hand with `--external`).
+    #[command(hide = true)]
+    Role(crate::role::RoleArgs),
 }
 
 /// Arguments of `emsus run`.
@@ -88,9 +96,26 @@ pub enum Command {
 pub struct RunArgs {
     /// The scenario file.
     pub scenario: PathBuf,
-    /// Run every part in this process, in one thread (the only runner of this version).
+    /// Run every part in this process, in one thread, instead of one process per role.
     #[arg(long)]
     pub in_process: bool,
+    /// How roles wait for samples: block, spin, yield or hybrid (yield, then block).
+    #[arg(long, default_value = "hybrid", value_parser = parse_wait)]
+    pub wait: WaitStrategy,
+    /// Pace the steps to the wall clock and count missed deadlines.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Do not spawn this role; print its command line and wait for it (repeatable):
+    /// road, plant, actuator or controller:FL (FR, RL, RR).
+    #[arg(long, value_parser = parse_role)]
+    pub external: Vec<Role>,
+    /// Do not pin roles to CPUs (by default they are pinned when there are fewer CPUs than the six
+    /// roles on the critical path).
+    #[arg(long)]
+    pub no_pin: bool,
+    /// Longest wait for every role to be ready (s); default 10, or 300 with --external.
+    #[arg(long)]
+    pub ready_timeout_s: Option<f64>,
     /// Use this controller instead of the scenario's: fuzzy-pid, pid, skyhook or passive.
     #[arg(long, value_parser = parse_controller)]
     pub controller: Option<ControllerKind>,
@@ -151,7 +176,24 @@ impl SurfaceTable {
     }
 }
 
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
+/// `--wait` values.
+pub fn parse_wait(s: &str) -> Result<WaitStrategy, String> {
+    WaitStrategy::from_name(s)
+        .filter(|w| WaitStrategy::ALL.contains(w))
+        .ok_or_else(|| {
+            format!("unknown wait strategy `{s}`; expected block, spin, yield or hybrid")
+        })
+}
+
+fn parse_role(s: &str) -> Result<Role, String> {
+    match s.parse::<Role>()? {
+        Role::Logger => Err("the logger is not a stepping role".to_string()),
+        r => Ok(r),
+    }
+}
+
+/// `--controller` values.
+pub fn parse_controller(s: &str) -> Result<ControllerKind, String> {
     ControllerKind::ALL
         .into_iter()
         .find(|k| k.name() == s)
@@ -176,15 +218,21 @@ pub fn run(args: Args) -> ExitCode {
             step,
         } => cmd_fuzzy_surface(table, points.as_deref(), step),
         Command::Bench {
-            in_process: _,
+            in_process,
             json,
             scenario,
             repeats,
-        } => cmd_bench(json, scenario.as_deref(), repeats),
+        } => cmd_bench(json, scenario.as_deref(), repeats, in_process),
         Command::Modes { scenario } => cmd_modes(scenario.as_deref()),
+        Command::Clean => cmd_clean(),
+        Command::Role(a) => crate::role::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<Interrupted>() => {
+            eprintln!("interrupted: outputs are complete up to the last step");
+            ExitCode::from(130)
+        }
         Err(e) => match e.downcast_ref::<InputError>() {
             Some(input) => {
                 eprintln!("{input}");
@@ -197,6 +245,11 @@ pub fn run(args: Args) -> ExitCode {
         },
     }
 }
+
+/// A run stopped by Ctrl-C or SIGTERM (exit code 130) after writing its outputs.
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted")]
+pub struct Interrupted;
 
 /// Logs go to stderr (warnings, or `RUST_LOG`) and, for a run, to `emsus.log` in its directory.
 fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
@@ -229,42 +282,11 @@ fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// One run's result.
-struct RunResult {
-    metrics: Metrics,
-    steps: u64,
-    wall_s: f64,
-}
-
-/// Steps a loaded scenario in process with `kind` controllers; rows also go to `csv` if given.
-fn simulate(
-    loaded: &LoadedScenario,
-    road: &Road,
-    kind: ControllerKind,
-    mut csv: Option<&mut CsvWriter>,
-) -> anyhow::Result<RunResult> {
-    let s = &loaded.scenario;
-    let mut acc = MetricsAccumulator::new(s.dt_s);
-    let mut write_error = None;
-    let start = Instant::now();
-    let steps = Simulation::new(s, road, kind).run(|row| {
-        acc.add(row);
-        if let Some(w) = csv.as_deref_mut()
-            && write_error.is_none()
-            && let Err(e) = w.write(row)
-        {
-            write_error = Some(e);
-        }
-    });
-    let wall_s = start.elapsed().as_secs_f64();
-    if let Some(e) = write_error {
-        return Err(e);
-    }
-    Ok(RunResult {
-        metrics: acc.finish(),
-        steps,
-        wall_s,
-    })
+/// The metrics of an in-process run of a loaded scenario with `kind` controllers.
+fn simulate_metrics(loaded: &LoadedScenario, road: &Road, kind: ControllerKind) -> Metrics {
+    let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
+    Simulation::new(&loaded.scenario, road, kind).run(|row| acc.add(row));
+    acc.finish()
 }
 
 fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
@@ -278,7 +300,6 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     let span =
         tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = kind.name());
     let _guard = span.enter();
-    tracing::info!(dir = %dir.display(), "in-process run");
     if !s.faults.is_empty() {
         tracing::warn!(
             count = s.faults.len(),
@@ -290,38 +311,121 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    let r = simulate(&loaded, &road, kind, csv.as_mut())?;
+    let mut acc = MetricsAccumulator::new(s.dt_s);
+    let mut write_error = None;
+    let mut on_row = |row: &StepRow| {
+        acc.add(row);
+        if let Some(w) = csv.as_mut()
+            && write_error.is_none()
+            && let Err(e) = w.write(row)
+        {
+            write_error = Some(e);
+        }
+    };
+    let (steps, wall_s, bus) = if a.in_process {
+        tracing::info!(dir = %dir.display(), "in-process run");
+        let start = Instant::now();
+        let steps = Simulation::new(s, &road, kind).run(&mut on_row);
+        (steps, start.elapsed().as_secs_f64(), None)
+    } else {
+        tracing::info!(dir = %dir.display(), wait = a.wait.name(), "multi-process run");
+        let interrupt = supervisor::interrupt_flag()?;
+        let ready_s = a
+            .ready_timeout_s
+            .unwrap_or(if a.external.is_empty() { 10.0 } else { 300.0 });
+        let opts = supervisor::Options {
+            wait: a.wait,
+            realtime: a.realtime,
+            external: a.external.clone(),
+            ready_timeout: Duration::from_secs_f64(ready_s.max(0.1)),
+            sample_timeout: Duration::from_secs(10),
+            progress: true,
+            controller: kind,
+            pin: !a.no_pin,
+        };
+        let report = supervisor::run(s, &dir, &opts, &interrupt, &mut on_row)?;
+        (
+            report.rows.saturating_sub(1),
+            report.stepping_s,
+            Some(report),
+        )
+    };
+    if let Some(e) = write_error {
+        return Err(e);
+    }
     if let Some(w) = csv {
         w.finish()?;
     }
+    let interrupted = bus.as_ref().is_some_and(|b| b.interrupted);
     let summary = Summary {
         scenario: s.name.clone(),
         scenario_file: a.scenario.display().to_string(),
         seed: s.seed,
         controller: kind.name().to_string(),
         emsus_version: env!("CARGO_PKG_VERSION"),
-        mode: "in-process",
-        steps: r.steps,
+        mode: if a.in_process {
+            "in-process"
+        } else {
+            "multi-process"
+        },
+        steps,
         dt_s: s.dt_s,
         duration_s: s.duration_s,
-        wall_s: r.wall_s,
-        steps_per_s: r.steps as f64 / r.wall_s.max(1e-9),
+        wall_s,
+        steps_per_s: steps as f64 / wall_s.max(1e-9),
+        interrupted,
         faults_not_applied: s.faults.len(),
-        metrics: r.metrics,
+        metrics: acc.finish(),
+        bus,
     };
     output::write_json(&dir.join("summary.json"), &summary)?;
     println!(
-        "{} ({}, seed {}, {} steps of {} s, in-process, {:.0} steps/s)",
+        "{} ({}, seed {}, {} steps of {} s, {}, {:.0} steps/s{})",
         s.name,
         kind.name(),
         s.seed,
         summary.steps,
         s.dt_s,
-        summary.steps_per_s
+        summary.mode,
+        summary.steps_per_s,
+        if interrupted { ", interrupted" } else { "" }
     );
+    if let Some(rt) = summary.bus.as_ref().and_then(|b| b.realtime.as_ref()) {
+        println!(
+            "real time: {} missed deadlines, step latency p99 {:.1} us, max {:.1} us",
+            rt.deadline_misses,
+            rt.latency_p99_s * 1e6,
+            rt.latency_max_s * 1e6
+        );
+    }
     print!("{}", output::metrics_table(&summary.metrics));
     println!("wrote {}", dir.display());
-    tracing::info!(steps = summary.steps, wall_s = summary.wall_s, "done");
+    tracing::info!(
+        steps = summary.steps,
+        wall_s = summary.wall_s,
+        interrupted,
+        "done"
+    );
+    if interrupted {
+        return Err(Interrupted.into());
+    }
+    Ok(())
+}
+
+fn cmd_clean() -> anyhow::Result<()> {
+    let cleaned = crate::clean::clean_dead_runs();
+    let mut dead = 0;
+    for (prefix, c) in &cleaned {
+        dead += c.dead_nodes;
+        let left = crate::clean::resources_of(prefix);
+        println!(
+            "{prefix}: {} dead node(s) cleaned, {} alive, {} file(s) left",
+            c.dead_nodes,
+            c.alive_nodes,
+            left.len()
+        );
+    }
+    println!("{} run(s) seen, {dead} dead node(s) cleaned", cleaned.len());
     Ok(())
 }
 
@@ -357,9 +461,9 @@ fn cmd_compare(a: &CompareArgs) -> anyhow::Result<()> {
         let mut loaded = base.clone();
         loaded.scenario.seed = seed;
         let road = input::road(&loaded)?;
-        let passive = simulate(&loaded, &road, ControllerKind::Passive, None)?;
-        let active = simulate(&loaded, &road, kind, None)?;
-        pairs.push((passive.metrics, active.metrics));
+        let passive = simulate_metrics(&loaded, &road, ControllerKind::Passive);
+        let active = simulate_metrics(&loaded, &road, kind);
+        pairs.push((passive, active));
     }
     let cmp = Comparison::new(
         &base.scenario.name,
@@ -449,9 +553,30 @@ struct Bench {
     in_process_steps_per_s: f64,
     in_process_steps_per_s_median: f64,
     setup_s: f64,
+    /// Multi-process, default wait strategy, no logger.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    multi_process_steps_per_s: Option<f64>,
+    /// Multi-process steps/s per wait strategy (spin is measured over fewer steps: it starves).
+    multi_process_by_wait: BTreeMap<&'static str, MultiBench>,
+    /// Time per hop on the critical path (plant -> controller -> actuator -> plant), derived:
+    /// (multi-process step time - in-process step time) / 3, default wait strategy (us).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hop_latency_us: Option<f64>,
 }
 
-fn cmd_bench(json: bool, scenario: Option<&Path>, repeats: u32) -> anyhow::Result<()> {
+#[derive(Serialize)]
+struct MultiBench {
+    steps: u64,
+    steps_per_s: f64,
+    startup_s: f64,
+}
+
+fn cmd_bench(
+    json: bool,
+    scenario: Option<&Path>,
+    repeats: u32,
+    in_process_only: bool,
+) -> anyhow::Result<()> {
     let loaded = match scenario {
         Some(path) => input::load(path, &[], None)?,
         None => parse_scenario(Path::new("scenarios/c-grade-road.toml"), C_GRADE_ROAD, &[])
@@ -473,28 +598,85 @@ fn cmd_bench(json: bool, scenario: Option<&Path>, repeats: u32) -> anyhow::Resul
         rates.push(steps as f64 / wall.max(1e-9));
     }
     rates.sort_by(f64::total_cmp);
+    let in_process = rates[rates.len() / 2];
+    let mut by_wait = BTreeMap::new();
+    if !in_process_only {
+        let interrupt = supervisor::interrupt_flag()?;
+        for wait in WaitStrategy::ALL {
+            let mut sc = s.clone();
+            if wait == WaitStrategy::Spin {
+                // Seven spinning processes on two cores crawl; a short run tells enough.
+                sc.duration_s = sc.duration_s.min(0.2);
+            }
+            let dir = std::env::temp_dir().join(format!(
+                "emsus-bench-{}-{}",
+                std::process::id(),
+                wait.name()
+            ));
+            std::fs::create_dir_all(&dir)?;
+            let opts = supervisor::Options {
+                wait,
+                realtime: false,
+                external: Vec::new(),
+                ready_timeout: Duration::from_secs(10),
+                sample_timeout: Duration::from_secs(30),
+                progress: false,
+                controller: kind,
+                pin: true,
+            };
+            let mut acc = MetricsAccumulator::new(sc.dt_s);
+            let r = supervisor::run(&sc, &dir, &opts, &interrupt, |row| acc.add(row));
+            let _ = std::fs::remove_dir_all(&dir);
+            let r = r?;
+            let n = r.rows.saturating_sub(1);
+            by_wait.insert(
+                wait.name(),
+                MultiBench {
+                    steps: n,
+                    steps_per_s: n as f64 / r.stepping_s.max(1e-9),
+                    startup_s: r.startup_s,
+                },
+            );
+        }
+    }
+    let default_wait = WaitStrategy::Hybrid.name();
+    let multi = by_wait.get(default_wait).map(|m| m.steps_per_s);
     let b = Bench {
         scenario: s.name.clone(),
         controller: kind.name().to_string(),
         steps,
         repeats: repeats.max(1),
         in_process_steps_per_s: rates[rates.len() - 1],
-        in_process_steps_per_s_median: rates[rates.len() / 2],
+        in_process_steps_per_s_median: in_process,
         setup_s,
+        multi_process_steps_per_s: multi,
+        hop_latency_us: multi.map(|m| (1.0 / m - 1.0 / in_process) / 3.0 * 1e6),
+        multi_process_by_wait: by_wait,
     };
     if json {
         println!("{}", serde_json::to_string_pretty(&b)?);
     } else {
         println!(
-            "{} ({}), {} steps x {}: in-process {:.0} steps/s best, {:.0} median; road set-up {:.3} s",
+            "{} ({}), {} steps: in-process {:.0} steps/s best of {}, {:.0} median; road set-up {:.3} s",
             b.scenario,
             b.controller,
             b.steps,
-            b.repeats,
             b.in_process_steps_per_s,
+            b.repeats,
             b.in_process_steps_per_s_median,
             b.setup_s
         );
+        for (wait, m) in &b.multi_process_by_wait {
+            println!(
+                "multi-process, wait {wait:<6}: {:>9.0} steps/s over {} steps, start-up {:.0} ms",
+                m.steps_per_s,
+                m.steps,
+                m.startup_s * 1e3
+            );
+        }
+        if let Some(h) = b.hop_latency_us {
+            println!("per hop (derived, {default_wait}): {h:.2} us");
+        }
     }
     Ok(())
 }

@@ -172,10 +172,15 @@ pub struct Summary {
     pub wall_s: f64,
     /// Steps per wall second.
     pub steps_per_s: f64,
+    /// Stopped by Ctrl-C or SIGTERM: the outputs hold the steps up to then.
+    pub interrupted: bool,
     /// Scheduled faults that this version parses but does not apply yet.
     pub faults_not_applied: usize,
     /// The metrics.
     pub metrics: Metrics,
+    /// The bus of a multi-process run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bus: Option<crate::supervisor::BusReport>,
 }
 
 /// Writes `value` as pretty JSON to `path`.

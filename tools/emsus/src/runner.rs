@@ -5,6 +5,7 @@
 
 use emsus_actuator::{Actuator, CornerOutput};
 use emsus_bus::Scenario;
+use emsus_bus::samples::{ActuatorOutput, PlantState};
 use emsus_bus::scenario::ControllerKind;
 use emsus_controller::{Controller, CornerMeasurement};
 use emsus_plant::{Plant, PlantOutputs};
@@ -27,6 +28,28 @@ pub struct StepRow {
     pub road_m: [f64; 4],
     /// False for the last row, which no step follows.
     pub held_over_step: bool,
+}
+
+impl StepRow {
+    /// The row of step k from the two samples that describe it, as both runners build it:
+    /// `PlantState{k}` and `ActuatorOutput{k}` of a run of `steps` steps of `dt_s`.
+    pub fn from_samples(
+        state: &PlantState,
+        output: &ActuatorOutput,
+        steps: u64,
+        dt_s: f64,
+    ) -> Self {
+        let (command_a, actuator) = emsus_actuator::from_sample(output);
+        Self {
+            k: state.step,
+            t_s: state.step as f64 * dt_s,
+            outputs: PlantOutputs::from_sample(state),
+            command_a,
+            actuator,
+            road_m: state.road_m,
+            held_over_step: state.step < steps,
+        }
+    }
 }
 
 /// The parts of a run, built from a validated scenario.
@@ -64,6 +87,8 @@ impl<'a> Simulation<'a> {
         for k in 0..=steps {
             let window = self.road.window(k, dt);
             let outputs = self.plant.outputs(&window.start_m);
+            // The same values the bus carries (its conversions are plain copies; the
+            // multi-process test checks that both runners write byte-identical rows).
             let command_a: [f64; 4] = std::array::from_fn(|i| {
                 let c = &outputs.corners[i];
                 let m = CornerMeasurement {
@@ -88,8 +113,8 @@ impl<'a> Simulation<'a> {
                 held_over_step,
             });
             if held_over_step {
-                let force = actuator.map(|a| a.force_n);
-                self.plant.advance(&window, &force, dt);
+                self.plant
+                    .advance(&window, &actuator.map(|a| a.force_n), dt);
             }
         }
         steps

@@ -1,0 +1,496 @@
+//! The bus: samples on shared memory, one iceoryx2 prefix per run, typed topics, and the wait
+//! strategies by which a role waits for its next sample.
+//!
+//! Every sample layout (`#[repr(C)]`, `ZeroCopySend`, a versioned type name) and every service
+//! name and setting lives here, so no role spells them. The supervisor creates every service
+//! (central-daemon style) and roles only open them. Each data topic is paired with an event
+//! service of the same name: publishers notify it after a send when a subscriber may be blocked.
+
+use std::fmt::Debug;
+use std::marker::PhantomData;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::Corner;
+
+/// Run identifier stamped into every sample.
+pub type RunId = u64;
+
+/// Prefix of every iceoryx2 resource emsus creates; a run appends its run id.
+pub const PREFIX_FAMILY: &str = "emsus_";
+
+/// The iceoryx2 resource prefix of a run: `emsus_<run id in hex>_`.
+pub fn run_prefix(run_id: RunId) -> String {
+    format!("{PREFIX_FAMILY}{run_id:016x}_")
+}
+
+/// Why the bus could not be set up or used.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// The prefix is not a valid iceoryx2 file name.
+    #[error("invalid bus prefix `{prefix}`")]
+    Prefix {
+        /// The prefix.
+        prefix: String,
+    },
+    /// An iceoryx2 call failed.
+    #[error("{what}: {message}")]
+    Iceoryx {
+        /// What was being done, naming the service.
+        what: String,
+        /// iceoryx2's error.
+        message: String,
+    },
+    /// No sample came within the deadline.
+    #[error("no `{topic}` sample for step {step} within {waited_ms} ms")]
+    Timeout {
+        /// The topic waited on.
+        topic: &'static str,
+        /// The step that was expected.
+        step: u64,
+        /// How long was waited.
+        waited_ms: u128,
+    },
+}
+
+/// The error of an iceoryx2 call; `what` is only formatted when the call failed, so the hot
+/// path never allocates.
+fn ice<E: Debug>(what: impl FnOnce() -> String) -> impl FnOnce(E) -> BusError {
+    move |e| BusError::Iceoryx {
+        what: what(),
+        message: format!("{e:?}"),
+    }
+}
+
+/// The iceoryx2 configuration of a run: the default one with the run's prefix.
+pub fn run_config(prefix: &str) -> Result<Config, BusError> {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|_| BusError::Prefix {
+        prefix: prefix.to_string(),
+    })?;
+    Ok(config)
+}
+
+/// An iceoryx2 node for one process of a run. Signal handling is left to emsus (the supervisor
+/// handles Ctrl-C; roles end by the default action of SIGTERM and SIGKILL).
+pub fn node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusError> {
+    let node_name = NodeName::new(name).map_err(ice(|| format!("node name `{name}`")))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(ice(|| format!("create node `{name}`")))
+}
+
+/// How a role waits for its next sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitStrategy {
+    /// Block on the topic's event service (a syscall per hop, lowest CPU).
+    Block,
+    /// Busy-poll (fastest with a core per process; starves others on a small machine).
+    Spin,
+    /// Poll and yield the core between polls.
+    Yield,
+    /// Yield for a while, then block.
+    Hybrid,
+    /// Off the critical path (the road, the supervisor, the logger): drain what is there, then
+    /// wait a fixed interval. No listener, so publishers never pay to wake it.
+    Interval,
+}
+
+impl WaitStrategy {
+    /// Every strategy.
+    pub const ALL: [WaitStrategy; 4] = [
+        WaitStrategy::Block,
+        WaitStrategy::Spin,
+        WaitStrategy::Yield,
+        WaitStrategy::Hybrid,
+    ];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            WaitStrategy::Block => "block",
+            WaitStrategy::Spin => "spin",
+            WaitStrategy::Yield => "yield",
+            WaitStrategy::Hybrid => "hybrid",
+            WaitStrategy::Interval => "interval",
+        }
+    }
+
+    /// The strategy of a name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// Whether a waiter may sleep on the event service, so that publishers must notify.
+    pub fn may_block(self) -> bool {
+        matches!(self, WaitStrategy::Block | WaitStrategy::Hybrid)
+    }
+}
+
+/// How long the hybrid strategy yields before it blocks.
+const HYBRID_YIELD: Duration = Duration::from_micros(200);
+
+/// The poll interval of [`WaitStrategy::Interval`]: at 50 000 steps/s, 50 steps, far inside the
+/// road's window and the collectors' buffers.
+pub const POLL_INTERVAL: Duration = Duration::from_millis(1);
+
+/// A sample that carries its run and step.
+pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
+    /// Run id.
+    fn run_id(&self) -> RunId;
+    /// Step index.
+    fn step(&self) -> u64;
+}
+
+/// A typed topic: name and settings of a publish-subscribe service and its event service.
+#[derive(Debug, Clone)]
+pub struct Topic<T> {
+    name: String,
+    label: &'static str,
+    max_buffer: usize,
+    max_publishers: usize,
+    max_subscribers: usize,
+    _payload: PhantomData<T>,
+}
+
+impl<T: Stamped> Topic<T> {
+    fn new(
+        name: String,
+        label: &'static str,
+        max_buffer: usize,
+        publishers: usize,
+        subscribers: usize,
+    ) -> Self {
+        Self {
+            name,
+            label,
+            max_buffer,
+            max_publishers: publishers,
+            max_subscribers: subscribers,
+            _payload: PhantomData,
+        }
+    }
+
+    /// The service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn service_name(&self) -> Result<ServiceName, BusError> {
+        ServiceName::new(&self.name).map_err(ice(|| format!("service name `{}`", self.name)))
+    }
+
+    /// Creates the service and its event service (the supervisor does this once per run).
+    pub fn create(&self, node: &Node<ipc::Service>) -> Result<CreatedTopic<T>, BusError> {
+        let name = self.service_name()?;
+        let pubsub = node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(self.max_buffer)
+            .history_size(0)
+            .max_publishers(self.max_publishers)
+            .max_subscribers(self.max_subscribers)
+            .max_nodes(self.max_publishers + self.max_subscribers + 1)
+            .create()
+            .map_err(ice(|| format!("create service `{}`", self.name)))?;
+        let event = node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(self.max_publishers + 1)
+            .max_listeners(self.max_subscribers + 1)
+            .max_nodes(self.max_publishers + self.max_subscribers + 2)
+            .create()
+            .map_err(ice(|| format!("create event service `{}`", self.name)))?;
+        Ok(CreatedTopic {
+            _pubsub: pubsub,
+            _event: event,
+        })
+    }
+
+    fn open_pubsub(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        BusError,
+    > {
+        node.service_builder(&self.service_name()?)
+            .publish_subscribe::<T>()
+            .open()
+            .map_err(ice(|| format!("open service `{}`", self.name)))
+    }
+
+    fn open_event(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, BusError> {
+        node.service_builder(&self.service_name()?)
+            .event()
+            .open()
+            .map_err(ice(|| format!("open event service `{}`", self.name)))
+    }
+
+    /// A publisher on an existing topic; it notifies after each send when `notify` is set.
+    pub fn publisher(
+        &self,
+        node: &Node<ipc::Service>,
+        notify: bool,
+    ) -> Result<Outbox<T>, BusError> {
+        let publisher = self
+            .open_pubsub(node)?
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .create()
+            .map_err(ice(|| format!("publisher on `{}`", self.name)))?;
+        let notifier = if notify {
+            Some(
+                self.open_event(node)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(ice(|| format!("notifier on `{}`", self.name)))?,
+            )
+        } else {
+            None
+        };
+        Ok(Outbox {
+            publisher,
+            notifier,
+            label: self.label,
+        })
+    }
+
+    /// A subscriber on an existing topic holding up to `buffer` samples.
+    pub fn subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+        buffer: usize,
+        run_id: RunId,
+        wait: WaitStrategy,
+    ) -> Result<Inbox<T>, BusError> {
+        let subscriber = self
+            .open_pubsub(node)?
+            .subscriber_builder()
+            .buffer_size(buffer.min(self.max_buffer))
+            .create()
+            .map_err(ice(|| format!("subscriber on `{}`", self.name)))?;
+        let listener = if wait.may_block() {
+            Some(
+                self.open_event(node)?
+                    .listener_builder()
+                    .create()
+                    .map_err(ice(|| format!("listener on `{}`", self.name)))?,
+            )
+        } else {
+            None
+        };
+        Ok(Inbox {
+            subscriber,
+            listener,
+            wait,
+            run_id,
+            label: self.label,
+            rejected: 0,
+        })
+    }
+}
+
+/// The services of a topic as created by the supervisor; dropping it releases them.
+pub struct CreatedTopic<T: Stamped> {
+    _pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    _event: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+}
+
+/// The sending end of a topic.
+pub struct Outbox<T: Stamped> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Option<iceoryx2::port::notifier::Notifier<ipc::Service>>,
+    label: &'static str,
+}
+
+impl<T: Stamped> Outbox<T> {
+    /// Sends one sample (copied into shared memory) and wakes blocked subscribers.
+    pub fn send(&self, sample: T) -> Result<(), BusError> {
+        self.publisher
+            .send_copy(sample)
+            .map_err(ice(|| format!("send on `{}`", self.label)))?;
+        if let Some(n) = &self.notifier {
+            n.notify()
+                .map_err(ice(|| format!("notify on `{}`", self.label)))?;
+        }
+        Ok(())
+    }
+}
+
+/// The receiving end of a topic.
+pub struct Inbox<T: Stamped> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Option<iceoryx2::port::listener::Listener<ipc::Service>>,
+    wait: WaitStrategy,
+    run_id: RunId,
+    label: &'static str,
+    rejected: u64,
+}
+
+impl<T: Stamped> Inbox<T> {
+    /// Samples rejected so far for a wrong run id or step.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// The next sample if one is there, of any step of this run.
+    pub fn try_next(&mut self) -> Result<Option<T>, BusError> {
+        loop {
+            let got = self
+                .subscriber
+                .receive()
+                .map_err(ice(|| format!("receive on `{}`", self.label)))?;
+            match got {
+                None => return Ok(None),
+                Some(s) if s.run_id() == self.run_id => return Ok(Some(*s)),
+                Some(_) => self.rejected += 1,
+            }
+        }
+    }
+
+    /// Waits up to `timeout` for the next sample of this run, whatever its step; `None` when
+    /// none came.
+    pub fn next_any(&mut self, timeout: Duration) -> Result<Option<T>, BusError> {
+        let start = Instant::now();
+        loop {
+            if let Some(s) = self.try_next()? {
+                return Ok(Some(s));
+            }
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Ok(None);
+            }
+            self.pause(waited, timeout)?;
+        }
+    }
+
+    /// One wait of the strategy between two polls.
+    fn pause(&self, waited: Duration, timeout: Duration) -> Result<(), BusError> {
+        match self.wait {
+            WaitStrategy::Spin => std::hint::spin_loop(),
+            WaitStrategy::Yield => std::thread::yield_now(),
+            WaitStrategy::Hybrid if waited < HYBRID_YIELD => std::thread::yield_now(),
+            WaitStrategy::Block | WaitStrategy::Hybrid => self.block(timeout - waited)?,
+            // A timed pause, not a synchronisation: the samples wait in the buffer meanwhile.
+            WaitStrategy::Interval => std::thread::sleep(POLL_INTERVAL.min(timeout - waited)),
+        }
+        Ok(())
+    }
+
+    /// Waits for the sample of `step`, until `timeout`. Samples of another run or step are
+    /// counted in [`Inbox::rejected`] and dropped, never returned.
+    pub fn next(&mut self, step: u64, timeout: Duration) -> Result<T, BusError> {
+        let start = Instant::now();
+        loop {
+            if let Some(s) = self.try_next()? {
+                if s.step() == step {
+                    return Ok(s);
+                }
+                self.rejected += 1;
+                continue;
+            }
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(BusError::Timeout {
+                    topic: self.label,
+                    step,
+                    waited_ms: waited.as_millis(),
+                });
+            }
+            self.pause(waited, timeout)?;
+        }
+    }
+
+    fn block(&self, remaining: Duration) -> Result<(), BusError> {
+        if let Some(l) = &self.listener {
+            // A notification that arrived since the last poll returns at once, so no wake-up is
+            // lost; a stale one only costs one more poll. The slice bounds the wait so that the
+            // caller's deadline is honoured.
+            l.timed_wait(|_| {}, remaining.min(Duration::from_millis(50)))
+                .map_err(ice(|| format!("wait on `{}`", self.label)))?;
+        }
+        Ok(())
+    }
+}
+
+/// Every topic of a run.
+pub mod topics {
+    use super::*;
+    use crate::samples::*;
+
+    /// How far the road may run ahead of the plant (steps): more than it can fall behind in
+    /// one poll interval at any speed the bus reaches.
+    pub const ROAD_WINDOW: u64 = 1024;
+
+    /// Buffer of the supervisor's and the logger's subscriptions: their slack before they would
+    /// hold the plant back (steps).
+    pub const COLLECTOR_BUFFER: usize = 8192;
+
+    /// Road samples, road -> plant (and collectors).
+    pub fn road() -> Topic<RoadSample> {
+        Topic::new("emsus/road".into(), "road", COLLECTOR_BUFFER, 1, 4)
+    }
+
+    /// Plant state, plant -> controllers, actuator, road, collectors.
+    pub fn plant_state() -> Topic<PlantState> {
+        Topic::new(
+            "emsus/plant-state".into(),
+            "plant-state",
+            COLLECTOR_BUFFER,
+            1,
+            10,
+        )
+    }
+
+    /// The current command of one corner, controller -> actuator.
+    pub fn current_command(corner: Corner) -> Topic<CurrentCommand> {
+        Topic::new(
+            format!("emsus/current-command/{}", corner.name()),
+            "current-command",
+            COLLECTOR_BUFFER,
+            1,
+            4,
+        )
+    }
+
+    /// Actuator output, actuator -> plant, collectors.
+    pub fn actuator_output() -> Topic<ActuatorOutput> {
+        Topic::new(
+            "emsus/actuator-output".into(),
+            "actuator-output",
+            COLLECTOR_BUFFER,
+            1,
+            4,
+        )
+    }
+
+    /// Role status, roles -> supervisor.
+    pub fn status() -> Topic<RoleStatus> {
+        Topic::new("emsus/status".into(), "status", 256, 16, 2)
+    }
+
+    /// Run control, supervisor -> roles.
+    pub fn control() -> Topic<Control> {
+        Topic::new("emsus/control".into(), "control", 16, 1, 16)
+    }
+}
+
+/// Removes the run's iceoryx2 domain segment (a node counter iceoryx2 creates per prefix and never
+/// removes, as it has no owner). Call it only when no process of the run is alive any more.
+#[allow(unsafe_code)]
+pub fn remove_domain_segment(config: &Config) -> bool {
+    // SAFETY: iceoryx2 requires that no other process uses the domain (the prefix). Every prefix
+    // belongs to one run, and the caller has checked that no node of it is alive.
+    unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) }
+        .unwrap_or(false)
+}

@@ -1,0 +1,103 @@
+//! `emsus role NAME ...`: the entry point of every role process. It reads the run's resolved
+//! scenario, builds the role's model and hands it to the role module of its crate.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context as _, bail};
+use emsus_bus::bus::{self, WaitStrategy};
+use emsus_bus::role::RoleContext;
+use emsus_bus::scenario::ControllerKind;
+use emsus_bus::{Corner, Role};
+
+use crate::input;
+
+/// Arguments of `emsus role`, as the supervisor passes them.
+#[derive(Debug, clap::Args)]
+pub struct RoleArgs {
+    /// road, plant, controller, actuator or logger.
+    pub name: String,
+    /// The corner of a controller: FL, FR, RL or RR.
+    #[arg(long)]
+    pub corner: Option<Corner>,
+    /// The run id (hex) the supervisor printed.
+    #[arg(long)]
+    pub run_id: String,
+    /// The run's resolved scenario (`scenario.toml` in the run directory).
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// The controller kind (controller role).
+    #[arg(long, value_parser = crate::cli::parse_controller)]
+    pub controller: Option<ControllerKind>,
+    /// block, spin, yield or hybrid.
+    #[arg(long, default_value = "hybrid", value_parser = crate::cli::parse_wait)]
+    pub wait: WaitStrategy,
+    /// Pin the process to this CPU.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// Longest wait for one sample while stepping (ms).
+    #[arg(long, default_value_t = 10_000)]
+    pub sample_timeout_ms: u64,
+    /// Longest wait for the supervisor's start and finish (ms).
+    #[arg(long, default_value_t = 300_000)]
+    pub control_timeout_ms: u64,
+}
+
+/// Runs one role to the end of the run.
+pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
+    let role = match (a.name.as_str(), a.corner) {
+        ("controller", Some(c)) => Role::Controller(c),
+        ("controller", None) => bail!("the controller role needs --corner FL|FR|RL|RR"),
+        (name, _) => name.parse().map_err(anyhow::Error::msg)?,
+    };
+    let run_id = u64::from_str_radix(&a.run_id, 16)
+        .with_context(|| format!("--run-id `{}` is not hex", a.run_id))?;
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .try_init();
+    let span = tracing::info_span!("role", %role, run_id = %a.run_id);
+    let _guard = span.enter();
+    if let Some(cpu) = a.cpu {
+        let mut set = nix::sched::CpuSet::new();
+        set.set(cpu).with_context(|| format!("--cpu {cpu}"))?;
+        nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
+            .with_context(|| format!("cannot pin to cpu {cpu}"))?;
+    }
+    let loaded = input::load(&a.scenario, &[], None)?;
+    let s = &loaded.scenario;
+    let ctx = RoleContext {
+        run_id,
+        config: bus::run_config(&bus::run_prefix(run_id))?,
+        wait: a.wait,
+        sample_timeout: Duration::from_millis(a.sample_timeout_ms),
+        control_timeout: Duration::from_millis(a.control_timeout_ms),
+    };
+    let (steps, dt) = (s.steps(), s.dt_s);
+    tracing::info!(steps, wait = a.wait.name(), "starting");
+    let report = match role {
+        Role::Road => emsus_road::role::run(&ctx, &input::road(&loaded)?, steps, dt)?,
+        Role::Plant => emsus_plant::role::run(&ctx, &s.vehicle, steps, dt)?,
+        Role::Controller(c) => {
+            let kind = a.controller.unwrap_or(s.controller.kind);
+            let act = &s.actuator;
+            let controller = emsus_controller::Controller::new(
+                kind,
+                &s.controller,
+                act.force_constant_n_per_a,
+                act.max_current_a,
+            );
+            emsus_controller::role::run(&ctx, c, controller, steps, dt)?
+        }
+        Role::Actuator => {
+            emsus_actuator::role::run(&ctx, emsus_actuator::Actuator::new(&s.actuator), steps, dt)?
+        }
+        Role::Logger => bail!("the logger role is not part of this version"),
+    };
+    tracing::info!(rejected = report.rejected, "done");
+    Ok(())
+}

@@ -1,0 +1,674 @@
+//! The supervisor of a multi-process run: it creates every service of the run (roles only open
+//! them), spawns each role as its own OS process, waits for all to be ready, starts the run,
+//! collects `PlantState{k}` and `ActuatorOutput{k}` into the same rows as the in-process runner,
+//! and at the end lets the roles go, removes every resource of the run and checks that none is
+//! left.
+//!
+//! Signals: the supervisor owns Ctrl-C and SIGTERM (roles run in their own process group, so a
+//! terminal's Ctrl-C reaches only the supervisor, and iceoryx2's own handlers are disabled
+//! everywhere). On a request it stops collecting, kills the roles, cleans up and reports the run
+//! as interrupted.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::IsTerminal as _;
+use std::os::unix::process::CommandExt as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context as _, anyhow, bail};
+use crossbeam_channel::{Receiver, bounded};
+use emsus_bus::bus::{self, BusError, Inbox, RunId, WaitStrategy, topics};
+use emsus_bus::samples::{
+    ActuatorOutput, Control, ControlCommand, PlantState, RoleState, RoleStatus,
+};
+use emsus_bus::{Corner, Role, Scenario};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use serde::Serialize;
+
+use crate::clean;
+use crate::runner::StepRow;
+
+/// How to run the roles.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Wait strategy of every role and of the supervisor's collection.
+    pub wait: WaitStrategy,
+    /// Pace the steps to the wall clock.
+    pub realtime: bool,
+    /// Roles the user starts by hand.
+    pub external: Vec<Role>,
+    /// Longest wait for every role to be ready.
+    pub ready_timeout: Duration,
+    /// Longest wait for any one sample while stepping.
+    pub sample_timeout: Duration,
+    /// Show a progress bar (on a terminal) or progress lines.
+    pub progress: bool,
+    /// Controller kind at every corner.
+    pub controller: emsus_bus::scenario::ControllerKind,
+    /// Pin roles to CPUs when there are fewer CPUs than critical-path roles.
+    pub pin: bool,
+}
+
+/// The CPU of each role when the machine has fewer CPUs than the six roles on the critical path
+/// (plant, four controllers, actuator), else none.
+///
+/// Measured on two cores (`emsus bench`): yielding processes that share a core take turns, and
+/// the pipeline runs best with the plant and two controllers on one core and the actuator and the
+/// other two on the other: about 40 000 steps/s against 35 000 unpinned. A round robin over
+/// plant, actuator, FL, RL, FR, RR gives exactly that; the road, off the critical path, goes last.
+pub fn cpu_layout(pin: bool) -> BTreeMap<Role, usize> {
+    let cpus = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let order = [
+        Role::Plant,
+        Role::Actuator,
+        Role::Controller(Corner::FrontLeft),
+        Role::Controller(Corner::RearLeft),
+        Role::Controller(Corner::FrontRight),
+        Role::Controller(Corner::RearRight),
+    ];
+    if !pin || cpus >= order.len() || cpus < 2 {
+        return BTreeMap::new();
+    }
+    let mut layout: BTreeMap<Role, usize> = order
+        .iter()
+        .enumerate()
+        .map(|(i, r)| (*r, i % cpus))
+        .collect();
+    layout.insert(Role::Road, cpus - 1);
+    layout
+}
+
+/// What a multi-process run reports besides its rows.
+#[derive(Debug, Clone, Serialize)]
+pub struct BusReport {
+    /// The run's id.
+    pub run_id: String,
+    /// The iceoryx2 prefix of the run's resources.
+    pub prefix: String,
+    /// Wait strategy.
+    pub wait: &'static str,
+    /// From the first spawn to every role ready (s).
+    pub startup_s: f64,
+    /// Rows collected.
+    pub rows: u64,
+    /// From the start command to the last row (s).
+    pub stepping_s: f64,
+    /// Samples rejected for a wrong run id or step, per role (the supervisor included).
+    pub rejected_samples: BTreeMap<String, u64>,
+    /// Real-time figures, with `--realtime`.
+    pub realtime: Option<RealtimeReport>,
+    /// Stopped by Ctrl-C or SIGTERM.
+    pub interrupted: bool,
+    /// Resources of the run still in /dev/shm or the iceoryx2 root after clean-up (should be none).
+    pub leftover_resources: Vec<String>,
+}
+
+/// Real-time pacing results.
+#[derive(Debug, Clone, Serialize)]
+pub struct RealtimeReport {
+    /// Steps whose force arrived after the next step's start.
+    pub deadline_misses: u64,
+    /// 99th percentile of step latency (s).
+    pub latency_p99_s: f64,
+    /// Largest step latency (s).
+    pub latency_max_s: f64,
+}
+
+/// A spawned role.
+struct Child {
+    role: Role,
+    pid: Pid,
+    log: PathBuf,
+}
+
+/// An exit of a role, from its watcher thread.
+struct Exit {
+    role: Role,
+    status: std::io::Result<ExitStatus>,
+}
+
+fn new_run_id() -> RunId {
+    let nanos = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0);
+    let mut x = nanos ^ (u64::from(std::process::id()) << 40);
+    // SplitMix64's finaliser: nearby times and pids give unrelated ids.
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
+}
+
+/// The command line that starts `role` for this run.
+fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Options) -> Vec<String> {
+    let mut args = vec!["role".to_string(), role.command().to_string()];
+    if let Role::Controller(c) = role {
+        args.extend([
+            "--corner".to_string(),
+            c.name().to_string(),
+            "--controller".to_string(),
+            opts.controller.name().to_string(),
+        ]);
+    }
+    args.extend([
+        "--run-id".to_string(),
+        format!("{run_id:016x}"),
+        "--scenario".to_string(),
+        scenario.display().to_string(),
+        "--wait".to_string(),
+        opts.wait.name().to_string(),
+        "--sample-timeout-ms".to_string(),
+        opts.sample_timeout.as_millis().to_string(),
+    ]);
+    if let Some(cpu) = cpu_layout(opts.pin).get(&role) {
+        args.extend(["--cpu".to_string(), cpu.to_string()]);
+    }
+    args
+}
+
+/// The last lines of a log, for error messages.
+fn tail(path: &Path, lines: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let all: Vec<&str> = text.lines().collect();
+    all[all.len().saturating_sub(lines)..].join("\n")
+}
+
+/// Ctrl-C and SIGTERM set this flag (installed once per process).
+pub fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    if let Some(f) = FLAG.get() {
+        return Ok(f.clone());
+    }
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    ctrlc::set_handler(move || f.store(true, Ordering::SeqCst))
+        .context("cannot install the Ctrl-C handler")?;
+    Ok(FLAG.get_or_init(|| flag).clone())
+}
+
+/// Runs `scenario` (already resolved: seed, controller) over the bus, handing each row to
+/// `on_row`. `dir` is the run directory (the roles' scenario copy and logs go there).
+pub fn run(
+    scenario: &Scenario,
+    dir: &Path,
+    opts: &Options,
+    interrupt: &AtomicBool,
+    mut on_row: impl FnMut(&StepRow),
+) -> anyhow::Result<BusReport> {
+    let run_id = new_run_id();
+    let prefix = bus::run_prefix(run_id);
+    let span = tracing::info_span!("supervisor", run_id = %format!("{run_id:016x}"));
+    let _guard = span.enter();
+    clean::clean_dead_runs();
+
+    let scenario_path = dir.join("scenario.toml");
+    write_resolved_scenario(scenario, &scenario_path)?;
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+
+    let config = bus::run_config(&prefix)?;
+    let mut report = BusReport {
+        run_id: format!("{run_id:016x}"),
+        prefix: prefix.clone(),
+        wait: opts.wait.name(),
+        startup_s: 0.0,
+        rows: 0,
+        stepping_s: 0.0,
+        rejected_samples: BTreeMap::new(),
+        realtime: None,
+        interrupted: false,
+        leftover_resources: Vec::new(),
+    };
+    let result = {
+        let services = Services::create(&config, run_id)?;
+        let (children, exits) = spawn_roles(run_id, &scenario_path, &logs, opts)?;
+        let outcome = supervise(
+            scenario,
+            &services,
+            &children,
+            &exits,
+            opts,
+            interrupt,
+            &mut report,
+            &mut on_row,
+        );
+        if outcome.is_err() || report.interrupted {
+            for c in &children {
+                let _ = kill(c.pid, Signal::SIGKILL);
+            }
+        }
+        wait_for_exits(&children, &exits, Duration::from_secs(5));
+        outcome
+    };
+    // Every port and service of the supervisor is dropped here; remove what dead roles left.
+    clean::clean_prefix(&prefix);
+    report.leftover_resources = clean::resources_of(&prefix);
+    if !report.leftover_resources.is_empty() {
+        tracing::warn!(left = ?report.leftover_resources, "resources of the run were left behind");
+    }
+    result.map(|()| report)
+}
+
+fn write_resolved_scenario(scenario: &Scenario, path: &Path) -> anyhow::Result<()> {
+    let mut s = scenario.clone();
+    if let Some(file) = &s.road.file {
+        // The copy lives in the run directory: make the profile path independent of it.
+        s.road.file = Some(
+            std::fs::canonicalize(file)
+                .with_context(|| format!("cannot resolve {}", file.display()))?,
+        );
+    }
+    let text = toml::to_string(&s).context("cannot write the resolved scenario")?;
+    let back = emsus_bus::parse_scenario(path, &text, &[])
+        .map_err(|e| anyhow!("the resolved scenario does not read back: {e}"))?;
+    if back.scenario != s {
+        bail!("the resolved scenario does not read back identically");
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Every service of the run, owned by the supervisor, and its own ports.
+struct Services {
+    _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    _topics: Vec<Box<dyn std::any::Any>>,
+    states: std::cell::RefCell<Inbox<PlantState>>,
+    outputs: std::cell::RefCell<Inbox<ActuatorOutput>>,
+    status: std::cell::RefCell<Inbox<RoleStatus>>,
+    control: bus::Outbox<Control>,
+    run_id: RunId,
+}
+
+impl Services {
+    fn create(config: &iceoryx2::prelude::Config, run_id: RunId) -> Result<Self, BusError> {
+        let node = bus::node(config, "supervisor")?;
+        let mut held: Vec<Box<dyn std::any::Any>> = vec![
+            Box::new(topics::road().create(&node)?),
+            Box::new(topics::plant_state().create(&node)?),
+            Box::new(topics::actuator_output().create(&node)?),
+            Box::new(topics::status().create(&node)?),
+            Box::new(topics::control().create(&node)?),
+        ];
+        for c in Corner::ALL {
+            held.push(Box::new(topics::current_command(c).create(&node)?));
+        }
+        // Off the critical path: the supervisor drains its buffers on an interval.
+        let states = topics::plant_state().subscriber(
+            &node,
+            topics::COLLECTOR_BUFFER,
+            run_id,
+            WaitStrategy::Interval,
+        )?;
+        let outputs = topics::actuator_output().subscriber(
+            &node,
+            topics::COLLECTOR_BUFFER,
+            run_id,
+            WaitStrategy::Interval,
+        )?;
+        let status = topics::status().subscriber(&node, 256, run_id, WaitStrategy::Block)?;
+        let control = topics::control().publisher(&node, true)?;
+        Ok(Self {
+            _node: node,
+            _topics: held,
+            states: states.into(),
+            outputs: outputs.into(),
+            status: status.into(),
+            control,
+            run_id,
+        })
+    }
+
+    fn send(&self, command: ControlCommand, realtime_start_ns: u64) -> Result<(), BusError> {
+        self.control.send(Control {
+            run_id: self.run_id,
+            step: 0,
+            command: command as u32,
+            reserved: 0,
+            realtime_start_ns,
+        })
+    }
+}
+
+fn spawn_roles(
+    run_id: RunId,
+    scenario: &Path,
+    logs: &Path,
+    opts: &Options,
+) -> anyhow::Result<(Vec<Child>, Receiver<Exit>)> {
+    let exe = std::env::current_exe().context("cannot find the emsus executable")?;
+    let (tx, rx) = bounded::<Exit>(16);
+    let mut children = Vec::new();
+    for role in Role::STEPPING {
+        let args = role_args(role, run_id, scenario, opts);
+        if opts.external.contains(&role) {
+            println!(
+                "start {role} yourself, within {} s:\n  {} {}",
+                opts.ready_timeout.as_secs(),
+                exe.display(),
+                args.join(" ")
+            );
+            continue;
+        }
+        let log = logs.join(format!("{}.log", role.to_string().replace(':', "-")));
+        let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
+        let err = out.try_clone()?;
+        let mut child = Command::new(&exe)
+            .args(&args)
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            // Its own process group: a terminal's Ctrl-C goes to the supervisor only.
+            .process_group(0)
+            .spawn()
+            .with_context(|| format!("cannot start role {role}"))?;
+        let pid = Pid::from_raw(child.id() as i32);
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            let status = child.wait();
+            let _ = tx.send(Exit { role, status });
+        });
+        tracing::info!(%role, pid = pid.as_raw(), "spawned");
+        children.push(Child { role, pid, log });
+    }
+    Ok((children, rx))
+}
+
+/// Fails with the role's name and log tail if a role has exited.
+fn check_exits(
+    children: &[Child],
+    exits: &Receiver<Exit>,
+    done: &BTreeMap<Role, RoleStatus>,
+) -> anyhow::Result<()> {
+    while let Ok(exit) = exits.try_recv() {
+        let ok = matches!(&exit.status, Ok(s) if s.success());
+        if ok && done.contains_key(&exit.role) {
+            continue;
+        }
+        let log = children
+            .iter()
+            .find(|c| c.role == exit.role)
+            .map(|c| c.log.clone())
+            .unwrap_or_default();
+        let how = match exit.status {
+            Ok(s) => s.to_string(),
+            Err(e) => e.to_string(),
+        };
+        bail!(
+            "role {} ended ({how}) before the run did; last lines of {}:\n{}",
+            exit.role,
+            log.display(),
+            tail(&log, 12)
+        );
+    }
+    Ok(())
+}
+
+fn wait_for_exits(children: &[Child], exits: &Receiver<Exit>, deadline: Duration) {
+    let until = Instant::now() + deadline;
+    let mut left: Vec<Role> = children.iter().map(|c| c.role).collect();
+    while !left.is_empty() {
+        let now = Instant::now();
+        if now >= until {
+            break;
+        }
+        match exits.recv_timeout(until - now) {
+            Ok(exit) => left.retain(|r| *r != exit.role),
+            Err(_) => break,
+        }
+    }
+    for c in children.iter().filter(|c| left.contains(&c.role)) {
+        tracing::warn!(role = %c.role, "did not exit in time; killed");
+        let _ = kill(c.pid, Signal::SIGKILL);
+    }
+}
+
+/// Waits for every stepping role to report `state`, watching for exits and interrupts.
+fn wait_for_state(
+    services: &Services,
+    state: RoleState,
+    children: &[Child],
+    exits: &Receiver<Exit>,
+    timeout: Duration,
+    interrupt: &AtomicBool,
+    seen: &mut BTreeMap<Role, RoleStatus>,
+) -> anyhow::Result<bool> {
+    let until = Instant::now() + timeout;
+    let slice = Duration::from_millis(20);
+    while seen.len() < Role::STEPPING.len() {
+        if interrupt.load(Ordering::SeqCst) {
+            return Ok(false);
+        }
+        // While waiting for Done, a role that finished and exited is fine; before, it is not.
+        let none = BTreeMap::new();
+        check_exits(
+            children,
+            exits,
+            if state == RoleState::Done {
+                seen
+            } else {
+                &none
+            },
+        )?;
+        if Instant::now() >= until {
+            let missing: Vec<String> = Role::STEPPING
+                .iter()
+                .filter(|r| !seen.contains_key(r))
+                .map(Role::to_string)
+                .collect();
+            bail!(
+                "roles not {state:?} within {} s: {}",
+                timeout.as_secs_f64(),
+                missing.join(", ")
+            );
+        }
+        if let Some(s) = services.status.borrow_mut().next_any(slice)?
+            && s.state == state as u32
+            && let Some(role) = Role::from_code(s.role)
+        {
+            seen.insert(role, s);
+        }
+    }
+    Ok(true)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn supervise(
+    scenario: &Scenario,
+    services: &Services,
+    children: &[Child],
+    exits: &Receiver<Exit>,
+    opts: &Options,
+    interrupt: &AtomicBool,
+    report: &mut BusReport,
+    on_row: &mut impl FnMut(&StepRow),
+) -> anyhow::Result<()> {
+    let spawned = Instant::now();
+    let mut ready = BTreeMap::new();
+    if !wait_for_state(
+        services,
+        RoleState::Ready,
+        children,
+        exits,
+        opts.ready_timeout,
+        interrupt,
+        &mut ready,
+    )? {
+        report.interrupted = true;
+        return Ok(());
+    }
+    report.startup_s = spawned.elapsed().as_secs_f64();
+    tracing::info!(startup_s = report.startup_s, "all roles ready");
+    let realtime_start_ns = if opts.realtime {
+        let start = SystemTime::now() + Duration::from_millis(20);
+        start
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0)
+    } else {
+        0
+    };
+    services.send(ControlCommand::Start, realtime_start_ns)?;
+    let stepping = Instant::now();
+
+    let steps = scenario.steps();
+    let progress = Progress::new(opts.progress, steps);
+    let slice = Duration::from_millis(100);
+    for k in 0..=steps {
+        if interrupt.load(Ordering::SeqCst) {
+            report.interrupted = true;
+            break;
+        }
+        let state = collect(
+            &services.states,
+            k,
+            slice,
+            opts.sample_timeout,
+            children,
+            exits,
+            interrupt,
+        )?;
+        let output = collect(
+            &services.outputs,
+            k,
+            slice,
+            opts.sample_timeout,
+            children,
+            exits,
+            interrupt,
+        )?;
+        let (Some(state), Some(output)) = (state, output) else {
+            report.interrupted = true;
+            break;
+        };
+        on_row(&StepRow::from_samples(
+            &state,
+            &output,
+            steps,
+            scenario.dt_s,
+        ));
+        report.rows += 1;
+        progress.step(k);
+    }
+    progress.finish();
+    report.stepping_s = stepping.elapsed().as_secs_f64();
+    report.rejected_samples.insert(
+        "supervisor".into(),
+        services.states.borrow().rejected() + services.outputs.borrow().rejected(),
+    );
+    if report.interrupted {
+        return Ok(());
+    }
+    let mut done = BTreeMap::new();
+    if !wait_for_state(
+        services,
+        RoleState::Done,
+        children,
+        exits,
+        Duration::from_secs(10),
+        interrupt,
+        &mut done,
+    )? {
+        report.interrupted = true;
+        return Ok(());
+    }
+    for (role, s) in &done {
+        report.rejected_samples.insert(role.to_string(), s.rejected);
+        if *role == Role::Plant && opts.realtime {
+            report.realtime = Some(RealtimeReport {
+                deadline_misses: s.deadline_misses,
+                latency_p99_s: s.latency_p99_ns as f64 * 1e-9,
+                latency_max_s: s.latency_max_ns as f64 * 1e-9,
+            });
+        }
+    }
+    services.send(ControlCommand::Finish, 0)?;
+    Ok(())
+}
+
+/// The sample of step `k`, waiting in slices so that exits and interrupts are seen; `None` when
+/// interrupted.
+fn collect<T: bus::Stamped>(
+    inbox: &std::cell::RefCell<Inbox<T>>,
+    k: u64,
+    slice: Duration,
+    timeout: Duration,
+    children: &[Child],
+    exits: &Receiver<Exit>,
+    interrupt: &AtomicBool,
+) -> anyhow::Result<Option<T>> {
+    let start = Instant::now();
+    loop {
+        match inbox.borrow_mut().next(k, slice) {
+            Ok(s) => return Ok(Some(s)),
+            Err(BusError::Timeout { .. }) => {}
+            Err(e) => return Err(e.into()),
+        }
+        if interrupt.load(Ordering::SeqCst) {
+            return Ok(None);
+        }
+        check_exits(children, exits, &BTreeMap::new())?;
+        if start.elapsed() >= timeout {
+            bail!(
+                "no sample for step {k} within {} s: a role is stuck",
+                timeout.as_secs_f64()
+            );
+        }
+    }
+}
+
+/// A progress bar on a terminal, a plain line at each quarter otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    steps: u64,
+    enabled: bool,
+    start: Instant,
+    next_line: std::cell::Cell<u64>,
+}
+
+impl Progress {
+    fn new(enabled: bool, steps: u64) -> Self {
+        let bar = (enabled && std::io::stderr().is_terminal()).then(|| {
+            let bar = indicatif::ProgressBar::new(steps + 1);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar
+        });
+        Self {
+            bar,
+            steps,
+            enabled,
+            start: Instant::now(),
+            next_line: std::cell::Cell::new(steps / 4),
+        }
+    }
+
+    fn step(&self, k: u64) {
+        if !self.enabled {
+            return;
+        }
+        match &self.bar {
+            Some(bar) if k.is_multiple_of(256) => bar.set_position(k + 1),
+            Some(_) => {}
+            None if k >= self.next_line.get() && k > 0 && k < self.steps => {
+                self.next_line.set(k + (self.steps / 4).max(1));
+                let rate = k as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+                eprintln!("step {k}/{} ({rate:.0} steps/s)", self.steps);
+            }
+            None => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
