@@ -136,9 +136,9 @@ impl WaitStrategy {
 /// How long the hybrid strategy yields before it blocks.
 const HYBRID_YIELD: Duration = Duration::from_micros(200);
 
-/// The poll interval of [`WaitStrategy::Interval`]: at 50 000 steps/s, 50 steps, far inside the
+/// The poll interval of [`WaitStrategy::Interval`]: at 50 000 steps/s, 250 steps, far inside the
 /// road's window and the collectors' buffers.
-pub const POLL_INTERVAL: Duration = Duration::from_millis(1);
+pub const POLL_INTERVAL: Duration = Duration::from_millis(5);
 
 /// A sample that carries its run and step.
 pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
@@ -493,4 +493,45 @@ pub fn remove_domain_segment(config: &Config) -> bool {
     // belongs to one run, and the caller has checked that no node of it is alive.
     unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) }
         .unwrap_or(false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::samples::CurrentCommand;
+
+    fn command(run_id: RunId, step: u64) -> CurrentCommand {
+        CurrentCommand {
+            run_id,
+            step,
+            corner: 0,
+            reserved: 0,
+            current_a: step as f64,
+        }
+    }
+
+    #[test]
+    fn samples_of_another_run_or_step_are_counted_and_never_returned() {
+        // Its own prefix, so this test never meets a run or another test.
+        let run_id: RunId = 0x7e57_0000_0000_0000 | u64::from(std::process::id());
+        let config = run_config(&run_prefix(run_id)).expect("config");
+        let node = node(&config, "test").expect("node");
+        let topic = topics::current_command(Corner::FrontLeft);
+        let _created = topic.create(&node).expect("create");
+        let out = topic.publisher(&node, false).expect("publisher");
+        let mut inbox = topic
+            .subscriber(&node, 16, run_id, WaitStrategy::Yield)
+            .expect("subscriber");
+        out.send(command(run_id + 1, 0)).expect("send");
+        out.send(command(run_id, 5)).expect("send");
+        out.send(command(run_id, 0)).expect("send");
+        let got = inbox.next(0, Duration::from_secs(1)).expect("step 0");
+        assert_eq!((got.run_id, got.step), (run_id, 0));
+        assert_eq!(inbox.rejected(), 2, "one wrong run, one wrong step");
+        let late = inbox.next(1, Duration::from_millis(20));
+        assert!(
+            matches!(late, Err(BusError::Timeout { step: 1, .. })),
+            "{late:?}"
+        );
+    }
 }

@@ -114,3 +114,130 @@ pub fn read_csv(path: &Path) -> Csv {
         rows,
     }
 }
+
+/// A running `emsus` whose output lines can be awaited.
+pub struct Spawned {
+    pub pid: u32,
+    lines: mpsc::Receiver<String>,
+    exit: mpsc::Receiver<std::process::ExitStatus>,
+    pub seen: Vec<String>,
+}
+
+/// Starts `emsus ARGS` in the workspace root with stdout and stderr read line by line.
+pub fn spawn(args: &[&str]) -> Spawned {
+    use std::io::BufRead as _;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_emsus"))
+        .args(args)
+        .current_dir(root())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start emsus");
+    let (tx, lines) = mpsc::channel();
+    for stream in [
+        Box::new(child.stdout.take().expect("stdout")) as Box<dyn std::io::Read + Send>,
+        Box::new(child.stderr.take().expect("stderr")),
+    ] {
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stream)
+                .lines()
+                .map_while(Result::ok)
+            {
+                let _ = tx.send(line);
+            }
+        });
+    }
+    let pid = child.id();
+    let (etx, exit) = mpsc::channel();
+    std::thread::spawn(move || {
+        if let Ok(status) = child.wait() {
+            let _ = etx.send(status);
+        }
+    });
+    Spawned {
+        pid,
+        lines,
+        exit,
+        seen: Vec::new(),
+    }
+}
+
+impl Spawned {
+    /// Waits for an output line that satisfies `pred`; fails the test past `deadline`.
+    pub fn wait_line(&mut self, deadline: Duration, pred: impl Fn(&str) -> bool) -> String {
+        let until = std::time::Instant::now() + deadline;
+        loop {
+            let left = until.saturating_duration_since(std::time::Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.seen.push(line.clone());
+                    if pred(&line) {
+                        return line;
+                    }
+                }
+                Err(_) => {
+                    self.kill();
+                    panic!(
+                        "no such line within {deadline:?}; output so far:\n{}",
+                        self.seen.join("\n")
+                    );
+                }
+            }
+        }
+    }
+
+    /// Waits for the exit code; fails the test past `deadline`.
+    pub fn wait_exit(&mut self, deadline: Duration) -> Option<i32> {
+        match self.exit.recv_timeout(deadline) {
+            Ok(status) => {
+                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
+                    self.seen.push(line);
+                }
+                status.code()
+            }
+            Err(_) => {
+                self.kill();
+                panic!(
+                    "emsus did not exit within {deadline:?}; output:\n{}",
+                    self.seen.join("\n")
+                );
+            }
+        }
+    }
+
+    fn kill(&self) {
+        let _ = Command::new("kill")
+            .args(["-9", &self.pid.to_string()])
+            .status();
+    }
+}
+
+/// Files in /dev/shm and the iceoryx2 root whose name holds `prefix`.
+pub fn shm_files_of(prefix: &str) -> Vec<String> {
+    fn walk(dir: &Path, prefix: &str, out: &mut Vec<String>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.contains(prefix) {
+                out.push(e.path().display().to_string());
+            }
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(&e.path(), prefix, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(Path::new("/dev/shm"), prefix, &mut out);
+    walk(Path::new("/tmp/iceoryx2"), prefix, &mut out);
+    out
+}
+
+/// The summary of a run directory.
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}

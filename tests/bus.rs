@@ -1,0 +1,281 @@
+//! The multi-process bus through the real binary: every role its own process over iceoryx2
+//! shared memory. Each run gets its own prefix (a fresh run id), so the tests run in parallel.
+
+mod support;
+
+use std::path::Path;
+use std::time::Duration;
+
+use support::{DEADLINE, emsus, read_csv, shm_files_of, spawn, summary};
+
+fn out(dir: &Path) -> &str {
+    dir.to_str().expect("utf-8 path")
+}
+
+fn run_ok(args: &[&str]) -> serde_json::Value {
+    let run = emsus(args, DEADLINE);
+    assert_eq!(
+        run.code,
+        Some(0),
+        "{args:?}\nstdout:\n{}\nstderr:\n{}",
+        run.stdout,
+        run.stderr
+    );
+    let dir = args
+        .iter()
+        .position(|a| *a == "--out")
+        .map(|i| args[i + 1])
+        .expect("--out");
+    summary(Path::new(dir))
+}
+
+#[test]
+fn multi_process_runs_are_byte_identical_to_in_process_runs() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for scenario in ["scenarios/c-grade-road.toml", "scenarios/speed-bump.toml"] {
+        let mp = tmp.path().join("mp");
+        let ip = tmp.path().join("ip");
+        let m = run_ok(&["run", scenario, "--csv", "--out", out(&mp)]);
+        let i = run_ok(&["run", scenario, "--in-process", "--csv", "--out", out(&ip)]);
+        assert_eq!(m["mode"], "multi-process");
+        assert_eq!(i["mode"], "in-process");
+        let (a, b) = (
+            std::fs::read(mp.join("timeseries.csv")).expect("csv"),
+            std::fs::read(ip.join("timeseries.csv")).expect("csv"),
+        );
+        assert!(
+            a == b,
+            "{scenario}: timeseries.csv differs between the runners"
+        );
+        assert_eq!(m["metrics"], i["metrics"], "{scenario}");
+        assert_eq!(m["steps"], i["steps"]);
+        let bus = &m["bus"];
+        assert_eq!(bus["rows"], 5001);
+        for (role, n) in bus["rejected_samples"].as_object().expect("rejected") {
+            assert_eq!(n, 0, "{role} rejected samples");
+        }
+        assert_eq!(
+            bus["leftover_resources"].as_array().map(Vec::len),
+            Some(0),
+            "{bus}"
+        );
+        for d in [&mp, &ip] {
+            std::fs::remove_dir_all(d).expect("clean");
+        }
+    }
+}
+
+#[test]
+fn three_concurrent_runs_are_isolated_and_agree() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dirs: Vec<_> = (0..3).map(|i| tmp.path().join(format!("run{i}"))).collect();
+    let mut runs: Vec<_> = dirs
+        .iter()
+        .map(|d| {
+            spawn(&[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--set",
+                "duration_s=2",
+                "--csv",
+                "--out",
+                out(d),
+            ])
+        })
+        .collect();
+    for r in &mut runs {
+        assert_eq!(r.wait_exit(DEADLINE), Some(0), "{}", r.seen.join("\n"));
+    }
+    let csv: Vec<Vec<u8>> = dirs
+        .iter()
+        .map(|d| std::fs::read(d.join("timeseries.csv")).expect("csv"))
+        .collect();
+    assert!(
+        csv[0] == csv[1] && csv[1] == csv[2],
+        "concurrent runs disagree"
+    );
+    let prefixes: Vec<String> = dirs
+        .iter()
+        .map(|d| {
+            summary(d)["bus"]["prefix"]
+                .as_str()
+                .expect("prefix")
+                .to_string()
+        })
+        .collect();
+    assert!(prefixes[0] != prefixes[1] && prefixes[1] != prefixes[2] && prefixes[0] != prefixes[2]);
+}
+
+#[test]
+fn a_run_leaves_nothing_in_shared_memory_or_the_iceoryx2_root() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let s = run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--set",
+        "duration_s=1",
+        "--out",
+        out(&dir),
+    ]);
+    let prefix = s["bus"]["prefix"].as_str().expect("prefix");
+    assert!(prefix.starts_with("emsus_"), "{prefix}");
+    assert_eq!(shm_files_of(prefix), Vec::<String>::new());
+}
+
+#[test]
+fn ctrl_c_stops_the_run_with_exit_code_130_and_complete_outputs() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    // Real time, so that the run is still going when the signal comes.
+    let mut run = spawn(&[
+        "run",
+        "scenarios/c-grade-road.toml",
+        "--realtime",
+        "--csv",
+        "--out",
+        out(&dir),
+    ]);
+    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    let _ = std::process::Command::new("kill")
+        .args(["-INT", &run.pid.to_string()])
+        .status();
+    assert_eq!(
+        run.wait_exit(Duration::from_secs(5)),
+        Some(130),
+        "{}",
+        run.seen.join("\n")
+    );
+    let s = summary(&dir);
+    assert_eq!(s["interrupted"], true);
+    let steps = s["steps"].as_u64().expect("steps");
+    assert!(steps > 0 && steps < 5000, "{steps}");
+    let csv = read_csv(&dir.join("timeseries.csv"));
+    assert_eq!(
+        csv.rows as u64,
+        steps + 1,
+        "every collected step is in the CSV"
+    );
+    assert_eq!(
+        shm_files_of(s["bus"]["prefix"].as_str().expect("prefix")),
+        Vec::<String>::new()
+    );
+}
+
+#[test]
+fn a_role_that_dies_is_named_with_the_tail_of_its_log() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let mut run = spawn(&[
+        "run",
+        "scenarios/c-grade-road.toml",
+        "--realtime",
+        "--out",
+        out(&dir),
+    ]);
+    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    // The controller of RR is the one whose log names its corner; kill it.
+    let log = std::fs::read_to_string(dir.join("logs/controller-RR.log")).expect("log");
+    assert!(log.contains("starting"), "{log}");
+    let children = std::fs::read_to_string(format!("/proc/{}/task/{}/children", run.pid, run.pid))
+        .expect("children");
+    let victim = children
+        .split_whitespace()
+        .find(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| c.contains("controller") && c.contains("RR"))
+        })
+        .expect("controller:RR process")
+        .to_string();
+    let _ = std::process::Command::new("kill")
+        .args(["-9", &victim])
+        .status();
+    let code = run.wait_exit(Duration::from_secs(15));
+    assert_eq!(code, Some(1), "{}", run.seen.join("\n"));
+    let all = run.seen.join("\n");
+    assert!(all.contains("role controller:RR ended"), "{all}");
+    assert!(all.contains("controller-RR.log"), "{all}");
+}
+
+#[test]
+fn realtime_runs_report_deadlines_and_latency() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let s = run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--realtime",
+        "--set",
+        "duration_s=1",
+        "--out",
+        out(&dir),
+    ]);
+    let rt = &s["bus"]["realtime"];
+    assert!(rt["deadline_misses"].as_u64().is_some(), "{s}");
+    let p99 = rt["latency_p99_s"].as_f64().expect("p99");
+    assert!(p99 > 0.0 && p99 < 1.0, "{p99}");
+    // Paced: 1000 steps of 1 ms take about a second.
+    assert!(s["wall_s"].as_f64().expect("wall") >= 0.99, "{s}");
+}
+
+#[test]
+fn an_external_role_started_by_hand_joins_the_run() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let mut run = spawn(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--set",
+        "duration_s=1",
+        "--external",
+        "controller:FL",
+        "--csv",
+        "--out",
+        out(&dir),
+    ]);
+    run.wait_line(Duration::from_secs(30), |l| {
+        l.starts_with("start controller:FL yourself")
+    });
+    let command = run.wait_line(Duration::from_secs(5), |l| l.contains(" role controller "));
+    let mut parts = command.split_whitespace();
+    let exe = parts.next().expect("exe");
+    let role = std::process::Command::new(exe)
+        .args(parts)
+        .current_dir(support::root())
+        .output()
+        .expect("start role");
+    assert!(
+        role.status.success(),
+        "{}",
+        String::from_utf8_lossy(&role.stderr)
+    );
+    assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
+    assert_eq!(read_csv(&dir.join("timeseries.csv")).rows, 1001);
+}
+
+#[test]
+fn a_role_that_never_comes_is_reported_after_the_ready_deadline() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let run = emsus(
+        &[
+            "run",
+            "scenarios/speed-bump.toml",
+            "--external",
+            "road",
+            "--ready-timeout-s",
+            "1",
+            "--out",
+            out(&dir),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(1), "{}", run.stderr);
+    assert!(
+        run.stderr.contains("roles not Ready within 1 s: road"),
+        "{}",
+        run.stderr
+    );
+    let clean = emsus(&["clean"], DEADLINE);
+    assert_eq!(clean.code, Some(0), "{}", clean.stderr);
+}
