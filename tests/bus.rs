@@ -123,20 +123,29 @@ fn a_run_leaves_nothing_in_shared_memory_or_the_iceoryx2_root() {
     assert_eq!(shm_files_of(prefix), Vec::<String>::new());
 }
 
+/// A paced run of the C road (5 s of wall time), once it is stepping.
+fn stepping_realtime_run(dir: &Path, csv: bool) -> support::Spawned {
+    let mut args = vec![
+        "run",
+        "scenarios/c-grade-road.toml",
+        "--realtime",
+        "--out",
+        out(dir),
+    ];
+    if csv {
+        args.push("--csv");
+    }
+    let mut run = spawn(&args);
+    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    run
+}
+
 #[test]
 fn ctrl_c_stops_the_run_with_exit_code_130_and_complete_outputs() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
     // Real time, so that the run is still going when the signal comes.
-    let mut run = spawn(&[
-        "run",
-        "scenarios/c-grade-road.toml",
-        "--realtime",
-        "--csv",
-        "--out",
-        out(&dir),
-    ]);
-    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    let mut run = stepping_realtime_run(&dir, true);
     let _ = std::process::Command::new("kill")
         .args(["-INT", &run.pid.to_string()])
         .status();
@@ -166,14 +175,7 @@ fn ctrl_c_stops_the_run_with_exit_code_130_and_complete_outputs() {
 fn a_role_that_dies_is_named_with_the_tail_of_its_log() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = spawn(&[
-        "run",
-        "scenarios/c-grade-road.toml",
-        "--realtime",
-        "--out",
-        out(&dir),
-    ]);
-    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    let mut run = stepping_realtime_run(&dir, false);
     // The controller of RR is the one whose log names its corner; kill it.
     let log = std::fs::read_to_string(dir.join("logs/controller-RR.log")).expect("log");
     assert!(log.contains("starting"), "{log}");

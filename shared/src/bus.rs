@@ -434,7 +434,7 @@ pub mod topics {
 
     /// Buffer of the supervisor's and the logger's subscriptions: their slack before they would
     /// hold the plant back (steps).
-    pub const COLLECTOR_BUFFER: usize = 8192;
+    pub const COLLECTOR_BUFFER: usize = 2048;
 
     /// Road samples, road -> plant (and collectors).
     pub fn road() -> Topic<RoadSample> {

@@ -160,6 +160,17 @@ pub struct RoleReport {
     pub latency_max_ns: u64,
 }
 
+impl RoleReport {
+    /// The report of a role that handled every step up to `step`.
+    pub fn finished(step: u64, rejected: u64) -> Self {
+        Self {
+            step,
+            rejected,
+            ..Self::default()
+        }
+    }
+}
+
 impl RoleLink {
     fn send_status(&self, state: RoleState, r: RoleReport) -> Result<(), BusError> {
         self.status.send(RoleStatus {
@@ -191,8 +202,8 @@ impl RoleLink {
 
     /// Reports done and waits until the supervisor has collected the whole run, so that no
     /// sample this role published disappears with it before it is read.
-    pub fn done(&mut self, report: RoleReport) -> Result<(), BusError> {
+    pub fn done(&mut self, report: RoleReport) -> Result<RoleReport, BusError> {
         self.send_status(RoleState::Done, report)?;
-        self.wait_for(ControlCommand::Finish).map(|_| ())
+        self.wait_for(ControlCommand::Finish).map(|_| report)
     }
 }

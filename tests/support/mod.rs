@@ -34,16 +34,20 @@ pub struct Run {
     pub stderr: String,
 }
 
-/// Runs `emsus ARGS` in the workspace root; kills it and fails the test past `deadline`.
-pub fn emsus(args: &[&str], deadline: Duration) -> Run {
-    let child = Command::new(env!("CARGO_BIN_EXE_emsus"))
-        .args(args)
+/// `emsus ARGS` in the workspace root, no input, output piped.
+fn command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_emsus"));
+    c.args(args)
         .current_dir(root())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start emsus");
+        .stderr(Stdio::piped());
+    c
+}
+
+/// Runs `emsus ARGS` in the workspace root; kills it and fails the test past `deadline`.
+pub fn emsus(args: &[&str], deadline: Duration) -> Run {
+    let child = command(args).spawn().expect("start emsus");
     let pid = child.id();
     let (tx, rx) = mpsc::channel::<std::io::Result<Output>>();
     std::thread::spawn(move || {
@@ -126,14 +130,7 @@ pub struct Spawned {
 /// Starts `emsus ARGS` in the workspace root with stdout and stderr read line by line.
 pub fn spawn(args: &[&str]) -> Spawned {
     use std::io::BufRead as _;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_emsus"))
-        .args(args)
-        .current_dir(root())
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start emsus");
+    let mut child = command(args).spawn().expect("start emsus");
     let (tx, lines) = mpsc::channel();
     for stream in [
         Box::new(child.stdout.take().expect("stdout")) as Box<dyn std::io::Read + Send>,

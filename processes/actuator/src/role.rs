@@ -32,11 +32,6 @@ pub fn run(
         let output = actuator.step(&command_a, &s, &v, dt_s);
         out.send(to_sample(ctx.run_id, k, &command_a, &output))?;
     }
-    let report = RoleReport {
-        step: steps,
-        rejected: plant.rejected() + commands.iter().map(|i| i.rejected()).sum::<u64>(),
-        ..RoleReport::default()
-    };
-    link.done(report)?;
-    Ok(report)
+    let rejected = plant.rejected() + commands.iter().map(|i| i.rejected()).sum::<u64>();
+    link.done(RoleReport::finished(steps, rejected))
 }

@@ -31,11 +31,5 @@ pub fn run(
             current_a,
         })?;
     }
-    let report = RoleReport {
-        step: steps,
-        rejected: plant.rejected(),
-        ..RoleReport::default()
-    };
-    link.done(report)?;
-    Ok(report)
+    link.done(RoleReport::finished(steps, plant.rejected()))
 }

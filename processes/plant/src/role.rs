@@ -47,8 +47,7 @@ pub fn run(
     let mut report = pacer.report();
     report.step = steps;
     report.rejected = road.rejected() + forces.rejected();
-    link.done(report)?;
-    Ok(report)
+    link.done(report)
 }
 
 /// Real-time pacing and latency statistics (inactive as fast as possible).

@@ -34,11 +34,5 @@ pub fn run(ctx: &RoleContext, road: &Road, steps: u64, dt_s: f64) -> Result<Role
             end_m: w.end_m,
         })?;
     }
-    let report = RoleReport {
-        step: steps,
-        rejected: plant.rejected(),
-        ..RoleReport::default()
-    };
-    link.done(report)?;
-    Ok(report)
+    link.done(RoleReport::finished(steps, plant.rejected()))
 }

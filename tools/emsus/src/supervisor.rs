@@ -136,6 +136,46 @@ struct Exit {
     status: std::io::Result<ExitStatus>,
 }
 
+/// What the supervisor watches while it waits: its children's exits and the interrupt flag.
+struct Watch<'a> {
+    children: &'a [Child],
+    exits: &'a Receiver<Exit>,
+    interrupt: &'a AtomicBool,
+}
+
+impl Watch<'_> {
+    fn interrupted(&self) -> bool {
+        self.interrupt.load(Ordering::SeqCst)
+    }
+
+    /// Fails with the role's name and log tail if a role has exited (unless it is in `done`).
+    fn check_exits(&self, done: &BTreeMap<Role, RoleStatus>) -> anyhow::Result<()> {
+        while let Ok(exit) = self.exits.try_recv() {
+            let ok = matches!(&exit.status, Ok(s) if s.success());
+            if ok && done.contains_key(&exit.role) {
+                continue;
+            }
+            let log = self
+                .children
+                .iter()
+                .find(|c| c.role == exit.role)
+                .map(|c| c.log.clone())
+                .unwrap_or_default();
+            let how = match exit.status {
+                Ok(s) => s.to_string(),
+                Err(e) => e.to_string(),
+            };
+            bail!(
+                "role {} ended ({how}) before the run did; last lines of {}:\n{}",
+                exit.role,
+                log.display(),
+                tail(&log, 12)
+            );
+        }
+        Ok(())
+    }
+}
+
 fn new_run_id() -> RunId {
     let nanos = SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -231,16 +271,12 @@ pub fn run(
     let result = {
         let services = Services::create(&config, run_id)?;
         let (children, exits) = spawn_roles(run_id, &scenario_path, &logs, opts)?;
-        let outcome = supervise(
-            scenario,
-            &services,
-            &children,
-            &exits,
-            opts,
+        let watch = Watch {
+            children: &children,
+            exits: &exits,
             interrupt,
-            &mut report,
-            &mut on_row,
-        );
+        };
+        let outcome = supervise(scenario, &services, &watch, opts, &mut report, &mut on_row);
         if outcome.is_err() || report.interrupted {
             for c in &children {
                 let _ = kill(c.pid, Signal::SIGKILL);
@@ -416,36 +452,6 @@ fn spawn_roles(
     Ok((children, rx))
 }
 
-/// Fails with the role's name and log tail if a role has exited.
-fn check_exits(
-    children: &[Child],
-    exits: &Receiver<Exit>,
-    done: &BTreeMap<Role, RoleStatus>,
-) -> anyhow::Result<()> {
-    while let Ok(exit) = exits.try_recv() {
-        let ok = matches!(&exit.status, Ok(s) if s.success());
-        if ok && done.contains_key(&exit.role) {
-            continue;
-        }
-        let log = children
-            .iter()
-            .find(|c| c.role == exit.role)
-            .map(|c| c.log.clone())
-            .unwrap_or_default();
-        let how = match exit.status {
-            Ok(s) => s.to_string(),
-            Err(e) => e.to_string(),
-        };
-        bail!(
-            "role {} ended ({how}) before the run did; last lines of {}:\n{}",
-            exit.role,
-            log.display(),
-            tail(&log, 12)
-        );
-    }
-    Ok(())
-}
-
 fn wait_for_exits(children: &[Child], exits: &Receiver<Exit>, deadline: Duration) {
     let until = Instant::now() + deadline;
     let mut left: Vec<Role> = children.iter().map(|c| c.role).collect();
@@ -465,33 +471,27 @@ fn wait_for_exits(children: &[Child], exits: &Receiver<Exit>, deadline: Duration
     }
 }
 
-/// Waits for every stepping role to report `state`, watching for exits and interrupts.
+/// Waits for every stepping role to report `state`; `None` when interrupted first.
 fn wait_for_state(
     services: &Services,
+    watch: &Watch,
     state: RoleState,
-    children: &[Child],
-    exits: &Receiver<Exit>,
     timeout: Duration,
-    interrupt: &AtomicBool,
-    seen: &mut BTreeMap<Role, RoleStatus>,
-) -> anyhow::Result<bool> {
+) -> anyhow::Result<Option<BTreeMap<Role, RoleStatus>>> {
     let until = Instant::now() + timeout;
     let slice = Duration::from_millis(20);
+    let mut seen = BTreeMap::new();
     while seen.len() < Role::STEPPING.len() {
-        if interrupt.load(Ordering::SeqCst) {
-            return Ok(false);
+        if watch.interrupted() {
+            return Ok(None);
         }
         // While waiting for Done, a role that finished and exited is fine; before, it is not.
         let none = BTreeMap::new();
-        check_exits(
-            children,
-            exits,
-            if state == RoleState::Done {
-                seen
-            } else {
-                &none
-            },
-        )?;
+        watch.check_exits(if state == RoleState::Done {
+            &seen
+        } else {
+            &none
+        })?;
         if Instant::now() >= until {
             let missing: Vec<String> = Role::STEPPING
                 .iter()
@@ -511,31 +511,19 @@ fn wait_for_state(
             seen.insert(role, s);
         }
     }
-    Ok(true)
+    Ok(Some(seen))
 }
 
-#[allow(clippy::too_many_arguments)]
 fn supervise(
     scenario: &Scenario,
     services: &Services,
-    children: &[Child],
-    exits: &Receiver<Exit>,
+    watch: &Watch,
     opts: &Options,
-    interrupt: &AtomicBool,
     report: &mut BusReport,
     on_row: &mut impl FnMut(&StepRow),
 ) -> anyhow::Result<()> {
     let spawned = Instant::now();
-    let mut ready = BTreeMap::new();
-    if !wait_for_state(
-        services,
-        RoleState::Ready,
-        children,
-        exits,
-        opts.ready_timeout,
-        interrupt,
-        &mut ready,
-    )? {
+    if wait_for_state(services, watch, RoleState::Ready, opts.ready_timeout)?.is_none() {
         report.interrupted = true;
         return Ok(());
     }
@@ -557,28 +545,12 @@ fn supervise(
     let progress = Progress::new(opts.progress, steps);
     let slice = Duration::from_millis(100);
     for k in 0..=steps {
-        if interrupt.load(Ordering::SeqCst) {
+        if watch.interrupted() {
             report.interrupted = true;
             break;
         }
-        let state = collect(
-            &services.states,
-            k,
-            slice,
-            opts.sample_timeout,
-            children,
-            exits,
-            interrupt,
-        )?;
-        let output = collect(
-            &services.outputs,
-            k,
-            slice,
-            opts.sample_timeout,
-            children,
-            exits,
-            interrupt,
-        )?;
+        let state = collect(&services.states, k, slice, opts.sample_timeout, watch)?;
+        let output = collect(&services.outputs, k, slice, opts.sample_timeout, watch)?;
         let (Some(state), Some(output)) = (state, output) else {
             report.interrupted = true;
             break;
@@ -601,19 +573,11 @@ fn supervise(
     if report.interrupted {
         return Ok(());
     }
-    let mut done = BTreeMap::new();
-    if !wait_for_state(
-        services,
-        RoleState::Done,
-        children,
-        exits,
-        Duration::from_secs(10),
-        interrupt,
-        &mut done,
-    )? {
+    let Some(done) = wait_for_state(services, watch, RoleState::Done, Duration::from_secs(10))?
+    else {
         report.interrupted = true;
         return Ok(());
-    }
+    };
     for (role, s) in &done {
         report.rejected_samples.insert(role.to_string(), s.rejected);
         if *role == Role::Plant && opts.realtime {
@@ -636,9 +600,7 @@ fn collect<T: bus::Stamped>(
     k: u64,
     slice: Duration,
     timeout: Duration,
-    children: &[Child],
-    exits: &Receiver<Exit>,
-    interrupt: &AtomicBool,
+    watch: &Watch,
 ) -> anyhow::Result<Option<T>> {
     let start = Instant::now();
     loop {
@@ -647,10 +609,10 @@ fn collect<T: bus::Stamped>(
             Err(BusError::Timeout { .. }) => {}
             Err(e) => return Err(e.into()),
         }
-        if interrupt.load(Ordering::SeqCst) {
+        if watch.interrupted() {
             return Ok(None);
         }
-        check_exits(children, exits, &BTreeMap::new())?;
+        watch.check_exits(&BTreeMap::new())?;
         if start.elapsed() >= timeout {
             bail!(
                 "no sample for step {k} within {} s: a role is stuck",
