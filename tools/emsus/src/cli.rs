@@ -608,35 +608,40 @@ fn cmd_bench(
                 // Seven spinning processes on two cores crawl; a short run tells enough.
                 sc.duration_s = sc.duration_s.min(0.2);
             }
-            let dir = std::env::temp_dir().join(format!(
-                "emsus-bench-{}-{}",
-                std::process::id(),
-                wait.name()
-            ));
-            std::fs::create_dir_all(&dir)?;
-            let opts = supervisor::Options {
-                wait,
-                realtime: false,
-                external: Vec::new(),
-                ready_timeout: Duration::from_secs(10),
-                sample_timeout: Duration::from_secs(30),
-                progress: false,
-                controller: kind,
-                pin: true,
-            };
-            let mut acc = MetricsAccumulator::new(sc.dt_s);
-            let r = supervisor::run(&sc, &dir, &opts, &interrupt, |row| acc.add(row));
-            let _ = std::fs::remove_dir_all(&dir);
-            let r = r?;
-            let n = r.rows.saturating_sub(1);
-            by_wait.insert(
-                wait.name(),
-                MultiBench {
+            // The median of three runs (one for spin, which crawls): the scheduler makes single
+            // runs of a few thousand steps scatter by a few thousand steps/s.
+            let runs = if wait == WaitStrategy::Spin { 1 } else { 3 };
+            let mut samples = Vec::new();
+            for run in 0..runs {
+                let dir = std::env::temp_dir().join(format!(
+                    "emsus-bench-{}-{}-{run}",
+                    std::process::id(),
+                    wait.name()
+                ));
+                std::fs::create_dir_all(&dir)?;
+                let opts = supervisor::Options {
+                    wait,
+                    realtime: false,
+                    external: Vec::new(),
+                    ready_timeout: Duration::from_secs(10),
+                    sample_timeout: Duration::from_secs(30),
+                    progress: false,
+                    controller: kind,
+                    pin: true,
+                };
+                let mut acc = MetricsAccumulator::new(sc.dt_s);
+                let r = supervisor::run(&sc, &dir, &opts, &interrupt, |row| acc.add(row));
+                let _ = std::fs::remove_dir_all(&dir);
+                let r = r?;
+                let n = r.rows.saturating_sub(1);
+                samples.push(MultiBench {
                     steps: n,
                     steps_per_s: n as f64 / r.stepping_s.max(1e-9),
                     startup_s: r.startup_s,
-                },
-            );
+                });
+            }
+            samples.sort_by(|a, b| a.steps_per_s.total_cmp(&b.steps_per_s));
+            by_wait.insert(wait.name(), samples.swap_remove(samples.len() / 2));
         }
     }
     let default_wait = WaitStrategy::Hybrid.name();
