@@ -83,6 +83,7 @@ pub fn firing_strengths(rules: &RuleTable, e: f64, ec: f64) -> [f64; 7] {
     strengths(rules, &fuzzify(e), &fuzzify(ec))
 }
 
+#[inline(always)]
 fn strengths(rules: &RuleTable, e: &[(usize, f64); 2], ec: &[(usize, f64); 2]) -> [f64; 7] {
     let mut w = [0.0; 7];
     for &(re, me) in e {

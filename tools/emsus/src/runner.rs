@@ -89,16 +89,16 @@ impl<'a> Simulation<'a> {
             let outputs = self.plant.outputs(&window.start_m);
             // The same values the bus carries (its conversions are plain copies; the
             // multi-process test checks that both runners write byte-identical rows).
-            let command_a: [f64; 4] = std::array::from_fn(|i| {
-                let c = &outputs.corners[i];
+            let mut command_a = [0.0; 4];
+            for (i, (command, c)) in command_a.iter_mut().zip(&outputs.corners).enumerate() {
                 let m = CornerMeasurement {
                     body_acc_m_per_s2: c.body_acc_m_per_s2,
                     body_m_per_s: c.body_m_per_s,
                     deflection_m: c.deflection_m,
                     deflection_m_per_s: c.deflection_m_per_s,
                 };
-                self.controllers[i].next_current(&m, dt)
-            });
+                *command = self.controllers[i].next_current(&m, dt);
+            }
             let stroke = outputs.corners.map(|c| c.deflection_m);
             let stroke_rate = outputs.corners.map(|c| c.deflection_m_per_s);
             let actuator = self.actuator.step(&command_a, &stroke, &stroke_rate, dt);
