@@ -441,7 +441,7 @@ pub mod topics {
         Topic::new("emsus/road".into(), "road", COLLECTOR_BUFFER, 1, 4)
     }
 
-    /// Plant state, plant -> controllers, actuator, road, collectors.
+    /// Plant state, plant -> controllers, actuator, collectors.
     pub fn plant_state() -> Topic<PlantState> {
         Topic::new(
             "emsus/plant-state".into(),
@@ -463,7 +463,7 @@ pub mod topics {
         )
     }
 
-    /// Actuator output, actuator -> plant, collectors.
+    /// Actuator output, actuator -> plant, road (its progress), collectors.
     pub fn actuator_output() -> Topic<ActuatorOutput> {
         Topic::new(
             "emsus/actuator-output".into(),

@@ -23,11 +23,13 @@ pub fn run(
         .collect::<Result<Vec<_>, _>>()?;
     link.ready()?;
     for k in 0..=steps {
-        let state = plant.next(k, ctx.sample_timeout)?;
+        // The commands first: each was sent after PlantState{k} reached every subscriber, so the
+        // state is then already here and reading it costs no wait.
         let mut command_a = [0.0; 4];
         for (c, inbox) in command_a.iter_mut().zip(commands.iter_mut()) {
             *c = inbox.next(k, ctx.sample_timeout)?.current_a;
         }
+        let state = plant.next(k, ctx.sample_timeout)?;
         let (s, v) = stroke(&state);
         let output = actuator.step(&command_a, &s, &v, dt_s);
         out.send(to_sample(ctx.run_id, k, &command_a, &output))?;

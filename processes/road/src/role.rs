@@ -1,5 +1,7 @@
 //! The road role: publishes `RoadSample{k}` for every step, at most `ROAD_WINDOW` steps ahead of
-//! the plant (it watches the plant's progress, so no publisher ever waits on a full buffer).
+//! the plant (it watches the run's progress, so no publisher ever waits on a full buffer).
+//! Progress is read from `ActuatorOutput{k}`: the plant needs road sample k + 1 only after it, and
+//! the plant state, on the critical path, then has one subscriber fewer to deliver to.
 
 use emsus_bus::Role;
 use emsus_bus::bus::{BusError, WaitStrategy, topics};
@@ -13,8 +15,8 @@ pub fn run(ctx: &RoleContext, road: &Road, steps: u64, dt_s: f64) -> Result<Role
     let mut link = ctx.link(Role::Road)?;
     let out = topics::road().publisher(&link.node, ctx.wait.may_block())?;
     let window = topics::ROAD_WINDOW;
-    // The road is off the critical path: it polls the plant's progress on an interval.
-    let mut plant = topics::plant_state().subscriber(
+    // The road is off the critical path: it polls the run's progress on an interval.
+    let mut progress = topics::actuator_output().subscriber(
         &link.node,
         window as usize + 2,
         ctx.run_id,
@@ -23,7 +25,7 @@ pub fn run(ctx: &RoleContext, road: &Road, steps: u64, dt_s: f64) -> Result<Role
     link.ready()?;
     for k in 0..=steps {
         if k >= window {
-            plant.next(k - window, ctx.sample_timeout)?;
+            progress.next(k - window, ctx.sample_timeout)?;
         }
         let w = road.window(k, dt_s);
         out.send(RoadSample {
@@ -34,5 +36,5 @@ pub fn run(ctx: &RoleContext, road: &Road, steps: u64, dt_s: f64) -> Result<Role
             end_m: w.end_m,
         })?;
     }
-    link.done(RoleReport::finished(steps, plant.rejected()))
+    link.done(RoleReport::finished(steps, progress.rejected()))
 }
