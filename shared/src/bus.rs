@@ -515,23 +515,27 @@ mod tests {
         // Its own prefix, so this test never meets a run or another test.
         let run_id: RunId = 0x7e57_0000_0000_0000 | u64::from(std::process::id());
         let config = run_config(&run_prefix(run_id)).expect("config");
-        let node = node(&config, "test").expect("node");
-        let topic = topics::current_command(Corner::FrontLeft);
-        let _created = topic.create(&node).expect("create");
-        let out = topic.publisher(&node, false).expect("publisher");
-        let mut inbox = topic
-            .subscriber(&node, 16, run_id, WaitStrategy::Yield)
-            .expect("subscriber");
-        out.send(command(run_id + 1, 0)).expect("send");
-        out.send(command(run_id, 5)).expect("send");
-        out.send(command(run_id, 0)).expect("send");
-        let got = inbox.next(0, Duration::from_secs(1)).expect("step 0");
-        assert_eq!((got.run_id, got.step), (run_id, 0));
-        assert_eq!(inbox.rejected(), 2, "one wrong run, one wrong step");
-        let late = inbox.next(1, Duration::from_millis(20));
-        assert!(
-            matches!(late, Err(BusError::Timeout { step: 1, .. })),
-            "{late:?}"
-        );
+        {
+            let node = node(&config, "test").expect("node");
+            let topic = topics::current_command(Corner::FrontLeft);
+            let _created = topic.create(&node).expect("create");
+            let out = topic.publisher(&node, false).expect("publisher");
+            let mut inbox = topic
+                .subscriber(&node, 16, run_id, WaitStrategy::Yield)
+                .expect("subscriber");
+            out.send(command(run_id + 1, 0)).expect("send");
+            out.send(command(run_id, 5)).expect("send");
+            out.send(command(run_id, 0)).expect("send");
+            let got = inbox.next(0, Duration::from_secs(1)).expect("step 0");
+            assert_eq!((got.run_id, got.step), (run_id, 0));
+            assert_eq!(inbox.rejected(), 2, "one wrong run, one wrong step");
+            let late = inbox.next(1, Duration::from_millis(20));
+            assert!(
+                matches!(late, Err(BusError::Timeout { step: 1, .. })),
+                "{late:?}"
+            );
+        }
+        // Every port and node of the prefix is gone: leave nothing in shared memory.
+        assert!(remove_domain_segment(&config));
     }
 }
