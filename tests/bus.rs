@@ -6,11 +6,7 @@ mod support;
 use std::path::Path;
 use std::time::Duration;
 
-use support::{DEADLINE, emsus, read_csv, shm_files_of, spawn, summary};
-
-fn out(dir: &Path) -> &str {
-    dir.to_str().expect("utf-8 path")
-}
+use support::{DEADLINE, emsus, path_arg, read_csv, shm_files_of, spawn, summary};
 
 fn run_ok(args: &[&str]) -> serde_json::Value {
     let run = emsus(args, DEADLINE);
@@ -35,8 +31,15 @@ fn multi_process_runs_are_byte_identical_to_in_process_runs() {
     for scenario in ["scenarios/c-grade-road.toml", "scenarios/speed-bump.toml"] {
         let mp = tmp.path().join("mp");
         let ip = tmp.path().join("ip");
-        let m = run_ok(&["run", scenario, "--csv", "--out", out(&mp)]);
-        let i = run_ok(&["run", scenario, "--in-process", "--csv", "--out", out(&ip)]);
+        let m = run_ok(&["run", scenario, "--csv", "--out", path_arg(&mp)]);
+        let i = run_ok(&[
+            "run",
+            scenario,
+            "--in-process",
+            "--csv",
+            "--out",
+            path_arg(&ip),
+        ]);
         assert_eq!(m["mode"], "multi-process");
         assert_eq!(i["mode"], "in-process");
         let (a, b) = (
@@ -79,7 +82,7 @@ fn three_concurrent_runs_are_isolated_and_agree() {
                 "duration_s=2",
                 "--csv",
                 "--out",
-                out(d),
+                path_arg(d),
             ])
         })
         .collect();
@@ -116,7 +119,7 @@ fn a_run_leaves_nothing_in_shared_memory_or_the_iceoryx2_root() {
         "--set",
         "duration_s=1",
         "--out",
-        out(&dir),
+        path_arg(&dir),
     ]);
     let prefix = s["bus"]["prefix"].as_str().expect("prefix");
     assert!(prefix.starts_with("emsus_"), "{prefix}");
@@ -130,7 +133,7 @@ fn stepping_realtime_run(dir: &Path, csv: bool) -> support::Spawned {
         "scenarios/c-grade-road.toml",
         "--realtime",
         "--out",
-        out(dir),
+        path_arg(dir),
     ];
     if csv {
         args.push("--csv");
@@ -210,7 +213,7 @@ fn realtime_runs_report_deadlines_and_latency() {
         "--set",
         "duration_s=1",
         "--out",
-        out(&dir),
+        path_arg(&dir),
     ]);
     let rt = &s["bus"]["realtime"];
     assert!(rt["deadline_misses"].as_u64().is_some(), "{s}");
@@ -233,7 +236,7 @@ fn an_external_role_started_by_hand_joins_the_run() {
         "controller:FL",
         "--csv",
         "--out",
-        out(&dir),
+        path_arg(&dir),
     ]);
     run.wait_line(Duration::from_secs(30), |l| {
         l.starts_with("start controller:FL yourself")
@@ -268,7 +271,7 @@ fn a_role_that_never_comes_is_reported_after_the_ready_deadline() {
             "--ready-timeout-s",
             "1",
             "--out",
-            out(&dir),
+            path_arg(&dir),
         ],
         DEADLINE,
     );

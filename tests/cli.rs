@@ -2,18 +2,9 @@
 
 mod support;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use support::{DEADLINE, emsus, read_csv, root, toml_files};
-
-fn out_arg(dir: &Path) -> &str {
-    dir.to_str().expect("utf-8 path")
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
-    serde_json::from_str(&text).expect("summary.json is JSON")
-}
+use support::{DEADLINE, emsus, path_arg, read_csv, root, summary, toml_files};
 
 #[test]
 fn c_grade_road_run_writes_summary_csv_and_table() {
@@ -25,7 +16,7 @@ fn c_grade_road_run_writes_summary_csv_and_table() {
             "scenarios/c-grade-road.toml",
             "--csv",
             "--out",
-            out_arg(&out),
+            path_arg(&out),
         ],
         DEADLINE,
     );
@@ -108,7 +99,7 @@ fn the_same_scenario_and_seed_give_byte_identical_outputs() {
                 "duration_s=1",
                 "--csv",
                 "--out",
-                out_arg(&out),
+                path_arg(&out),
             ],
             DEADLINE,
         );
@@ -127,7 +118,7 @@ fn the_same_scenario_and_seed_give_byte_identical_outputs() {
             "99",
             "--csv",
             "--out",
-            out_arg(&other),
+            path_arg(&other),
         ],
         DEADLINE,
     );
@@ -154,7 +145,7 @@ fn active_control_reduces_body_acceleration_against_passive() {
                 "--controller",
                 kind,
                 "--out",
-                out_arg(&out),
+                path_arg(&out),
             ],
             DEADLINE,
         );
@@ -181,7 +172,7 @@ fn every_shipped_scenario_validates() {
         .collect();
     assert!(files.len() >= 5, "{files:?}");
     for f in files {
-        let run = emsus(&["validate", f.to_str().expect("utf-8")], DEADLINE);
+        let run = emsus(&["validate", path_arg(&f)], DEADLINE);
         assert_eq!(run.code, Some(0), "{}: {}", f.display(), run.stderr);
         assert!(run.stdout.starts_with("ok: "), "{}", run.stdout);
     }
@@ -197,7 +188,7 @@ fn measured_profile_example_runs() {
             "scenarios/examples/measured-profile.toml",
             "--csv",
             "--out",
-            out_arg(&out),
+            path_arg(&out),
         ],
         DEADLINE,
     );
@@ -242,7 +233,7 @@ fn bad_scenarios_are_rejected_with_file_line_and_key() {
         let out = tmp.path().join(file.file_stem().expect("stem"));
         for args in [
             vec!["validate", rel.as_str()],
-            vec!["run", rel.as_str(), "--out", out_arg(&out)],
+            vec!["run", rel.as_str(), "--out", path_arg(&out)],
         ] {
             let run = emsus(&args, DEADLINE);
             let what = format!("{args:?}: stderr:\n{}", run.stderr);
@@ -325,7 +316,7 @@ fn compare_reports_every_paper_quantity_with_the_papers_claims() {
             "--set",
             "duration_s=2",
             "--out",
-            out_arg(&out),
+            path_arg(&out),
         ],
         DEADLINE,
     );

@@ -3,7 +3,7 @@
 
 mod support;
 
-use support::{DEADLINE, emsus, golden_dir, read_csv};
+use support::{DEADLINE, emsus, golden_dir, path_arg, read_csv};
 
 /// The passive car over the paper's bump (golden conventions: 4 s, bump at 8 m, static start)
 /// agrees with the golden run to the precision it was printed with (9 significant digits).
@@ -22,7 +22,7 @@ fn passive_bump_reproduces_the_golden_run() {
             "duration_s=4",
             "--csv",
             "--out",
-            out.to_str().expect("utf-8 path"),
+            path_arg(&out),
         ],
         DEADLINE,
     );
@@ -85,7 +85,7 @@ fn fuzzy_inference_matches_the_golden_surfaces() {
                 "--table",
                 table,
                 "--points",
-                path.to_str().expect("utf-8 path"),
+                path_arg(&path),
             ],
             DEADLINE,
         );

@@ -233,6 +233,11 @@ pub fn shm_files_of(prefix: &str) -> Vec<String> {
     out
 }
 
+/// A path as a command-line argument.
+pub fn path_arg(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
 /// The summary of a run directory.
 pub fn summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");

@@ -178,11 +178,9 @@ impl SurfaceTable {
 
 /// `--wait` values.
 pub fn parse_wait(s: &str) -> Result<WaitStrategy, String> {
-    WaitStrategy::from_name(s)
-        .filter(|w| WaitStrategy::ALL.contains(w))
-        .ok_or_else(|| {
-            format!("unknown wait strategy `{s}`; expected block, spin, yield or hybrid")
-        })
+    WaitStrategy::from_name(s).ok_or_else(|| {
+        format!("unknown wait strategy `{s}`; expected block, spin, yield or hybrid")
+    })
 }
 
 fn parse_role(s: &str) -> Result<Role, String> {
@@ -293,8 +291,14 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     let loaded = input::load(&a.scenario, &a.set, a.seed)?;
     let s = &loaded.scenario;
     let kind = a.controller.unwrap_or(s.controller.kind);
-    // Every input problem (the profile file too) is found before anything is written.
-    let road = input::road(&loaded)?;
+    // Every input problem (the profile file too) is found before anything is written; the
+    // road itself is built where it steps: here in process, else in the road role.
+    let road = if a.in_process {
+        Some(input::road(&loaded)?)
+    } else {
+        input::check_road(&loaded)?;
+        None
+    };
     let dir = output::run_dir(a.out.as_deref(), &s.name, "")?;
     init_logging(Some(&dir))?;
     let span =
@@ -322,10 +326,10 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
             write_error = Some(e);
         }
     };
-    let (steps, wall_s, bus) = if a.in_process {
+    let (steps, wall_s, bus) = if let Some(road) = &road {
         tracing::info!(dir = %dir.display(), "in-process run");
         let start = Instant::now();
-        let steps = Simulation::new(s, &road, kind).run(&mut on_row);
+        let steps = Simulation::new(s, road, kind).run(&mut on_row);
         (steps, start.elapsed().as_secs_f64(), None)
     } else {
         tracing::info!(dir = %dir.display(), wait = a.wait.name(), "multi-process run");
@@ -431,7 +435,7 @@ fn cmd_clean() -> anyhow::Result<()> {
 
 fn cmd_validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
     let loaded = input::load(path, set, None)?;
-    input::road(&loaded)?;
+    input::check_road(&loaded)?;
     let s = &loaded.scenario;
     println!(
         "ok: {} ({}: {} steps of {} s, road {}, controller {}, {} fault{})",
@@ -450,7 +454,7 @@ fn cmd_validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
 fn cmd_compare(a: &CompareArgs) -> anyhow::Result<()> {
     let base = input::load(&a.scenario, &a.set, None)?;
     let kind = a.controller.unwrap_or(base.scenario.controller.kind);
-    input::road(&base)?;
+    input::check_road(&base)?;
     let dir = output::run_dir(a.out.as_deref(), &base.scenario.name, "-compare")?;
     init_logging(Some(&dir))?;
     let seeds: Vec<u64> = (0..a.seeds)

@@ -28,6 +28,16 @@ pub fn load(
     Ok(loaded)
 }
 
+/// Checks everything about the road that can fail (the profile file and its coverage) without
+/// generating an ISO 8608 road, which cannot fail once the scenario is valid: the supervisor and
+/// the commands that build their roads later need no road of their own.
+pub fn check_road(loaded: &LoadedScenario) -> Result<(), InputError> {
+    match loaded.scenario.road.kind {
+        RoadKind::Iso8608 => Ok(()),
+        _ => road(loaded).map(|_| ()),
+    }
+}
+
 /// Builds the scenario's road, reading its profile file when it has one.
 pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
     let s = &loaded.scenario;

@@ -269,14 +269,21 @@ pub fn run(
         leftover_resources: Vec::new(),
     };
     let result = {
-        let services = Services::create(&config, run_id)?;
+        let mut services = Services::create(&config, run_id)?;
         let (children, exits) = spawn_roles(run_id, &scenario_path, &logs, opts)?;
         let watch = Watch {
             children: &children,
             exits: &exits,
             interrupt,
         };
-        let outcome = supervise(scenario, &services, &watch, opts, &mut report, &mut on_row);
+        let outcome = supervise(
+            scenario,
+            &mut services,
+            &watch,
+            opts,
+            &mut report,
+            &mut on_row,
+        );
         if outcome.is_err() || report.interrupted {
             for c in &children {
                 let _ = kill(c.pid, Signal::SIGKILL);
@@ -316,9 +323,9 @@ fn write_resolved_scenario(scenario: &Scenario, path: &Path) -> anyhow::Result<(
 struct Services {
     _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
     _topics: Vec<Box<dyn std::any::Any>>,
-    states: std::cell::RefCell<Inbox<PlantState>>,
-    outputs: std::cell::RefCell<Inbox<ActuatorOutput>>,
-    status: std::cell::RefCell<Inbox<RoleStatus>>,
+    states: Inbox<PlantState>,
+    outputs: Inbox<ActuatorOutput>,
+    status: Inbox<RoleStatus>,
     control: bus::Outbox<Control>,
     run_id: RunId,
 }
@@ -354,9 +361,9 @@ impl Services {
         Ok(Self {
             _node: node,
             _topics: held,
-            states: states.into(),
-            outputs: outputs.into(),
-            status: status.into(),
+            states,
+            outputs,
+            status,
             control,
             run_id,
         })
@@ -473,7 +480,7 @@ fn wait_for_exits(children: &[Child], exits: &Receiver<Exit>, deadline: Duration
 
 /// Waits for every stepping role to report `state`; `None` when interrupted first.
 fn wait_for_state(
-    services: &Services,
+    services: &mut Services,
     watch: &Watch,
     state: RoleState,
     timeout: Duration,
@@ -504,7 +511,7 @@ fn wait_for_state(
                 missing.join(", ")
             );
         }
-        if let Some(s) = services.status.borrow_mut().next_any(slice)?
+        if let Some(s) = services.status.next_any(slice)?
             && s.state == state as u32
             && let Some(role) = Role::from_code(s.role)
         {
@@ -516,7 +523,7 @@ fn wait_for_state(
 
 fn supervise(
     scenario: &Scenario,
-    services: &Services,
+    services: &mut Services,
     watch: &Watch,
     opts: &Options,
     report: &mut BusReport,
@@ -549,8 +556,8 @@ fn supervise(
             report.interrupted = true;
             break;
         }
-        let state = collect(&services.states, k, slice, opts.sample_timeout, watch)?;
-        let output = collect(&services.outputs, k, slice, opts.sample_timeout, watch)?;
+        let state = collect(&mut services.states, k, slice, opts.sample_timeout, watch)?;
+        let output = collect(&mut services.outputs, k, slice, opts.sample_timeout, watch)?;
         let (Some(state), Some(output)) = (state, output) else {
             report.interrupted = true;
             break;
@@ -568,7 +575,7 @@ fn supervise(
     report.stepping_s = stepping.elapsed().as_secs_f64();
     report.rejected_samples.insert(
         "supervisor".into(),
-        services.states.borrow().rejected() + services.outputs.borrow().rejected(),
+        services.states.rejected() + services.outputs.rejected(),
     );
     if report.interrupted {
         return Ok(());
@@ -596,7 +603,7 @@ fn supervise(
 /// The sample of step `k`, waiting in slices so that exits and interrupts are seen; `None` when
 /// interrupted.
 fn collect<T: bus::Stamped>(
-    inbox: &std::cell::RefCell<Inbox<T>>,
+    inbox: &mut Inbox<T>,
     k: u64,
     slice: Duration,
     timeout: Duration,
@@ -604,7 +611,7 @@ fn collect<T: bus::Stamped>(
 ) -> anyhow::Result<Option<T>> {
     let start = Instant::now();
     loop {
-        match inbox.borrow_mut().next(k, slice) {
+        match inbox.next(k, slice) {
             Ok(s) => return Ok(Some(s)),
             Err(BusError::Timeout { .. }) => {}
             Err(e) => return Err(e.into()),
