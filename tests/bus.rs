@@ -182,16 +182,7 @@ fn a_role_that_dies_is_named_with_the_tail_of_its_log() {
     // The controller of RR is the one whose log names its corner; kill it.
     let log = std::fs::read_to_string(dir.join("logs/controller-RR.log")).expect("log");
     assert!(log.contains("starting"), "{log}");
-    let children = std::fs::read_to_string(format!("/proc/{}/task/{}/children", run.pid, run.pid))
-        .expect("children");
-    let victim = children
-        .split_whitespace()
-        .find(|pid| {
-            std::fs::read_to_string(format!("/proc/{pid}/cmdline"))
-                .is_ok_and(|c| c.contains("controller") && c.contains("RR"))
-        })
-        .expect("controller:RR process")
-        .to_string();
+    let victim = support::child_pid(run.pid, &["controller", "RR"]).expect("controller:RR");
     let _ = std::process::Command::new("kill")
         .args(["-9", &victim])
         .status();

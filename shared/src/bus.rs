@@ -411,6 +411,38 @@ impl<T: Stamped> Inbox<T> {
         }
     }
 
+    /// Waits for the sample of `step` in slices of `slice`, asking `go_on` after every empty
+    /// slice whether to keep waiting (an error or `false` ends the wait: `false` gives `None`),
+    /// and failing after `timeout` in all.
+    pub fn next_watched<E: From<BusError>>(
+        &mut self,
+        step: u64,
+        slice: Duration,
+        timeout: Duration,
+        mut go_on: impl FnMut() -> Result<bool, E>,
+    ) -> Result<Option<T>, E> {
+        let start = Instant::now();
+        loop {
+            match self.next(step, slice) {
+                Ok(s) => return Ok(Some(s)),
+                Err(BusError::Timeout { .. }) => {}
+                Err(e) => return Err(e.into()),
+            }
+            if !go_on()? {
+                return Ok(None);
+            }
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(BusError::Timeout {
+                    topic: self.label,
+                    step,
+                    waited_ms: waited.as_millis(),
+                }
+                .into());
+            }
+        }
+    }
+
     fn block(&self, remaining: Duration) -> Result<(), BusError> {
         if let Some(l) = &self.listener {
             // A notification that arrived since the last poll returns at once, so no wake-up is

@@ -158,6 +158,10 @@ pub struct RoleReport {
     pub latency_p99_ns: u64,
     /// Largest step latency (ns).
     pub latency_max_ns: u64,
+    /// Samples dropped (logger in `--realtime`).
+    pub dropped: u64,
+    /// Steps handled (the logger: frames recorded).
+    pub handled: u64,
 }
 
 impl RoleReport {
@@ -166,6 +170,7 @@ impl RoleReport {
         Self {
             step,
             rejected,
+            handled: step + 1,
             ..Self::default()
         }
     }
@@ -182,6 +187,8 @@ impl RoleLink {
             deadline_misses: r.deadline_misses,
             latency_p99_ns: r.latency_p99_ns,
             latency_max_ns: r.latency_max_ns,
+            dropped: r.dropped,
+            handled: r.handled,
         })
     }
 
@@ -198,6 +205,11 @@ impl RoleLink {
     pub fn ready(&mut self) -> Result<Control, BusError> {
         self.send_status(RoleState::Ready, RoleReport::default())?;
         self.wait_for(ControlCommand::Start)
+    }
+
+    /// Reports done without waiting for the supervisor (a role that was told to stop).
+    pub fn report_done(&self, report: RoleReport) -> Result<(), BusError> {
+        self.send_status(RoleState::Done, report)
     }
 
     /// Reports done and waits until the supervisor has collected the whole run, so that no

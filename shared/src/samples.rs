@@ -85,7 +85,7 @@ pub struct PlantCorner {
 /// `PlantState{k}`: the plant's outputs at t_k (with the force of step k - 1 held).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.PlantState.v1")]
+#[type_name("emsus.PlantState.v2")]
 pub struct PlantState {
     /// Run id.
     pub run_id: RunId,
@@ -97,6 +97,12 @@ pub struct PlantState {
     pub pitch_acc_rad_per_s2: f64,
     /// Roll acceleration (rad/s^2).
     pub roll_acc_rad_per_s2: f64,
+    /// Heave of the centre of gravity from static equilibrium (m).
+    pub heave_m: f64,
+    /// Pitch angle (rad).
+    pub pitch_rad: f64,
+    /// Roll angle (rad).
+    pub roll_rad: f64,
     /// Per corner, FL FR RL RR.
     pub corners: [PlantCorner; 4],
     /// Road height under each wheel at t_k (m).
@@ -157,7 +163,7 @@ pub struct ActuatorOutput {
 /// What a role reports to the supervisor.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.RoleStatus.v1")]
+#[type_name("emsus.RoleStatus.v2")]
 pub struct RoleStatus {
     /// Run id.
     pub run_id: RunId,
@@ -175,6 +181,10 @@ pub struct RoleStatus {
     pub latency_p99_ns: u64,
     /// Largest step latency (ns, plant, `--realtime`).
     pub latency_max_ns: u64,
+    /// Samples the role could not keep (logger, `--realtime`, when its writer fell behind).
+    pub dropped: u64,
+    /// Steps the role handled (the logger: frames it recorded).
+    pub handled: u64,
 }
 
 /// States in [`RoleStatus::state`].

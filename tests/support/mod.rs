@@ -243,3 +243,28 @@ pub fn summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
     serde_json::from_str(&text).expect("summary.json is JSON")
 }
+
+/// The pid of the child of `parent` whose command line contains every one of `words`.
+pub fn child_pid(parent: u32, words: &[&str]) -> Option<String> {
+    let children =
+        std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children")).ok()?;
+    children
+        .split_whitespace()
+        .find(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| words.iter().all(|w| c.contains(w)))
+        })
+        .map(str::to_string)
+}
+
+/// Waits until `cond` holds, polling; fails the test with `what` past `deadline`.
+pub fn wait_until(deadline: Duration, what: &str, mut cond: impl FnMut() -> bool) {
+    let until = std::time::Instant::now() + deadline;
+    while !cond() {
+        assert!(
+            std::time::Instant::now() < until,
+            "{what}: not within {deadline:?}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}

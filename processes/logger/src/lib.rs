@@ -1,6 +1,20 @@
-//! The Rerun logger role (a stub until the logger issue): it will subscribe to every stream of a
-//! run and write `recording.rrd`. It is the only crate of the workspace allowed to depend on
-//! `rerun`, so that no other part pays for that dependency tree.
+//! The Rerun logger: records every run to `recording.rrd` (Rerun 0.36), with a default layout,
+//! and reads recordings back. It is the only crate of the workspace that depends on `rerun`, so
+//! that no other part pays for that dependency tree.
 //!
-//! It must never slow a step it does not have to: samples go through a bounded channel to a
-//! writer thread.
+//! - [`series`]: what is recorded, by entity path, unit and `timeseries.csv` column.
+//! - [`recorder`]: the writer (columns sent in batches, blueprint, properties, events).
+//! - [`writer`]: the bounded channel and thread in front of the recorder.
+//! - [`role`]: the logger role on the bus, off the critical path.
+//! - [`read`]: decoding a recording, also one cut short.
+
+pub mod read;
+pub mod recorder;
+pub mod role;
+pub mod series;
+pub mod writer;
+
+pub use read::{Recording, read};
+pub use recorder::{Level, Recorder, RecordingReport, RunInfo, Sinks};
+pub use series::{Frame, Series, series};
+pub use writer::{Item, Writer};

@@ -144,6 +144,12 @@ pub struct PlantOutputs {
     pub pitch_acc_rad_per_s2: f64,
     /// Roll acceleration (rad/s^2).
     pub roll_acc_rad_per_s2: f64,
+    /// Heave of the centre of gravity from static equilibrium, up positive (m).
+    pub heave_m: f64,
+    /// Pitch angle (rad), signs as in [`BodyState`].
+    pub pitch_rad: f64,
+    /// Roll angle (rad), signs as in [`BodyState`].
+    pub roll_rad: f64,
     /// Per-corner outputs, FL FR RL RR.
     pub corners: [CornerOutputs; 4],
 }
@@ -157,6 +163,9 @@ impl PlantOutputs {
             heave_acc_m_per_s2: self.heave_acc_m_per_s2,
             pitch_acc_rad_per_s2: self.pitch_acc_rad_per_s2,
             roll_acc_rad_per_s2: self.roll_acc_rad_per_s2,
+            heave_m: self.heave_m,
+            pitch_rad: self.pitch_rad,
+            roll_rad: self.roll_rad,
             corners: self.corners.map(|c| PlantCorner {
                 deflection_m: c.deflection_m,
                 deflection_m_per_s: c.deflection_m_per_s,
@@ -176,6 +185,9 @@ impl PlantOutputs {
             heave_acc_m_per_s2: s.heave_acc_m_per_s2,
             pitch_acc_rad_per_s2: s.pitch_acc_rad_per_s2,
             roll_acc_rad_per_s2: s.roll_acc_rad_per_s2,
+            heave_m: s.heave_m,
+            pitch_rad: s.pitch_rad,
+            roll_rad: s.roll_rad,
             corners: s.corners.map(|c| CornerOutputs {
                 deflection_m: c.deflection_m,
                 deflection_m_per_s: c.deflection_m_per_s,
@@ -308,6 +320,9 @@ impl FullCar {
                 heave_acc_m_per_s2: heave_acc,
                 pitch_acc_rad_per_s2: pitch_acc,
                 roll_acc_rad_per_s2: roll_acc,
+                heave_m: b.heave_m,
+                pitch_rad: b.pitch_rad,
+                roll_rad: b.roll_rad,
                 corners,
             },
         }

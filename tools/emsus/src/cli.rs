@@ -13,7 +13,7 @@ use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
 use emsus_bus::bus::WaitStrategy;
 use emsus_bus::scenario::ControllerKind;
-use emsus_bus::{LoadedScenario, Role, parse_scenario};
+use emsus_bus::{LoadedScenario, Role, Scenario, parse_scenario};
 use emsus_controller::fuzzy::{self, RuleTable};
 use emsus_road::Road;
 use serde::Serialize;
@@ -128,6 +128,12 @@ pub struct RunArgs {
     /// Also write timeseries.csv.
     #[arg(long)]
     pub csv: bool,
+    /// Do not write recording.rrd (and, multi-process, start no logger unless --viewer).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Also stream the run to a Rerun viewer: a running one, or `rerun` from PATH.
+    #[arg(long)]
+    pub viewer: bool,
     /// Run directory (default runs/<scenario>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -147,6 +153,12 @@ pub struct CompareArgs {
     /// Override a scenario key (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Do not write recording.rrd (the first seed's passive and active runs side by side).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Also stream the comparison to a Rerun viewer.
+    #[arg(long)]
+    pub viewer: bool,
     /// Output directory (default runs/<scenario>-compare-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -280,11 +292,26 @@ fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The metrics of an in-process run of a loaded scenario with `kind` controllers.
-fn simulate_metrics(loaded: &LoadedScenario, road: &Road, kind: ControllerKind) -> Metrics {
+/// The metrics of an in-process run of a loaded scenario with `kind` controllers; its frames go
+/// to run `run` of `record` when given.
+fn simulate_metrics(
+    loaded: &LoadedScenario,
+    road: &Road,
+    kind: ControllerKind,
+    record: Option<(&emsus_logger::Writer, usize)>,
+) -> anyhow::Result<Metrics> {
     let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
-    Simulation::new(&loaded.scenario, road, kind).run(|row| acc.add(row));
-    acc.finish()
+    let mut sent = Ok(());
+    Simulation::new(&loaded.scenario, road, kind).run(|row| {
+        acc.add(row);
+        if let Some((w, run)) = record
+            && sent.is_ok()
+        {
+            sent = w.send(emsus_logger::Item::Frame(run, row.frame()));
+        }
+    });
+    sent?;
+    Ok(acc.finish())
 }
 
 fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
@@ -315,6 +342,21 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    let sinks = emsus_logger::Sinks {
+        file: (!a.no_record).then(|| dir.join(RECORDING)),
+        viewer: a.viewer,
+    };
+    // In process the rows go straight to a writer thread; over the bus the logger role records.
+    let mut writer = match (&road, sinks.file.is_some() || sinks.viewer) {
+        (Some(_), true) => {
+            let info = run_info(s, kind, "in-process");
+            let w =
+                emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
+            w.send(event(0, s.dt_s, "run started"))?;
+            Some(w)
+        }
+        _ => None,
+    };
     let mut acc = MetricsAccumulator::new(s.dt_s);
     let mut write_error = None;
     let mut on_row = |row: &StepRow| {
@@ -323,10 +365,16 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
             && write_error.is_none()
             && let Err(e) = w.write(row)
         {
-            write_error = Some(e);
+            write_error = Some(e.context("timeseries.csv"));
+        }
+        if let Some(w) = writer.as_ref()
+            && write_error.is_none()
+            && let Err(e) = w.send(emsus_logger::Item::Frame(0, row.frame()))
+        {
+            write_error = Some(anyhow::Error::from(e));
         }
     };
-    let (steps, wall_s, bus) = if let Some(road) = &road {
+    let (steps, wall_s, mut bus) = if let Some(road) = &road {
         tracing::info!(dir = %dir.display(), "in-process run");
         let start = Instant::now();
         let steps = Simulation::new(s, road, kind).run(&mut on_row);
@@ -346,6 +394,7 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
             progress: true,
             controller: kind,
             pin: !a.no_pin,
+            record: sinks.clone(),
         };
         let report = supervisor::run(s, &dir, &opts, &interrupt, &mut on_row)?;
         (
@@ -360,6 +409,26 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     if let Some(w) = csv {
         w.finish()?;
     }
+    let recording = match writer.take() {
+        Some(w) => {
+            w.send(event(
+                steps,
+                s.dt_s,
+                &format!("run finished: {} steps recorded", steps + 1),
+            ))?;
+            let r = w.finish()?;
+            Some(supervisor::RecordingReport {
+                file: sinks.file.as_ref().map(|f| f.display().to_string()),
+                complete: r.frames == steps + 1,
+                logger_died: false,
+                frames: r.frames,
+                dropped: 0,
+                finish_s: r.finish_s,
+                bytes: r.bytes,
+            })
+        }
+        None => bus.as_mut().and_then(|b| b.recording.take()),
+    };
     let interrupted = bus.as_ref().is_some_and(|b| b.interrupted);
     let summary = Summary {
         scenario: s.name.clone(),
@@ -381,6 +450,7 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
         faults_not_applied: s.faults.len(),
         metrics: acc.finish(),
         bus,
+        recording,
     };
     output::write_json(&dir.join("summary.json"), &summary)?;
     println!(
@@ -414,6 +484,34 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
         return Err(Interrupted.into());
     }
     Ok(())
+}
+
+/// The entity prefixes of the two runs in a comparison's recording.
+pub const COMPARE_RUNS: [&str; 2] = ["passive", "active"];
+
+/// The recording's file name in a run directory.
+pub const RECORDING: &str = "recording.rrd";
+
+/// The properties of a recording of `s` with `kind` controllers.
+fn run_info(s: &Scenario, kind: ControllerKind, run_id: &str) -> emsus_logger::RunInfo {
+    emsus_logger::RunInfo {
+        name: format!("{} ({})", s.name, kind.name()),
+        scenario: s.name.clone(),
+        seed: s.seed,
+        run_id: run_id.to_string(),
+        dt_s: s.dt_s,
+    }
+}
+
+/// An info event of run 0 at `step`.
+fn event(step: u64, dt_s: f64, text: &str) -> emsus_logger::Item {
+    emsus_logger::Item::Event {
+        run: 0,
+        step,
+        t_s: step as f64 * dt_s,
+        level: emsus_logger::Level::Info,
+        text: text.to_string(),
+    }
 }
 
 fn cmd_clean() -> anyhow::Result<()> {
@@ -460,14 +558,32 @@ fn cmd_compare(a: &CompareArgs) -> anyhow::Result<()> {
     let seeds: Vec<u64> = (0..a.seeds)
         .map(|i| base.scenario.seed.wrapping_add(i))
         .collect();
+    // One recording of the first seed, the two cars side by side for the viewer to overlay.
+    let writer = if a.no_record {
+        None
+    } else {
+        let sinks = emsus_logger::Sinks {
+            file: Some(dir.join(RECORDING)),
+            viewer: a.viewer,
+        };
+        let mut info = run_info(&base.scenario, kind, "compare");
+        info.name = format!("{}: passive against {}", base.scenario.name, kind.name());
+        Some(emsus_logger::Writer::spawn(
+            emsus_logger::Recorder::create(&sinks, &info, &COMPARE_RUNS)?,
+        )?)
+    };
     let mut pairs = Vec::new();
-    for &seed in &seeds {
+    for (i, &seed) in seeds.iter().enumerate() {
         let mut loaded = base.clone();
         loaded.scenario.seed = seed;
         let road = input::road(&loaded)?;
-        let passive = simulate_metrics(&loaded, &road, ControllerKind::Passive);
-        let active = simulate_metrics(&loaded, &road, kind);
+        let record = |run| writer.as_ref().filter(|_| i == 0).map(|w| (w, run));
+        let passive = simulate_metrics(&loaded, &road, ControllerKind::Passive, record(0))?;
+        let active = simulate_metrics(&loaded, &road, kind, record(1))?;
         pairs.push((passive, active));
+    }
+    if let Some(w) = writer {
+        w.finish()?;
     }
     let cmp = Comparison::new(
         &base.scenario.name,
@@ -632,6 +748,7 @@ fn cmd_bench(
                     progress: false,
                     controller: kind,
                     pin: true,
+                    record: emsus_logger::Sinks::default(),
                 };
                 let mut acc = MetricsAccumulator::new(sc.dt_s);
                 let r = supervisor::run(&sc, &dir, &opts, &interrupt, |row| acc.add(row));

@@ -68,7 +68,7 @@ fn utc_stamp() -> String {
 }
 
 /// Column names of `timeseries.csv`: those of `golden/passive_bump.csv` first, then the actuator
-/// and the road per corner.
+/// and the road per corner, then the body heave (m), pitch and roll angles (rad).
 pub fn csv_header() -> String {
     let mut cols = vec![
         "t".to_string(),
@@ -83,6 +83,7 @@ pub fn csv_header() -> String {
                 .map(|c| format!("{prefix}_{}", c.suffix())),
         );
     }
+    cols.extend(["heave".into(), "pitch".into(), "roll".into()]);
     cols.join(",")
 }
 
@@ -106,6 +107,7 @@ pub fn csv_line(row: &StepRow, line: &mut String) {
     put(row.command_a);
     put(row.actuator.map(|a| a.force_n));
     put(row.road_m);
+    let _ = write!(line, ",{},{},{}", o.heave_m, o.pitch_rad, o.roll_rad);
     line.push('\n');
 }
 
@@ -181,6 +183,8 @@ pub struct Summary {
     /// The bus of a multi-process run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bus: Option<crate::supervisor::BusReport>,
+    /// The Rerun recording (`recording.rrd`), unless `--no-record`.
+    pub recording: Option<crate::supervisor::RecordingReport>,
 }
 
 /// Writes `value` as pretty JSON to `path`.

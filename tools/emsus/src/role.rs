@@ -41,6 +41,12 @@ pub struct RoleArgs {
     /// Longest wait for the supervisor's start and finish (ms).
     #[arg(long, default_value_t = 300_000)]
     pub control_timeout_ms: u64,
+    /// The recording file (logger role).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Also stream to a Rerun viewer (logger role).
+    #[arg(long)]
+    pub viewer: bool,
 }
 
 /// Runs one role to the end of the run.
@@ -96,7 +102,26 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         Role::Actuator => {
             emsus_actuator::role::run(&ctx, emsus_actuator::Actuator::new(&s.actuator), steps, dt)?
         }
-        Role::Logger => bail!("the logger role is not part of this version"),
+        Role::Logger => {
+            // SIGTERM (from the supervisor) or Ctrl-C: close the recording, then exit.
+            let stop = crate::supervisor::interrupt_flag()?;
+            let sinks = emsus_logger::Sinks {
+                file: a.record.clone(),
+                viewer: a.viewer,
+            };
+            let info = emsus_logger::RunInfo {
+                name: format!(
+                    "{} ({})",
+                    s.name,
+                    a.controller.unwrap_or(s.controller.kind).name()
+                ),
+                scenario: s.name.clone(),
+                seed: s.seed,
+                run_id: a.run_id.clone(),
+                dt_s: dt,
+            };
+            emsus_logger::role::run(&ctx, &sinks, &info, steps, &stop)?
+        }
     };
     tracing::info!(rejected = report.rejected, "done");
     Ok(())

@@ -52,6 +52,29 @@ impl StepRow {
     }
 }
 
+impl StepRow {
+    /// The recorded frame of this row (the same values the logger takes from the bus).
+    pub fn frame(&self) -> emsus_logger::Frame {
+        let o = &self.outputs;
+        emsus_logger::Frame {
+            step: self.k,
+            t_s: self.t_s,
+            acceleration: [
+                o.heave_acc_m_per_s2,
+                o.pitch_acc_rad_per_s2,
+                o.roll_acc_rad_per_s2,
+            ],
+            position: [o.heave_m, o.pitch_rad, o.roll_rad],
+            deflection_m: o.corners.map(|c| c.deflection_m),
+            tyre_load_n: o.corners.map(|c| c.tyre_load_n),
+            command_a: self.command_a,
+            current_a: self.actuator.map(|a| a.current_a),
+            force_n: self.actuator.map(|a| a.force_n),
+            road_m: self.road_m,
+        }
+    }
+}
+
 /// The parts of a run, built from a validated scenario.
 pub struct Simulation<'a> {
     scenario: &'a Scenario,

@@ -52,6 +52,14 @@ pub struct Options {
     pub controller: emsus_bus::scenario::ControllerKind,
     /// Pin roles to CPUs when there are fewer CPUs than critical-path roles.
     pub pin: bool,
+    /// Where the logger role records the run; no logger when neither a file nor a viewer.
+    pub record: emsus_logger::Sinks,
+}
+
+impl Options {
+    fn logger(&self) -> bool {
+        self.record.file.is_some() || self.record.viewer
+    }
 }
 
 /// The CPU of each role when the machine has fewer CPUs than the six roles on the critical path
@@ -108,6 +116,28 @@ pub struct BusReport {
     pub interrupted: bool,
     /// Resources of the run still in /dev/shm or the iceoryx2 root after clean-up (should be none).
     pub leftover_resources: Vec<String>,
+    /// What the logger recorded, when there was one (moved to the run's summary).
+    #[serde(skip)]
+    pub recording: Option<RecordingReport>,
+}
+
+/// What the logger role did.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct RecordingReport {
+    /// The `.rrd` file, if one was written.
+    pub file: Option<String>,
+    /// The logger reported a complete recording.
+    pub complete: bool,
+    /// The logger process died; the run went on without it.
+    pub logger_died: bool,
+    /// Frames recorded (one per step).
+    pub frames: u64,
+    /// Frames dropped because the writer fell behind (only with `--realtime`).
+    pub dropped: u64,
+    /// From the last step to the logger's report of a finished file (s).
+    pub finish_s: f64,
+    /// Size of the file (bytes).
+    pub bytes: u64,
 }
 
 /// Real-time pacing results.
@@ -141,6 +171,11 @@ struct Watch<'a> {
     children: &'a [Child],
     exits: &'a Receiver<Exit>,
     interrupt: &'a AtomicBool,
+    prefix: &'a str,
+    /// The logger was spawned and has not died.
+    logger_alive: std::cell::Cell<bool>,
+    /// The logger died before it reported done.
+    logger_died: std::cell::Cell<bool>,
 }
 
 impl Watch<'_> {
@@ -148,23 +183,50 @@ impl Watch<'_> {
         self.interrupt.load(Ordering::SeqCst)
     }
 
+    /// The roles whose states the supervisor waits for: the stepping ones and a live logger.
+    fn expected(&self) -> Vec<Role> {
+        let mut roles = Role::STEPPING.to_vec();
+        if self.logger_alive.get() {
+            roles.push(Role::Logger);
+        }
+        roles
+    }
+
+    fn log_of(&self, role: Role) -> PathBuf {
+        self.children
+            .iter()
+            .find(|c| c.role == role)
+            .map(|c| c.log.clone())
+            .unwrap_or_default()
+    }
+
     /// Fails with the role's name and log tail if a role has exited (unless it is in `done`).
+    /// A logger that dies is reported and left behind: the run goes on without a recording.
     fn check_exits(&self, done: &BTreeMap<Role, RoleStatus>) -> anyhow::Result<()> {
         while let Ok(exit) = self.exits.try_recv() {
             let ok = matches!(&exit.status, Ok(s) if s.success());
             if ok && done.contains_key(&exit.role) {
                 continue;
             }
-            let log = self
-                .children
-                .iter()
-                .find(|c| c.role == exit.role)
-                .map(|c| c.log.clone())
-                .unwrap_or_default();
+            let log = self.log_of(exit.role);
             let how = match exit.status {
                 Ok(s) => s.to_string(),
                 Err(e) => e.to_string(),
             };
+            if exit.role == Role::Logger {
+                self.logger_alive.set(false);
+                self.logger_died.set(true);
+                eprintln!(
+                    "warning: the logger ended ({how}); the run goes on without it, the recording \
+                     stops here; last lines of {}:\n{}",
+                    log.display(),
+                    tail(&log, 6)
+                );
+                tracing::warn!(%how, "the logger died; the run goes on");
+                // Its subscriptions would hold the publishers back once full: release them.
+                clean::clean_prefix(self.prefix);
+                continue;
+            }
             bail!(
                 "role {} ended ({how}) before the run did; last lines of {}:\n{}",
                 exit.role,
@@ -209,6 +271,18 @@ fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Options) -> Vec<
         "--sample-timeout-ms".to_string(),
         opts.sample_timeout.as_millis().to_string(),
     ]);
+    if role == Role::Logger {
+        args.extend([
+            "--controller".to_string(),
+            opts.controller.name().to_string(),
+        ]);
+        if let Some(file) = &opts.record.file {
+            args.extend(["--record".to_string(), file.display().to_string()]);
+        }
+        if opts.record.viewer {
+            args.push("--viewer".to_string());
+        }
+    }
     if let Some(cpu) = cpu_layout(opts.pin).get(&role) {
         args.extend(["--cpu".to_string(), cpu.to_string()]);
     }
@@ -267,6 +341,7 @@ pub fn run(
         realtime: None,
         interrupted: false,
         leftover_resources: Vec::new(),
+        recording: None,
     };
     let result = {
         let mut services = Services::create(&config, run_id)?;
@@ -275,6 +350,9 @@ pub fn run(
             children: &children,
             exits: &exits,
             interrupt,
+            prefix: &prefix,
+            logger_alive: std::cell::Cell::new(opts.logger()),
+            logger_died: std::cell::Cell::new(false),
         };
         let outcome = supervise(
             scenario,
@@ -285,11 +363,20 @@ pub fn run(
             &mut on_row,
         );
         if outcome.is_err() || report.interrupted {
+            // The stepping roles stop at once; the logger is asked to close its recording.
             for c in &children {
-                let _ = kill(c.pid, Signal::SIGKILL);
+                let signal = if c.role == Role::Logger {
+                    Signal::SIGTERM
+                } else {
+                    Signal::SIGKILL
+                };
+                let _ = kill(c.pid, signal);
             }
         }
-        wait_for_exits(&children, &exits, Duration::from_secs(5));
+        wait_for_exits(&children, &exits, Duration::from_secs(10));
+        if let Some(r) = report.recording.as_mut() {
+            r.logger_died |= watch.logger_died.get();
+        }
         outcome
     };
     // Every port and service of the supervisor is dropped here; remove what dead roles left.
@@ -417,7 +504,8 @@ fn spawn_roles(
     let fifo = fifo_wanted(opts);
     let (tx, rx) = bounded::<Exit>(16);
     let mut children = Vec::new();
-    for role in Role::STEPPING {
+    let logger = opts.logger().then_some(Role::Logger);
+    for role in Role::STEPPING.into_iter().chain(logger) {
         let args = role_args(role, run_id, scenario, opts);
         if opts.external.contains(&role) {
             println!(
@@ -431,7 +519,8 @@ fn spawn_roles(
         let log = logs.join(format!("{}.log", role.to_string().replace(':', "-")));
         let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
         let err = out.try_clone()?;
-        let mut command = if fifo {
+        // The logger is off the critical path: it never runs under SCHED_FIFO.
+        let mut command = if fifo && role != Role::Logger {
             let mut c = Command::new("chrt");
             c.args(["-f", FIFO_PRIORITY]).arg(&exe);
             c
@@ -478,17 +567,19 @@ fn wait_for_exits(children: &[Child], exits: &Receiver<Exit>, deadline: Duration
     }
 }
 
-/// Waits for every stepping role to report `state`; `None` when interrupted first.
+/// Waits for every role of `roles()` (asked again after each wait, as a logger may die
+/// meanwhile) to report `state`; `None` when interrupted first.
 fn wait_for_state(
     services: &mut Services,
     watch: &Watch,
+    roles: &dyn Fn() -> Vec<Role>,
     state: RoleState,
     timeout: Duration,
 ) -> anyhow::Result<Option<BTreeMap<Role, RoleStatus>>> {
     let until = Instant::now() + timeout;
     let slice = Duration::from_millis(20);
     let mut seen = BTreeMap::new();
-    while seen.len() < Role::STEPPING.len() {
+    while roles().iter().any(|r| !seen.contains_key(r)) {
         if watch.interrupted() {
             return Ok(None);
         }
@@ -500,7 +591,7 @@ fn wait_for_state(
             &none
         })?;
         if Instant::now() >= until {
-            let missing: Vec<String> = Role::STEPPING
+            let missing: Vec<String> = roles()
                 .iter()
                 .filter(|r| !seen.contains_key(r))
                 .map(Role::to_string)
@@ -530,7 +621,16 @@ fn supervise(
     on_row: &mut impl FnMut(&StepRow),
 ) -> anyhow::Result<()> {
     let spawned = Instant::now();
-    if wait_for_state(services, watch, RoleState::Ready, opts.ready_timeout)?.is_none() {
+    let with_logger = || watch.expected();
+    if wait_for_state(
+        services,
+        watch,
+        &with_logger,
+        RoleState::Ready,
+        opts.ready_timeout,
+    )?
+    .is_none()
+    {
         report.interrupted = true;
         return Ok(());
     }
@@ -556,6 +656,10 @@ fn supervise(
             report.interrupted = true;
             break;
         }
+        if k.is_multiple_of(EXIT_CHECK_STEPS) {
+            // Samples may keep coming while a role is gone (a dead logger): look now and then.
+            watch.check_exits(&BTreeMap::new())?;
+        }
         let state = collect(&mut services.states, k, slice, opts.sample_timeout, watch)?;
         let output = collect(&mut services.outputs, k, slice, opts.sample_timeout, watch)?;
         let (Some(state), Some(output)) = (state, output) else {
@@ -580,11 +684,40 @@ fn supervise(
     if report.interrupted {
         return Ok(());
     }
-    let Some(done) = wait_for_state(services, watch, RoleState::Done, Duration::from_secs(10))?
+    let last_step = Instant::now();
+    let stepping_roles = || Role::STEPPING.to_vec();
+    let Some(mut done) = wait_for_state(
+        services,
+        watch,
+        &stepping_roles,
+        RoleState::Done,
+        Duration::from_secs(10),
+    )?
     else {
         report.interrupted = true;
         return Ok(());
     };
+    if opts.logger() {
+        let logger = wait_for_logger(services, watch, &mut done, LOGGER_FINISH_TIMEOUT)?;
+        let mut r = RecordingReport {
+            file: opts.record.file.as_ref().map(|f| f.display().to_string()),
+            logger_died: watch.logger_died.get(),
+            bytes: opts
+                .record
+                .file
+                .as_ref()
+                .and_then(|f| std::fs::metadata(f).ok())
+                .map_or(0, |m| m.len()),
+            ..RecordingReport::default()
+        };
+        if let Some(s) = logger {
+            r.complete = s.handled + s.dropped == steps + 1;
+            r.frames = s.handled;
+            r.dropped = s.dropped;
+            r.finish_s = last_step.elapsed().as_secs_f64();
+        }
+        report.recording = Some(r);
+    }
     for (role, s) in &done {
         report.rejected_samples.insert(role.to_string(), s.rejected);
         if *role == Role::Plant && opts.realtime {
@@ -600,6 +733,42 @@ fn supervise(
     Ok(())
 }
 
+/// Steps between two looks at the roles' exits while samples flow.
+const EXIT_CHECK_STEPS: u64 = 256;
+
+/// Longest wait for the logger to close its recording after the last step.
+const LOGGER_FINISH_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Waits for the logger's done (a finished recording); `None` when it died or did not finish in
+/// time, which is reported but does not fail the run.
+fn wait_for_logger(
+    services: &mut Services,
+    watch: &Watch,
+    done: &mut BTreeMap<Role, RoleStatus>,
+    timeout: Duration,
+) -> anyhow::Result<Option<RoleStatus>> {
+    let logger = || {
+        if watch.logger_alive.get() {
+            vec![Role::Logger]
+        } else {
+            Vec::new()
+        }
+    };
+    match wait_for_state(services, watch, &logger, RoleState::Done, timeout) {
+        Ok(Some(seen)) => {
+            let status = seen.get(&Role::Logger).copied();
+            done.extend(seen);
+            Ok(status)
+        }
+        Ok(None) => Ok(None),
+        Err(e) if watch.logger_alive.get() => {
+            eprintln!("warning: the logger did not finish its recording: {e:#}");
+            Ok(None)
+        }
+        Err(e) => Err(e),
+    }
+}
+
 /// The sample of step `k`, waiting in slices so that exits and interrupts are seen; `None` when
 /// interrupted.
 fn collect<T: bus::Stamped>(
@@ -609,24 +778,15 @@ fn collect<T: bus::Stamped>(
     timeout: Duration,
     watch: &Watch,
 ) -> anyhow::Result<Option<T>> {
-    let start = Instant::now();
-    loop {
-        match inbox.next(k, slice) {
-            Ok(s) => return Ok(Some(s)),
-            Err(BusError::Timeout { .. }) => {}
-            Err(e) => return Err(e.into()),
-        }
-        if watch.interrupted() {
-            return Ok(None);
-        }
-        watch.check_exits(&BTreeMap::new())?;
-        if start.elapsed() >= timeout {
-            bail!(
-                "no sample for step {k} within {} s: a role is stuck",
-                timeout.as_secs_f64()
-            );
-        }
-    }
+    inbox
+        .next_watched(k, slice, timeout, || {
+            if watch.interrupted() {
+                return Ok(false);
+            }
+            watch.check_exits(&BTreeMap::new())?;
+            Ok::<_, anyhow::Error>(true)
+        })
+        .context("a role is stuck")
 }
 
 /// A progress bar on a terminal, a plain line at each quarter otherwise.

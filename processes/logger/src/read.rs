@@ -1,0 +1,135 @@
+//! Reading a recording back: every scalar series and text event of the recording store, by
+//! entity path, on the `step` timeline. A file cut short (a killed logger) reads up to its last
+//! whole message.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+
+/// What a recording holds.
+#[derive(Debug, Default, Clone)]
+pub struct Recording {
+    /// Scalar series: entity path (without the leading `/`) to (step, value), sorted by step.
+    pub series: BTreeMap<String, Vec<(i64, f64)>>,
+    /// Text events: entity path to (step, text), sorted by step.
+    pub events: BTreeMap<String, Vec<(i64, String)>>,
+    /// Recording properties (`/__properties/emsus`): name to text.
+    pub properties: BTreeMap<String, String>,
+    /// The file ended inside a message (it was not closed).
+    pub truncated: bool,
+    /// A blueprint is stored in the file.
+    pub has_blueprint: bool,
+}
+
+/// Why a recording cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// The file cannot be opened.
+    #[error("cannot open {path}: {source}")]
+    Open {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not a recording, or a chunk that does not decode.
+    #[error("{path}: {what}")]
+    Decode {
+        /// The file.
+        path: String,
+        /// What failed.
+        what: String,
+    },
+}
+
+/// Reads the recording store of `path`.
+pub fn read(path: &Path) -> Result<Recording, ReadError> {
+    let name = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| ReadError::Open {
+        path: name.clone(),
+        source,
+    })?;
+    let mut out = Recording::default();
+    for (messages, msg) in DecoderApp::decode_lazy(std::io::BufReader::new(file)).enumerate() {
+        let msg = match msg {
+            Ok(m) => m,
+            // Whole messages before a cut are kept; a file with none is not a recording.
+            Err(e) if messages > 0 => {
+                tracing::debug!("{name}: stops inside a message: {e}");
+                out.truncated = true;
+                break;
+            }
+            Err(e) => {
+                return Err(ReadError::Decode {
+                    path: name,
+                    what: e.to_string(),
+                });
+            }
+        };
+        let LogMsg::ArrowMsg(store, arrow) = msg else {
+            continue;
+        };
+        if store.kind() == rerun::StoreKind::Blueprint {
+            out.has_blueprint = true;
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| ReadError::Decode {
+            path: name.clone(),
+            what: e.to_string(),
+        })?;
+        add_chunk(&chunk, &mut out);
+    }
+    for v in out.series.values_mut() {
+        v.sort_by_key(|(k, _)| *k);
+    }
+    for v in out.events.values_mut() {
+        v.sort_by_key(|(k, _)| *k);
+    }
+    Ok(out)
+}
+
+fn add_chunk(chunk: &Chunk, out: &mut Recording) {
+    let entity = chunk.entity_path().to_string();
+    let entity = entity.trim_start_matches('/').to_string();
+    let scalars = rerun::Scalars::descriptor_scalars().component;
+    let text = rerun::TextLog::descriptor_text().component;
+    if entity.starts_with("__properties") {
+        for d in chunk.component_descriptors() {
+            if let Some(v) = chunk.iter_slices::<String>(d.component).flatten().next() {
+                out.properties
+                    .insert(d.component.to_string(), v.to_string());
+            }
+        }
+        return;
+    }
+    let steps: Vec<i64> = chunk
+        .timelines()
+        .get(&rerun::TimelineName::from("step"))
+        .map(|t| t.times_raw().to_vec())
+        .unwrap_or_default();
+    if steps.is_empty() {
+        return;
+    }
+    let values: Vec<f64> = chunk
+        .iter_slices::<f64>(scalars)
+        .map(|s| s.first().copied().unwrap_or(f64::NAN))
+        .collect();
+    if !values.is_empty() {
+        out.series
+            .entry(entity.clone())
+            .or_default()
+            .extend(steps.iter().copied().zip(values));
+    }
+    let texts: Vec<String> = chunk
+        .iter_slices::<String>(text)
+        .map(|s| s.first().map(ToString::to_string).unwrap_or_default())
+        .collect();
+    if !texts.is_empty() {
+        out.events
+            .entry(entity)
+            .or_default()
+            .extend(steps.iter().copied().zip(texts));
+    }
+}

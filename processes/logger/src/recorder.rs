@@ -1,0 +1,320 @@
+//! Writing a recording: frames are gathered into columns and sent a few thousand rows at a time
+//! (`send_columns`), with a default blueprint, recording properties and a text log of events.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rerun::blueprint::{
+    Blueprint, ContainerLike, Grid, SelectionPanel, TextLogView, TimePanel, TimeSeriesView,
+};
+use rerun::{RecordingStream, RecordingStreamBuilder, TimeColumn};
+
+use crate::series::{EVENTS, Frame, PANELS, SERIES, series};
+
+/// Rows per `send_columns` call.
+pub const BATCH_ROWS: usize = 2048;
+
+/// What can go wrong while recording.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The Rerun SDK failed.
+    #[error("recording {path}: {source}")]
+    Rerun {
+        /// The recording file (or `viewer`).
+        path: String,
+        /// The SDK's error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+/// Where a recording goes.
+#[derive(Debug, Clone, Default)]
+pub struct Sinks {
+    /// The `.rrd` file, if any.
+    pub file: Option<PathBuf>,
+    /// Also stream to a Rerun viewer: connect to a running one or spawn `rerun` from PATH.
+    pub viewer: bool,
+}
+
+/// Properties written into the recording.
+#[derive(Debug, Clone)]
+pub struct RunInfo {
+    /// Recording name shown in the viewer.
+    pub name: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed of the road.
+    pub seed: u64,
+    /// Run id (hex).
+    pub run_id: String,
+    /// Time step (s).
+    pub dt_s: f64,
+}
+
+/// Severity of an event in the text log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// Normal progress (start, end, role states).
+    Info,
+    /// Something the user should look at (a fault, a role that died).
+    Warn,
+}
+
+/// The columns of one run not yet sent.
+struct Pending {
+    prefix: String,
+    steps: Vec<i64>,
+    times: Vec<f64>,
+    values: Vec<Vec<f64>>,
+    rows: u64,
+}
+
+impl Pending {
+    fn new(prefix: &str) -> Self {
+        Self {
+            prefix: prefix.to_string(),
+            steps: Vec::with_capacity(BATCH_ROWS),
+            times: Vec::with_capacity(BATCH_ROWS),
+            values: (0..SERIES)
+                .map(|_| Vec::with_capacity(BATCH_ROWS))
+                .collect(),
+            rows: 0,
+        }
+    }
+
+    fn path(&self, rest: &str) -> String {
+        if self.prefix.is_empty() {
+            rest.to_string()
+        } else {
+            format!("{}/{rest}", self.prefix)
+        }
+    }
+}
+
+/// What a finished recording reports.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RecordingReport {
+    /// Frames written, all runs together.
+    pub frames: u64,
+    /// From the call to [`Recorder::finish`] to a complete file (s).
+    pub finish_s: f64,
+    /// Size of the file (bytes), 0 without one.
+    pub bytes: u64,
+}
+
+/// A recording of one run, or of several side by side (`passive/...`, `active/...`).
+pub struct Recorder {
+    rec: RecordingStream,
+    runs: Vec<Pending>,
+    paths: Vec<String>,
+    file: Option<PathBuf>,
+}
+
+fn rerun_err(
+    path: &Option<PathBuf>,
+) -> impl Fn(Box<dyn std::error::Error + Send + Sync>) -> RecordError + '_ {
+    move |source| RecordError::Rerun {
+        path: path
+            .as_ref()
+            .map_or_else(|| "viewer".to_string(), |p| p.display().to_string()),
+        source,
+    }
+}
+
+/// The default layout: one time-series panel per group of quantities (each overlaying every run
+/// of the recording) and the event log.
+pub fn blueprint(prefixes: &[&str]) -> Blueprint {
+    let under = |prefix: &str, path: &str| {
+        if prefix.is_empty() {
+            format!("+ /{path}/**")
+        } else {
+            format!("+ /{prefix}/{path}/**")
+        }
+    };
+    let mut views: Vec<ContainerLike> = PANELS
+        .iter()
+        .map(|p| {
+            let contents: Vec<String> = prefixes
+                .iter()
+                .flat_map(|r| p.paths.iter().map(|path| under(r, path)))
+                .collect();
+            TimeSeriesView::new(p.title)
+                .with_origin("/")
+                .with_contents(contents)
+                .into()
+        })
+        .collect();
+    let events: Vec<String> = prefixes.iter().map(|r| under(r, EVENTS)).collect();
+    views.push(
+        TextLogView::new("Events")
+            .with_origin("/")
+            .with_contents(events)
+            .into(),
+    );
+    use rerun::blueprint::components::{PanelState, PlayState};
+    // Opened on a finished file, the cursor follows to the end, so every panel shows the run.
+    Blueprint::new(Grid::new(views))
+        .with_auto_views(false)
+        .with_time_panel(
+            TimePanel::new()
+                .with_timeline("sim_time")
+                .with_play_state(PlayState::Following),
+        )
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+}
+
+impl Recorder {
+    /// Opens the sinks and writes the properties, the blueprint and the series' names for the
+    /// runs under `prefixes` (`[""]` for a single run at the root).
+    pub fn create(sinks: &Sinks, info: &RunInfo, prefixes: &[&str]) -> Result<Self, RecordError> {
+        let err = rerun_err(&sinks.file);
+        let mut targets: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
+        if let Some(path) = &sinks.file {
+            let sink = rerun::sink::FileSink::new(path).map_err(|e| err(Box::new(e)))?;
+            targets.push(Box::new(sink));
+        }
+        if sinks.viewer {
+            match viewer_sink() {
+                Ok(sink) => targets.push(sink),
+                Err(e) => tracing::warn!("no Rerun viewer: {e}; recording to the file only"),
+            }
+        }
+        let rec = RecordingStreamBuilder::new("emsus")
+            .recording_name(info.name.clone())
+            .with_blueprint(blueprint(prefixes))
+            .set_sinks(targets)
+            .map_err(|e| err(Box::new(e)))?;
+        let props = rerun::AnyValues::default()
+            .with_component::<rerun::components::Text>("scenario", [info.scenario.as_str()])
+            .with_component::<rerun::components::Text>("seed", [info.seed.to_string()])
+            .with_component::<rerun::components::Text>("run_id", [info.run_id.as_str()])
+            .with_component::<rerun::components::Text>("dt_s", [info.dt_s.to_string()])
+            .with_component::<rerun::components::Text>(
+                "emsus_version",
+                [env!("CARGO_PKG_VERSION")],
+            );
+        rec.send_property("emsus", &props)
+            .map_err(|e| err(Box::new(e)))?;
+        let all = series();
+        let runs: Vec<Pending> = prefixes.iter().map(|p| Pending::new(p)).collect();
+        for run in &runs {
+            for s in &all {
+                let name = if run.prefix.is_empty() {
+                    s.name.clone()
+                } else {
+                    format!("{} {}", run.prefix, s.name)
+                };
+                rec.log_static(
+                    run.path(&s.path),
+                    &rerun::SeriesLines::new().with_names([name]),
+                )
+                .map_err(|e| err(Box::new(e)))?;
+            }
+        }
+        Ok(Self {
+            rec,
+            runs,
+            paths: all.into_iter().map(|s| s.path).collect(),
+            file: sinks.file.clone(),
+        })
+    }
+
+    /// Adds the frame of one step of run `run` (an index into the prefixes).
+    pub fn push(&mut self, run: usize, frame: &Frame) -> Result<(), RecordError> {
+        let p = &mut self.runs[run];
+        p.steps.push(frame.step as i64);
+        p.times.push(frame.t_s);
+        for (column, v) in p.values.iter_mut().zip(frame.values()) {
+            column.push(v);
+        }
+        p.rows += 1;
+        if p.steps.len() >= BATCH_ROWS {
+            self.send(run)?;
+        }
+        Ok(())
+    }
+
+    /// Logs an event at step `step` of run `run`.
+    pub fn event(
+        &mut self,
+        run: usize,
+        step: u64,
+        t_s: f64,
+        level: Level,
+        text: &str,
+    ) -> Result<(), RecordError> {
+        let path = self.runs[run].path(EVENTS);
+        self.rec.set_time_sequence("step", step as i64);
+        self.rec
+            .set_time("sim_time", std::time::Duration::from_secs_f64(t_s.max(0.0)));
+        let level = match level {
+            Level::Info => rerun::TextLogLevel::INFO,
+            Level::Warn => rerun::TextLogLevel::WARN,
+        };
+        self.rec
+            .log(path, &rerun::TextLog::new(text).with_level(level))
+            .map_err(|e| rerun_err(&self.file)(Box::new(e)))
+    }
+
+    fn send(&mut self, run: usize) -> Result<(), RecordError> {
+        let p = &mut self.runs[run];
+        if p.steps.is_empty() {
+            return Ok(());
+        }
+        let indexes = [
+            TimeColumn::new_sequence("step", p.steps.drain(..)),
+            TimeColumn::new_duration_secs("sim_time", p.times.drain(..)),
+        ];
+        for (path, column) in self.paths.iter().zip(p.values.iter_mut()) {
+            let columns = rerun::Scalars::update_fields()
+                .with_scalars(column.drain(..))
+                .columns_of_unit_batches()
+                .map_err(|e| rerun_err(&self.file)(Box::new(e)))?;
+            let entity = if p.prefix.is_empty() {
+                path.clone()
+            } else {
+                format!("{}/{path}", p.prefix)
+            };
+            self.rec
+                .send_columns(entity, indexes.clone(), columns)
+                .map_err(|e| rerun_err(&self.file)(Box::new(e)))?;
+        }
+        Ok(())
+    }
+
+    /// Frames added so far, all runs together.
+    pub fn frames(&self) -> u64 {
+        self.runs.iter().map(|r| r.rows).sum()
+    }
+
+    /// Sends what is pending and closes the recording: the file is complete when this returns.
+    pub fn finish(mut self) -> Result<RecordingReport, RecordError> {
+        let start = Instant::now();
+        for run in 0..self.runs.len() {
+            self.send(run)?;
+        }
+        let frames = self.frames();
+        let err = rerun_err(&self.file);
+        self.rec.flush_blocking().map_err(|e| err(Box::new(e)))?;
+        let file = self.file.clone();
+        drop(self.rec);
+        Ok(RecordingReport {
+            frames,
+            finish_s: start.elapsed().as_secs_f64(),
+            bytes: file
+                .as_deref()
+                .and_then(|p: &Path| std::fs::metadata(p).ok())
+                .map_or(0, |m| m.len()),
+        })
+    }
+}
+
+/// A sink to a Rerun viewer: one already listening on the default port, else one spawned from
+/// PATH (`rerun`, from `pip install rerun-sdk==0.36.3`).
+fn viewer_sink() -> Result<Box<dyn rerun::sink::LogSink>, Box<dyn std::error::Error + Send + Sync>>
+{
+    let opts = rerun::SpawnOptions::default();
+    rerun::spawn(&opts)?;
+    let uri = format!("rerun+http://{}/proxy", opts.connect_addr()).parse()?;
+    Ok(Box::new(rerun::sink::GrpcSink::new(uri)))
+}

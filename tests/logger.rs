@@ -1,0 +1,287 @@
+//! The Rerun logger through the real binary: the logger role records every run to
+//! `recording.rrd`, which decodes to exactly the run's `timeseries.csv`, opens in the real Rerun
+//! CLI, and survives Ctrl-C and a logger that dies.
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use support::{DEADLINE, emsus, path_arg, read_csv, spawn, summary};
+
+fn run_ok(args: &[&str]) {
+    let run = emsus(args, DEADLINE);
+    assert_eq!(
+        run.code,
+        Some(0),
+        "{args:?}\nstdout:\n{}\nstderr:\n{}",
+        run.stdout,
+        run.stderr
+    );
+}
+
+/// Every recorded series equals its `timeseries.csv` column, one value per step, exactly.
+fn assert_recording_equals_csv(dir: &Path) -> emsus_logger::Recording {
+    let csv = read_csv(&dir.join("timeseries.csv"));
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
+    assert!(!rec.truncated, "a finished recording is whole");
+    for s in emsus_logger::series() {
+        let got = rec
+            .series
+            .get(&s.path)
+            .unwrap_or_else(|| panic!("{} missing; have {:?}", s.path, rec.series.keys()));
+        let want = &csv.columns[&s.csv];
+        assert_eq!(got.len(), csv.rows, "{}: one value per step", s.path);
+        for (i, ((step, v), w)) in got.iter().zip(want).enumerate() {
+            assert_eq!(*step, i as i64, "{}: steps in order", s.path);
+            assert_eq!(
+                v.to_bits(),
+                w.to_bits(),
+                "{} step {i}: {v} against {w} in the CSV",
+                s.path
+            );
+        }
+    }
+    rec
+}
+
+#[test]
+fn the_recording_of_a_multi_process_run_equals_its_csv() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("mp");
+    run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--csv",
+        "--out",
+        path_arg(&dir),
+    ]);
+    let rec = assert_recording_equals_csv(&dir);
+    let s = summary(&dir);
+    let r = &s["recording"];
+    assert_eq!(r["complete"], true, "{s}");
+    assert_eq!(r["frames"], 5001, "{s}");
+    assert_eq!(r["dropped"], 0, "{s}");
+    assert!(rec.has_blueprint, "the default layout is in the file");
+    assert_eq!(rec.properties["scenario"], "speed-bump");
+    assert_eq!(rec.properties["seed"], s["seed"].to_string());
+    assert_eq!(rec.properties["emsus_version"], env!("CARGO_PKG_VERSION"));
+    let events: Vec<&str> = rec.events["events"]
+        .iter()
+        .map(|(_, t)| t.as_str())
+        .collect();
+    assert_eq!(events.first(), Some(&"run started"), "{events:?}");
+    // Roles report done as they finish; the logger records those it has seen by its last step.
+    assert!(
+        events.iter().any(|e| e.ends_with("done at step 5000")),
+        "{events:?}"
+    );
+    assert_eq!(
+        events.last(),
+        Some(&"run finished: 5001 steps recorded"),
+        "{events:?}"
+    );
+
+    // The in-process runner records the same series.
+    let ip = tmp.path().join("ip");
+    run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--in-process",
+        "--csv",
+        "--out",
+        path_arg(&ip),
+    ]);
+    let ip_rec = assert_recording_equals_csv(&ip);
+    assert_eq!(ip_rec.series, rec.series);
+}
+
+#[test]
+fn no_record_writes_no_recording_and_starts_no_logger() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--set",
+        "duration_s=0.5",
+        "--no-record",
+        "--out",
+        path_arg(&dir),
+    ]);
+    assert!(!dir.join("recording.rrd").exists());
+    assert!(!dir.join("logs/logger.log").exists());
+    assert!(summary(&dir)["recording"].is_null());
+}
+
+/// The real Rerun CLI: `EMSUS_RERUN` if set, else the pinned one that `tools/rerun-cli.sh`
+/// installs into a cached virtual environment. With `EMSUS_REQUIRE_RERUN=1` (CI) a CLI that cannot
+/// be had fails the test instead of skipping it.
+fn rerun_cli() -> Option<PathBuf> {
+    let candidate = match std::env::var_os("EMSUS_RERUN") {
+        Some(path) => Some(PathBuf::from(path)),
+        None => std::process::Command::new("bash")
+            .arg(support::root().join("tools/rerun-cli.sh"))
+            .stderr(std::process::Stdio::inherit())
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())),
+    };
+    let works = |cli: &PathBuf| {
+        std::process::Command::new(cli)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if let Some(cli) = candidate.filter(works) {
+        return Some(cli);
+    }
+    assert!(
+        std::env::var("EMSUS_REQUIRE_RERUN").as_deref() != Ok("1"),
+        "EMSUS_REQUIRE_RERUN=1 but no Rerun CLI: set EMSUS_RERUN or let tools/rerun-cli.sh install \
+         rerun-sdk==0.36.3"
+    );
+    eprintln!("skipped: no Rerun CLI (tools/rerun-cli.sh could not install rerun-sdk==0.36.3)");
+    None
+}
+
+#[test]
+fn the_rerun_cli_verifies_the_recordings_of_both_shipped_scenarios() {
+    let Some(cli) = rerun_cli() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for scenario in ["c-grade-road", "speed-bump"] {
+        let dir = tmp.path().join(scenario);
+        let file = format!("scenarios/{scenario}.toml");
+        run_ok(&["run", &file, "--out", path_arg(&dir)]);
+        let rrd = dir.join("recording.rrd");
+        let out = std::process::Command::new(&cli)
+            .args(["rrd", "verify"])
+            .arg(&rrd)
+            .output()
+            .expect("run rerun rrd verify");
+        let said = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // It exits 0 on a file it cannot read at all, so its count is checked too.
+        assert!(
+            out.status.success() && said.contains("1 file verified without error"),
+            "rerun rrd verify {}:\n{}\n{}",
+            rrd.display(),
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn an_interrupted_run_has_a_whole_recording_of_every_collected_step() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let mut run = spawn(&[
+        "run",
+        "scenarios/c-grade-road.toml",
+        "--realtime",
+        "--csv",
+        "--out",
+        path_arg(&dir),
+    ]);
+    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    let _ = std::process::Command::new("kill")
+        .args(["-INT", &run.pid.to_string()])
+        .status();
+    assert_eq!(
+        run.wait_exit(Duration::from_secs(15)),
+        Some(130),
+        "{}",
+        run.seen.join("\n")
+    );
+    let rows = read_csv(&dir.join("timeseries.csv")).rows;
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
+    assert!(!rec.truncated, "the logger closed its file");
+    let heave = &rec.series["body/acceleration/heave"];
+    assert!(
+        heave.len() >= rows,
+        "{} recorded, {rows} collected",
+        heave.len()
+    );
+    let last = rec.events["events"].last().expect("events");
+    assert!(last.1.starts_with("run stopped after step"), "{last:?}");
+}
+
+#[test]
+fn a_logger_that_dies_is_reported_and_the_run_goes_on_with_a_decodable_partial_file() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let rrd = dir.join("recording.rrd");
+    let mut run = spawn(&[
+        "run",
+        "scenarios/c-grade-road.toml",
+        "--realtime",
+        "--set",
+        "duration_s=4",
+        "--csv",
+        "--out",
+        path_arg(&dir),
+    ]);
+    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    // Some batches are on disk: kill the logger in the middle of the run.
+    support::wait_until(Duration::from_secs(10), "recording grows", || {
+        std::fs::metadata(&rrd).is_ok_and(|m| m.len() > 400_000)
+    });
+    let logger = support::child_pid(run.pid, &["role", "logger"]).expect("logger process");
+    let _ = std::process::Command::new("kill")
+        .args(["-9", &logger])
+        .status();
+    assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
+    let all = run.seen.join("\n");
+    assert!(all.contains("warning: the logger ended"), "{all}");
+    assert_eq!(
+        read_csv(&dir.join("timeseries.csv")).rows,
+        4001,
+        "the run went on"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["recording"]["logger_died"], true, "{s}");
+    assert_eq!(s["recording"]["complete"], false, "{s}");
+    let rec = emsus_logger::read(&rrd).expect("the partial recording decodes");
+    let n = rec.series["body/acceleration/heave"].len();
+    assert!(
+        n > 0 && n < 4001,
+        "{n} steps recorded before the logger died"
+    );
+}
+
+#[test]
+fn compare_records_the_passive_and_the_active_car_side_by_side() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("cmp");
+    run_ok(&[
+        "compare",
+        "scenarios/speed-bump.toml",
+        "--out",
+        path_arg(&dir),
+    ]);
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
+    for s in emsus_logger::series() {
+        for run in ["passive", "active"] {
+            let path = format!("{run}/{}", s.path);
+            assert_eq!(rec.series.get(&path).map(Vec::len), Some(5001), "{path}");
+        }
+    }
+    // The same road under both cars; only the active one pushes.
+    assert_eq!(rec.series["passive/road/FL"], rec.series["active/road/FL"]);
+    let peak = |path: &str| {
+        rec.series[path]
+            .iter()
+            .map(|(_, f)| f.abs())
+            .fold(0.0, f64::max)
+    };
+    assert_eq!(peak("passive/force/FL"), 0.0);
+    assert!(peak("active/force/FL") > 10.0);
+    assert!(rec.has_blueprint);
+}
