@@ -9,6 +9,14 @@ use std::time::Duration;
 
 use support::{DEADLINE, emsus, path_arg, read_csv, spawn, summary};
 
+/// The series written as `csv` in timeseries.csv.
+fn by_csv(csv: &str) -> emsus_logger::Series {
+    emsus_logger::series()
+        .into_iter()
+        .find(|s| s.csv == csv)
+        .unwrap_or_else(|| panic!("no series for {csv}"))
+}
+
 fn run_ok(args: &[&str]) {
     let run = emsus(args, DEADLINE);
     assert_eq!(
@@ -27,18 +35,17 @@ fn assert_recording_equals_csv(dir: &Path) -> emsus_logger::Recording {
     assert!(!rec.truncated, "a finished recording is whole");
     for s in emsus_logger::series() {
         let got = rec
-            .series
-            .get(&s.path)
-            .unwrap_or_else(|| panic!("{} missing; have {:?}", s.path, rec.series.keys()));
+            .series("", &s)
+            .unwrap_or_else(|| panic!("{} missing; have {:?}", s.entity, rec.scalars.keys()));
         let want = &csv.columns[&s.csv];
-        assert_eq!(got.len(), csv.rows, "{}: one value per step", s.path);
+        assert_eq!(got.len(), csv.rows, "{}: one value per step", s.name);
         for (i, ((step, v), w)) in got.iter().zip(want).enumerate() {
-            assert_eq!(*step, i as i64, "{}: steps in order", s.path);
+            assert_eq!(*step, i as i64, "{}: steps in order", s.name);
             assert_eq!(
                 v.to_bits(),
                 w.to_bits(),
                 "{} step {i}: {v} against {w} in the CSV",
-                s.path
+                s.name
             );
         }
     }
@@ -93,7 +100,7 @@ fn the_recording_of_a_multi_process_run_equals_its_csv() {
         path_arg(&ip),
     ]);
     let ip_rec = assert_recording_equals_csv(&ip);
-    assert_eq!(ip_rec.series, rec.series);
+    assert_eq!(ip_rec.scalars, rec.scalars);
 }
 
 #[test]
@@ -203,7 +210,7 @@ fn an_interrupted_run_has_a_whole_recording_of_every_collected_step() {
     let rows = read_csv(&dir.join("timeseries.csv")).rows;
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
     assert!(!rec.truncated, "the logger closed its file");
-    let heave = &rec.series["body/acceleration/heave"];
+    let heave = rec.series("", &by_csv("heave_acc")).expect("heave");
     assert!(
         heave.len() >= rows,
         "{} recorded, {rows} collected",
@@ -249,7 +256,7 @@ fn a_logger_that_dies_is_reported_and_the_run_goes_on_with_a_decodable_partial_f
     assert_eq!(s["recording"]["logger_died"], true, "{s}");
     assert_eq!(s["recording"]["complete"], false, "{s}");
     let rec = emsus_logger::read(&rrd).expect("the partial recording decodes");
-    let n = rec.series["body/acceleration/heave"].len();
+    let n = rec.series("", &by_csv("heave_acc")).expect("heave").len();
     assert!(
         n > 0 && n < 4001,
         "{n} steps recorded before the logger died"
@@ -269,19 +276,21 @@ fn compare_records_the_passive_and_the_active_car_side_by_side() {
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
     for s in emsus_logger::series() {
         for run in ["passive", "active"] {
-            let path = format!("{run}/{}", s.path);
-            assert_eq!(rec.series.get(&path).map(Vec::len), Some(5001), "{path}");
+            let n = rec.series(run, &s).map(|v| v.len());
+            assert_eq!(n, Some(5001), "{run} {}", s.name);
         }
     }
     // The same road under both cars; only the active one pushes.
-    assert_eq!(rec.series["passive/road/FL"], rec.series["active/road/FL"]);
-    let peak = |path: &str| {
-        rec.series[path]
+    let road = by_csv("road_fl");
+    assert_eq!(rec.series("passive", &road), rec.series("active", &road));
+    let peak = |run: &str| {
+        rec.series(run, &by_csv("force_fl"))
+            .expect("force")
             .iter()
             .map(|(_, f)| f.abs())
             .fold(0.0, f64::max)
     };
-    assert_eq!(peak("passive/force/FL"), 0.0);
-    assert!(peak("active/force/FL") > 10.0);
+    assert_eq!(peak("passive"), 0.0);
+    assert!(peak("active") > 10.0);
     assert!(rec.has_blueprint);
 }

@@ -11,8 +11,8 @@ use rerun::log::{Chunk, LogMsg};
 /// What a recording holds.
 #[derive(Debug, Default, Clone)]
 pub struct Recording {
-    /// Scalar series: entity path (without the leading `/`) to (step, value), sorted by step.
-    pub series: BTreeMap<String, Vec<(i64, f64)>>,
+    /// Scalars: entity path (without the leading `/`) to (step, the row's scalars), by step.
+    pub scalars: BTreeMap<String, Vec<(i64, Vec<f64>)>>,
     /// Text events: entity path to (step, text), sorted by step.
     pub events: BTreeMap<String, Vec<(i64, String)>>,
     /// Recording properties (`/__properties/emsus`): name to text.
@@ -42,6 +42,23 @@ pub enum ReadError {
         /// What failed.
         what: String,
     },
+}
+
+impl Recording {
+    /// One series as (step, value) under the run prefix `prefix` (`""` for a single run);
+    /// `None` when its entity is not there.
+    pub fn series(&self, prefix: &str, s: &crate::Series) -> Option<Vec<(i64, f64)>> {
+        let path = if prefix.is_empty() {
+            s.entity.clone()
+        } else {
+            format!("{prefix}/{}", s.entity)
+        };
+        self.scalars.get(&path).map(|rows| {
+            rows.iter()
+                .map(|(k, v)| (*k, v.get(s.index).copied().unwrap_or(f64::NAN)))
+                .collect()
+        })
+    }
 }
 
 /// Reads the recording store of `path`.
@@ -81,7 +98,7 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
         })?;
         add_chunk(&chunk, &mut out);
     }
-    for v in out.series.values_mut() {
+    for v in out.scalars.values_mut() {
         v.sort_by_key(|(k, _)| *k);
     }
     for v in out.events.values_mut() {
@@ -112,12 +129,12 @@ fn add_chunk(chunk: &Chunk, out: &mut Recording) {
     if steps.is_empty() {
         return;
     }
-    let values: Vec<f64> = chunk
+    let values: Vec<Vec<f64>> = chunk
         .iter_slices::<f64>(scalars)
-        .map(|s| s.first().copied().unwrap_or(f64::NAN))
+        .map(|s| s.to_vec())
         .collect();
     if !values.is_empty() {
-        out.series
+        out.scalars
             .entry(entity.clone())
             .or_default()
             .extend(steps.iter().copied().zip(values));

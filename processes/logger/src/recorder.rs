@@ -9,7 +9,7 @@ use rerun::blueprint::{
 };
 use rerun::{RecordingStream, RecordingStreamBuilder, TimeColumn};
 
-use crate::series::{EVENTS, Frame, PANELS, SERIES, series};
+use crate::series::{EVENTS, Entity, Frame, PANELS, SERIES, entities};
 
 /// Rows per `send_columns` call.
 pub const BATCH_ROWS: usize = 2048;
@@ -106,7 +106,7 @@ pub struct RecordingReport {
 pub struct Recorder {
     rec: RecordingStream,
     runs: Vec<Pending>,
-    paths: Vec<String>,
+    entities: Vec<Entity>,
     file: Option<PathBuf>,
 }
 
@@ -195,18 +195,20 @@ impl Recorder {
             );
         rec.send_property("emsus", &props)
             .map_err(|e| err(Box::new(e)))?;
-        let all = series();
+        let entities = entities();
         let runs: Vec<Pending> = prefixes.iter().map(|p| Pending::new(p)).collect();
         for run in &runs {
-            for s in &all {
-                let name = if run.prefix.is_empty() {
-                    s.name.clone()
-                } else {
-                    format!("{} {}", run.prefix, s.name)
-                };
+            for e in &entities {
+                let names = e.series.iter().map(|s| {
+                    if run.prefix.is_empty() {
+                        s.name.clone()
+                    } else {
+                        format!("{} {}", run.prefix, s.name)
+                    }
+                });
                 rec.log_static(
-                    run.path(&s.path),
-                    &rerun::SeriesLines::new().with_names([name]),
+                    run.path(&e.path),
+                    &rerun::SeriesLines::new().with_names(names),
                 )
                 .map_err(|e| err(Box::new(e)))?;
             }
@@ -214,7 +216,7 @@ impl Recorder {
         Ok(Self {
             rec,
             runs,
-            paths: all.into_iter().map(|s| s.path).collect(),
+            entities,
             file: sinks.file.clone(),
         })
     }
@@ -265,19 +267,24 @@ impl Recorder {
             TimeColumn::new_sequence("step", p.steps.drain(..)),
             TimeColumn::new_duration_secs("sim_time", p.times.drain(..)),
         ];
-        for (path, column) in self.paths.iter().zip(p.values.iter_mut()) {
-            let columns = rerun::Scalars::update_fields()
-                .with_scalars(column.drain(..))
-                .columns_of_unit_batches()
+        let rows = indexes[0].num_rows();
+        let mut first = 0;
+        for e in &self.entities {
+            // Row-major: the entity's scalars of one row, then of the next.
+            let n = e.series.len();
+            let columns = &p.values[first..first + n];
+            let flat = (0..rows).flat_map(|r| columns.iter().map(move |c| c[r]));
+            let batch = rerun::Scalars::update_fields()
+                .with_scalars(flat)
+                .columns(std::iter::repeat_n(n, rows))
                 .map_err(|e| rerun_err(&self.file)(Box::new(e)))?;
-            let entity = if p.prefix.is_empty() {
-                path.clone()
-            } else {
-                format!("{}/{path}", p.prefix)
-            };
             self.rec
-                .send_columns(entity, indexes.clone(), columns)
+                .send_columns(p.path(&e.path), indexes.clone(), batch)
                 .map_err(|e| rerun_err(&self.file)(Box::new(e)))?;
+            first += n;
+        }
+        for column in &mut p.values {
+            column.clear();
         }
         Ok(())
     }

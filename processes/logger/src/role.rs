@@ -93,22 +93,17 @@ pub fn run(
     let start = link.ready()?;
     let realtime = start.realtime_start_ns != 0;
     let dt_s = info.dt_s;
-    writer.send(event(0, dt_s, Level::Info, "run started".into()))?;
+    writer.event(event(0, dt_s, Level::Info, "run started".into()))?;
     let mut recorded = 0u64;
     for k in 0..=steps {
         let Some(frame) = next_frame(&mut s, k, dt_s, ctx.sample_timeout, stop)? else {
             break;
         };
-        let item = Item::Frame(0, frame);
-        if realtime {
-            writer.send_or_drop(item)?;
-        } else {
-            writer.send(item)?;
-        }
+        writer.frame(0, frame, realtime)?;
         recorded += 1;
-        role_events(&mut s.status, &writer, dt_s)?;
+        role_events(&mut s.status, &mut writer, dt_s)?;
     }
-    role_events(&mut s.status, &writer, dt_s)?;
+    role_events(&mut s.status, &mut writer, dt_s)?;
     let stopped = recorded < steps + 1;
     let last = recorded.saturating_sub(1);
     let text = if stopped {
@@ -117,7 +112,7 @@ pub fn run(
         format!("run finished: {recorded} steps recorded")
     };
     let level = if stopped { Level::Warn } else { Level::Info };
-    writer.send(event(last, dt_s, level, text))?;
+    writer.event(event(last, dt_s, level, text))?;
     let report = RoleReport {
         step: last,
         rejected: s.rejected(),
@@ -144,14 +139,14 @@ pub fn run(
 /// An event for every role that reported done since the last look.
 fn role_events(
     status: &mut Inbox<RoleStatus>,
-    writer: &Writer,
+    writer: &mut Writer,
     dt_s: f64,
 ) -> Result<(), LoggerError> {
     while let Some(st) = status.try_next()? {
         if st.state == RoleState::Done as u32
             && let Some(role) = Role::from_code(st.role)
         {
-            writer.send(event(
+            writer.event(event(
                 st.step,
                 dt_s,
                 Level::Info,

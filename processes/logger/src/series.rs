@@ -4,132 +4,184 @@
 use emsus_bus::Corner;
 use emsus_bus::samples::{ActuatorOutput, CurrentCommand, PlantState, RoadSample};
 
-/// A quantity of the body.
-struct BodyQuantity {
-    path: &'static str,
+/// One member of a group: label, unit, `timeseries.csv` column.
+struct Member {
     label: &'static str,
     unit: &'static str,
     csv: &'static str,
 }
 
-/// A quantity of each corner; its series are `PATH/FL` ... `PATH/RR`.
-struct CornerQuantity {
-    path: &'static str,
-    label: &'static str,
-    unit: &'static str,
-    csv: &'static str,
-}
-
-const BODY: [BodyQuantity; 6] = [
-    BodyQuantity {
-        path: "body/acceleration/heave",
-        label: "heave acceleration",
-        unit: "m/s²",
-        csv: "heave_acc",
-    },
-    BodyQuantity {
-        path: "body/acceleration/pitch",
-        label: "pitch acceleration",
-        unit: "rad/s²",
-        csv: "pitch_acc",
-    },
-    BodyQuantity {
-        path: "body/acceleration/roll",
-        label: "roll acceleration",
-        unit: "rad/s²",
-        csv: "roll_acc",
-    },
-    BodyQuantity {
-        path: "body/heave",
-        label: "heave",
-        unit: "m",
-        csv: "heave",
-    },
-    BodyQuantity {
-        path: "body/angle/pitch",
-        label: "pitch angle",
-        unit: "rad",
-        csv: "pitch",
-    },
-    BodyQuantity {
-        path: "body/angle/roll",
-        label: "roll angle",
-        unit: "rad",
-        csv: "roll",
-    },
+/// Quantities of the body, logged together per entity (one scalar each per row).
+const BODY: [(&str, &[Member]); 3] = [
+    (
+        "body/acceleration",
+        &[
+            Member {
+                label: "heave acceleration",
+                unit: "m/s²",
+                csv: "heave_acc",
+            },
+            Member {
+                label: "pitch acceleration",
+                unit: "rad/s²",
+                csv: "pitch_acc",
+            },
+            Member {
+                label: "roll acceleration",
+                unit: "rad/s²",
+                csv: "roll_acc",
+            },
+        ],
+    ),
+    (
+        "body/heave",
+        &[Member {
+            label: "heave",
+            unit: "m",
+            csv: "heave",
+        }],
+    ),
+    (
+        "body/angle",
+        &[
+            Member {
+                label: "pitch angle",
+                unit: "rad",
+                csv: "pitch",
+            },
+            Member {
+                label: "roll angle",
+                unit: "rad",
+                csv: "roll",
+            },
+        ],
+    ),
 ];
 
-const CORNER: [CornerQuantity; 6] = [
-    CornerQuantity {
-        path: "deflection",
-        label: "deflection",
-        unit: "m",
-        csv: "defl",
-    },
-    CornerQuantity {
-        path: "tyre_load",
-        label: "dynamic tyre load",
-        unit: "N",
-        csv: "tyre",
-    },
-    CornerQuantity {
-        path: "current/command",
-        label: "current command",
-        unit: "A",
-        csv: "command",
-    },
-    CornerQuantity {
-        path: "current/actual",
-        label: "actual current",
-        unit: "A",
-        csv: "current",
-    },
-    CornerQuantity {
-        path: "force",
-        label: "actuator force",
-        unit: "N",
-        csv: "force",
-    },
-    CornerQuantity {
-        path: "road",
-        label: "road height",
-        unit: "m",
-        csv: "road",
-    },
+/// Quantities of each corner: one entity each, with the corners FL FR RL RR as its four series.
+const CORNER: [(&str, Member); 6] = [
+    (
+        "deflection",
+        Member {
+            label: "deflection",
+            unit: "m",
+            csv: "defl",
+        },
+    ),
+    (
+        "tyre_load",
+        Member {
+            label: "dynamic tyre load",
+            unit: "N",
+            csv: "tyre",
+        },
+    ),
+    (
+        "current/command",
+        Member {
+            label: "current command",
+            unit: "A",
+            csv: "command",
+        },
+    ),
+    (
+        "current/actual",
+        Member {
+            label: "actual current",
+            unit: "A",
+            csv: "current",
+        },
+    ),
+    (
+        "force",
+        Member {
+            label: "actuator force",
+            unit: "N",
+            csv: "force",
+        },
+    ),
+    (
+        "road",
+        Member {
+            label: "road height",
+            unit: "m",
+            csv: "road",
+        },
+    ),
 ];
 
 /// Number of scalar series of one run.
-pub const SERIES: usize = BODY.len() + 4 * CORNER.len();
+pub const SERIES: usize = 6 + 4 * CORNER.len();
 
 /// Entity path of the text log of events (run start and end, role states, faults).
 pub const EVENTS: &str = "events";
 
-/// One scalar series.
+/// One scalar series: one of the scalars of an entity's rows.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Series {
-    /// Entity path below the run's prefix, e.g. `deflection/FL`.
-    pub path: String,
+    /// Entity path below the run's prefix, e.g. `deflection`.
+    pub entity: String,
+    /// Its place among the entity's scalars, e.g. 0 for FL.
+    pub index: usize,
     /// Its name in the viewer, with the unit, e.g. `FL deflection (m)`.
     pub name: String,
     /// The `timeseries.csv` column with the same values, e.g. `defl_fl`.
     pub csv: String,
 }
 
-/// Every series of a run, in the order of [`Frame::values`].
-pub fn series() -> Vec<Series> {
-    let body = BODY.iter().map(|q| Series {
-        path: q.path.to_string(),
-        name: format!("{} ({})", q.label, q.unit),
-        csv: q.csv.to_string(),
+/// An entity of a recording and its series: several scalars of one kind per row, so that the
+/// time columns are stored once for all of them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Entity {
+    /// Entity path below the run's prefix.
+    pub path: String,
+    /// Its series, in the order of its scalars.
+    pub series: Vec<Series>,
+}
+
+/// Every entity of a run, in the order of [`Frame::values`].
+pub fn entities() -> Vec<Entity> {
+    let member = |path: &str, index: usize, name: String, csv: String| Series {
+        entity: path.to_string(),
+        index,
+        name,
+        csv,
+    };
+    let body = BODY.iter().map(|(path, members)| Entity {
+        path: path.to_string(),
+        series: members
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                member(
+                    path,
+                    i,
+                    format!("{} ({})", m.label, m.unit),
+                    m.csv.to_string(),
+                )
+            })
+            .collect(),
     });
-    let corners = CORNER.iter().flat_map(|q| {
-        Corner::ALL.iter().map(move |c| Series {
-            path: format!("{}/{}", q.path, c.name()),
-            name: format!("{} {} ({})", c.name(), q.label, q.unit),
-            csv: format!("{}_{}", q.csv, c.suffix()),
-        })
+    let corners = CORNER.iter().map(|(path, m)| Entity {
+        path: path.to_string(),
+        series: Corner::ALL
+            .iter()
+            .map(|c| {
+                member(
+                    path,
+                    c.index(),
+                    format!("{} {} ({})", c.name(), m.label, m.unit),
+                    format!("{}_{}", m.csv, c.suffix()),
+                )
+            })
+            .collect(),
     });
     body.chain(corners).collect()
+}
+
+/// Every series of a run, in the order of [`Frame::values`].
+pub fn series() -> Vec<Series> {
+    entities().into_iter().flat_map(|e| e.series).collect()
 }
 
 /// A panel of the default layout: a title and the entity subtrees it shows.
@@ -253,21 +305,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_series_has_a_distinct_path_and_csv_column_and_a_unit() {
+    fn every_series_has_a_distinct_name_and_csv_column_and_a_unit() {
         let s = series();
         assert_eq!(s.len(), SERIES);
-        let paths: std::collections::BTreeSet<_> = s.iter().map(|x| &x.path).collect();
+        let names: std::collections::BTreeSet<_> = s.iter().map(|x| &x.name).collect();
         let csv: std::collections::BTreeSet<_> = s.iter().map(|x| &x.csv).collect();
-        assert_eq!((paths.len(), csv.len()), (SERIES, SERIES));
+        assert_eq!((names.len(), csv.len()), (SERIES, SERIES));
         assert!(s.iter().all(|x| x.name.ends_with(')')), "{s:?}");
-        // Every series is shown by a panel.
-        for x in &s {
+        // Every entity is shown by a panel.
+        for e in entities() {
             assert!(
                 PANELS
                     .iter()
-                    .any(|p| p.paths.iter().any(|q| x.path.starts_with(q))),
+                    .any(|p| p.paths.iter().any(|q| e.path.starts_with(q))),
                 "{} is in no panel",
-                x.path
+                e.path
             );
         }
     }

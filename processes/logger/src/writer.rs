@@ -9,16 +9,18 @@ use crossbeam_channel::{Sender, TrySendError, bounded};
 use crate::recorder::{Level, RecordError, Recorder, RecordingReport};
 use crate::series::Frame;
 
-/// Frames the channel holds: about two send batches.
-pub const CHANNEL_FRAMES: usize = 4096;
+/// Frames handed over at once: the writer thread wakes once per batch, not once per step
+/// (waking it per step cost the bus a tenth of its rate on two cores).
+pub const FRAME_BATCH: usize = 256;
+
+/// Items the channel holds: with full batches, about four `send_columns` batches of frames.
+pub const CHANNEL_ITEMS: usize = 32;
 
 /// What goes to the writer.
-// Frames are nearly every item: boxing them would allocate once per step for nothing.
-#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Item {
-    /// One step of run `run`.
-    Frame(usize, Frame),
+    /// Consecutive steps of run `run`.
+    Frames(usize, Vec<Frame>),
     /// An event of run `run`.
     Event {
         /// Run index.
@@ -39,6 +41,9 @@ pub struct Writer {
     tx: Sender<Item>,
     handle: JoinHandle<Result<RecordingReport, RecordError>>,
     dropped: u64,
+    /// Frames not yet handed over, all of run `pending_run`.
+    pending: Vec<Frame>,
+    pending_run: usize,
 }
 
 /// The writer thread ended before it was told to (it failed: [`Writer::finish`] says why).
@@ -49,13 +54,17 @@ pub struct WriterGone;
 impl Writer {
     /// Starts the thread that owns `recorder`.
     pub fn spawn(mut recorder: Recorder) -> Result<Self, RecordError> {
-        let (tx, rx) = bounded::<Item>(CHANNEL_FRAMES);
+        let (tx, rx) = bounded::<Item>(CHANNEL_ITEMS);
         let handle = std::thread::Builder::new()
             .name("rrd-writer".into())
             .spawn(move || {
                 for item in rx {
                     match item {
-                        Item::Frame(run, f) => recorder.push(run, &f)?,
+                        Item::Frames(run, frames) => {
+                            for f in &frames {
+                                recorder.push(run, f)?;
+                            }
+                        }
                         Item::Event {
                             run,
                             step,
@@ -75,36 +84,69 @@ impl Writer {
             tx,
             handle,
             dropped: 0,
+            pending: Vec::with_capacity(FRAME_BATCH),
+            pending_run: 0,
         })
     }
 
-    /// Hands over an item, waiting while the channel is full (back-pressure).
-    pub fn send(&self, item: Item) -> Result<(), WriterGone> {
-        self.tx.send(item).map_err(|_| WriterGone)
+    /// Adds the frame of a step of run `run`; a full batch is handed over, waiting while the
+    /// channel is full (back-pressure), or, with `may_drop` (real-time runs), dropped and
+    /// counted instead.
+    pub fn frame(&mut self, run: usize, frame: Frame, may_drop: bool) -> Result<(), WriterGone> {
+        if run != self.pending_run {
+            self.flush(false)?;
+            self.pending_run = run;
+        }
+        self.pending.push(frame);
+        if self.pending.len() >= FRAME_BATCH {
+            self.flush(may_drop)?;
+        }
+        Ok(())
     }
 
-    /// Hands over an item if there is room, else counts it as dropped (real-time runs).
-    pub fn send_or_drop(&mut self, item: Item) -> Result<(), WriterGone> {
+    fn flush(&mut self, may_drop: bool) -> Result<(), WriterGone> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let frames = std::mem::replace(&mut self.pending, Vec::with_capacity(FRAME_BATCH));
+        let item = Item::Frames(self.pending_run, frames);
+        if !may_drop {
+            return self.tx.send(item).map_err(|_| WriterGone);
+        }
         match self.tx.try_send(item) {
             Ok(()) => Ok(()),
-            Err(TrySendError::Full(_)) => {
-                self.dropped += 1;
+            Err(TrySendError::Full(Item::Frames(_, lost))) => {
+                self.dropped += lost.len() as u64;
                 Ok(())
             }
+            Err(TrySendError::Full(_)) => Ok(()),
             Err(TrySendError::Disconnected(_)) => Err(WriterGone),
         }
     }
 
-    /// Items dropped by [`Writer::send_or_drop`].
+    /// Hands over an event (after the frames before it), waiting while the channel is full.
+    pub fn event(&mut self, item: Item) -> Result<(), WriterGone> {
+        self.flush(false)?;
+        self.tx.send(item).map_err(|_| WriterGone)
+    }
+
+    /// Frames dropped by [`Writer::frame`] with `may_drop`.
     pub fn dropped(&self) -> u64 {
         self.dropped
     }
 
-    /// Closes the channel and waits for a complete file.
-    pub fn finish(self) -> Result<RecordingReport, RecordError> {
+    /// Hands over what is pending, closes the channel and waits for a complete file.
+    pub fn finish(mut self) -> Result<RecordingReport, RecordError> {
+        let flushed = self.flush(false);
         drop(self.tx);
         match self.handle.join() {
-            Ok(result) => result,
+            // A failed hand-over means the thread had already stopped with its error.
+            Ok(result) => result.and_then(|r| {
+                flushed.map(|()| r).map_err(|e| RecordError::Rerun {
+                    path: "writer thread".into(),
+                    source: Box::new(e),
+                })
+            }),
             Err(_) => Err(RecordError::Rerun {
                 path: "writer thread".into(),
                 source: "the recording writer thread panicked".into(),

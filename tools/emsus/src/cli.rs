@@ -298,16 +298,16 @@ fn simulate_metrics(
     loaded: &LoadedScenario,
     road: &Road,
     kind: ControllerKind,
-    record: Option<(&emsus_logger::Writer, usize)>,
+    mut record: Option<(&mut emsus_logger::Writer, usize)>,
 ) -> anyhow::Result<Metrics> {
     let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
     let mut sent = Ok(());
     Simulation::new(&loaded.scenario, road, kind).run(|row| {
         acc.add(row);
-        if let Some((w, run)) = record
+        if let Some((w, run)) = record.as_mut()
             && sent.is_ok()
         {
-            sent = w.send(emsus_logger::Item::Frame(run, row.frame()));
+            sent = w.frame(*run, row.frame(), false);
         }
     });
     sent?;
@@ -350,9 +350,9 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     let mut writer = match (&road, sinks.file.is_some() || sinks.viewer) {
         (Some(_), true) => {
             let info = run_info(s, kind, "in-process");
-            let w =
+            let mut w =
                 emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
-            w.send(event(0, s.dt_s, "run started"))?;
+            w.event(event(0, s.dt_s, "run started"))?;
             Some(w)
         }
         _ => None,
@@ -367,9 +367,9 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
         {
             write_error = Some(e.context("timeseries.csv"));
         }
-        if let Some(w) = writer.as_ref()
+        if let Some(w) = writer.as_mut()
             && write_error.is_none()
-            && let Err(e) = w.send(emsus_logger::Item::Frame(0, row.frame()))
+            && let Err(e) = w.frame(0, row.frame(), false)
         {
             write_error = Some(anyhow::Error::from(e));
         }
@@ -410,8 +410,8 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
         w.finish()?;
     }
     let recording = match writer.take() {
-        Some(w) => {
-            w.send(event(
+        Some(mut w) => {
+            w.event(event(
                 steps,
                 s.dt_s,
                 &format!("run finished: {} steps recorded", steps + 1),
@@ -559,7 +559,7 @@ fn cmd_compare(a: &CompareArgs) -> anyhow::Result<()> {
         .map(|i| base.scenario.seed.wrapping_add(i))
         .collect();
     // One recording of the first seed, the two cars side by side for the viewer to overlay.
-    let writer = if a.no_record {
+    let mut writer = if a.no_record {
         None
     } else {
         let sinks = emsus_logger::Sinks {
@@ -577,9 +577,19 @@ fn cmd_compare(a: &CompareArgs) -> anyhow::Result<()> {
         let mut loaded = base.clone();
         loaded.scenario.seed = seed;
         let road = input::road(&loaded)?;
-        let record = |run| writer.as_ref().filter(|_| i == 0).map(|w| (w, run));
-        let passive = simulate_metrics(&loaded, &road, ControllerKind::Passive, record(0))?;
-        let active = simulate_metrics(&loaded, &road, kind, record(1))?;
+        let first = i == 0;
+        let passive = simulate_metrics(
+            &loaded,
+            &road,
+            ControllerKind::Passive,
+            writer.as_mut().filter(|_| first).map(|w| (w, 0)),
+        )?;
+        let active = simulate_metrics(
+            &loaded,
+            &road,
+            kind,
+            writer.as_mut().filter(|_| first).map(|w| (w, 1)),
+        )?;
         pairs.push((passive, active));
     }
     if let Some(w) = writer {
@@ -682,6 +692,12 @@ struct Bench {
     /// (multi-process step time - in-process step time) / 3, default wait strategy (us).
     #[serde(skip_serializing_if = "Option::is_none")]
     hop_latency_us: Option<f64>,
+    /// Multi-process, default wait strategy, with the logger recording.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    multi_process_with_logger: Option<MultiBench>,
+    /// `multi_process_with_logger` over `multi_process_steps_per_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    logger_ratio: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -689,6 +705,62 @@ struct MultiBench {
     steps: u64,
     steps_per_s: f64,
     startup_s: f64,
+    /// With the logger: size of recording.rrd per simulated minute (bytes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    recording_bytes_per_sim_minute: Option<f64>,
+    /// With the logger: from the last step to a finished recording (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    recording_finish_s: Option<f64>,
+}
+
+/// The median of `runs` multi-process runs of `sc` with `wait`, with or without the logger.
+fn bench_multi(
+    sc: &Scenario,
+    wait: WaitStrategy,
+    record: bool,
+    runs: u32,
+    kind: ControllerKind,
+    interrupt: &std::sync::atomic::AtomicBool,
+) -> anyhow::Result<MultiBench> {
+    let mut samples = Vec::new();
+    for run in 0..runs {
+        let dir = std::env::temp_dir().join(format!(
+            "emsus-bench-{}-{}-{record}-{run}",
+            std::process::id(),
+            wait.name()
+        ));
+        std::fs::create_dir_all(&dir)?;
+        let opts = supervisor::Options {
+            wait,
+            realtime: false,
+            external: Vec::new(),
+            ready_timeout: Duration::from_secs(10),
+            sample_timeout: Duration::from_secs(30),
+            progress: false,
+            controller: kind,
+            pin: true,
+            record: emsus_logger::Sinks {
+                file: record.then(|| dir.join(RECORDING)),
+                viewer: false,
+            },
+        };
+        let mut acc = MetricsAccumulator::new(sc.dt_s);
+        let r = supervisor::run(sc, &dir, &opts, interrupt, |row| acc.add(row));
+        let _ = std::fs::remove_dir_all(&dir);
+        let r = r?;
+        let n = r.rows.saturating_sub(1);
+        let recording = r.recording.as_ref();
+        samples.push(MultiBench {
+            steps: n,
+            steps_per_s: n as f64 / r.stepping_s.max(1e-9),
+            startup_s: r.startup_s,
+            recording_bytes_per_sim_minute: recording
+                .map(|x| x.bytes as f64 / sc.duration_s.max(1e-9) * 60.0),
+            recording_finish_s: recording.map(|x| x.finish_s),
+        });
+    }
+    samples.sort_by(|a, b| a.steps_per_s.total_cmp(&b.steps_per_s));
+    Ok(samples.swap_remove(samples.len() / 2))
 }
 
 fn cmd_bench(
@@ -720,6 +792,7 @@ fn cmd_bench(
     rates.sort_by(f64::total_cmp);
     let in_process = rates[rates.len() / 2];
     let mut by_wait = BTreeMap::new();
+    let mut with_logger = None;
     if !in_process_only {
         let interrupt = supervisor::interrupt_flag()?;
         for wait in WaitStrategy::ALL {
@@ -731,39 +804,19 @@ fn cmd_bench(
             // The median of three runs (one for spin, which crawls): the scheduler makes single
             // runs of a few thousand steps scatter by a few thousand steps/s.
             let runs = if wait == WaitStrategy::Spin { 1 } else { 3 };
-            let mut samples = Vec::new();
-            for run in 0..runs {
-                let dir = std::env::temp_dir().join(format!(
-                    "emsus-bench-{}-{}-{run}",
-                    std::process::id(),
-                    wait.name()
-                ));
-                std::fs::create_dir_all(&dir)?;
-                let opts = supervisor::Options {
-                    wait,
-                    realtime: false,
-                    external: Vec::new(),
-                    ready_timeout: Duration::from_secs(10),
-                    sample_timeout: Duration::from_secs(30),
-                    progress: false,
-                    controller: kind,
-                    pin: true,
-                    record: emsus_logger::Sinks::default(),
-                };
-                let mut acc = MetricsAccumulator::new(sc.dt_s);
-                let r = supervisor::run(&sc, &dir, &opts, &interrupt, |row| acc.add(row));
-                let _ = std::fs::remove_dir_all(&dir);
-                let r = r?;
-                let n = r.rows.saturating_sub(1);
-                samples.push(MultiBench {
-                    steps: n,
-                    steps_per_s: n as f64 / r.stepping_s.max(1e-9),
-                    startup_s: r.startup_s,
-                });
-            }
-            samples.sort_by(|a, b| a.steps_per_s.total_cmp(&b.steps_per_s));
-            by_wait.insert(wait.name(), samples.swap_remove(samples.len() / 2));
+            by_wait.insert(
+                wait.name(),
+                bench_multi(&sc, wait, false, runs, kind, &interrupt)?,
+            );
         }
+        with_logger = Some(bench_multi(
+            s,
+            WaitStrategy::Hybrid,
+            true,
+            3,
+            kind,
+            &interrupt,
+        )?);
     }
     let default_wait = WaitStrategy::Hybrid.name();
     let multi = by_wait.get(default_wait).map(|m| m.steps_per_s);
@@ -778,6 +831,11 @@ fn cmd_bench(
         multi_process_steps_per_s: multi,
         hop_latency_us: multi.map(|m| (1.0 / m - 1.0 / in_process) / 3.0 * 1e6),
         multi_process_by_wait: by_wait,
+        logger_ratio: with_logger
+            .as_ref()
+            .zip(multi)
+            .map(|(l, m)| l.steps_per_s / m),
+        multi_process_with_logger: with_logger,
     };
     if json {
         println!("{}", serde_json::to_string_pretty(&b)?);
@@ -802,6 +860,17 @@ fn cmd_bench(
         }
         if let Some(h) = b.hop_latency_us {
             println!("per hop (derived, {default_wait}): {h:.2} us");
+        }
+        if let (Some(l), Some(ratio)) = (&b.multi_process_with_logger, b.logger_ratio) {
+            println!(
+                "multi-process with the logger ({default_wait}): {:.0} steps/s ({:.0} % of \
+                 without), recording {:.1} MB per simulated minute, finished {:.0} ms after the \
+                 last step",
+                l.steps_per_s,
+                ratio * 100.0,
+                l.recording_bytes_per_sim_minute.unwrap_or(0.0) / 1e6,
+                l.recording_finish_s.unwrap_or(0.0) * 1e3
+            );
         }
     }
     Ok(())
