@@ -191,6 +191,11 @@ fn a_role_that_dies_is_named_with_the_tail_of_its_log() {
     let all = run.seen.join("\n");
     assert!(all.contains("role controller:RR ended"), "{all}");
     assert!(all.contains("controller-RR.log"), "{all}");
+    // The logger was asked to close its recording: it is whole, up to where the run stopped.
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
+    assert!(!rec.truncated, "the recording was closed");
+    let last = rec.events["events"].last().expect("events");
+    assert!(last.1.starts_with("run stopped after step"), "{last:?}");
 }
 
 #[test]
@@ -210,6 +215,9 @@ fn realtime_runs_report_deadlines_and_latency() {
     assert!(rt["deadline_misses"].as_u64().is_some(), "{s}");
     let p99 = rt["latency_p99_s"].as_f64().expect("p99");
     assert!(p99 > 0.0 && p99 < 1.0, "{p99}");
+    // The logger keeps up on an idle machine; a frame it had to drop would be counted here.
+    assert_eq!(s["recording"]["dropped"], 0, "{s}");
+    assert_eq!(s["recording"]["complete"], true, "{s}");
     // Paced: 1000 steps of 1 ms take about a second.
     assert!(s["wall_s"].as_f64().expect("wall") >= 0.99, "{s}");
 }

@@ -28,6 +28,17 @@ fn run_ok(args: &[&str]) {
     );
 }
 
+/// A multi-process run of the speed bump with `timeseries.csv`, in `dir`.
+fn bump_run_with_csv(dir: &Path) {
+    run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--csv",
+        "--out",
+        path_arg(dir),
+    ]);
+}
+
 /// Every recorded series equals its `timeseries.csv` column, one value per step, exactly.
 fn assert_recording_equals_csv(dir: &Path) -> emsus_logger::Recording {
     let csv = read_csv(&dir.join("timeseries.csv"));
@@ -56,13 +67,7 @@ fn assert_recording_equals_csv(dir: &Path) -> emsus_logger::Recording {
 fn the_recording_of_a_multi_process_run_equals_its_csv() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("mp");
-    run_ok(&[
-        "run",
-        "scenarios/speed-bump.toml",
-        "--csv",
-        "--out",
-        path_arg(&dir),
-    ]);
+    bump_run_with_csv(&dir);
     let rec = assert_recording_equals_csv(&dir);
     let s = summary(&dir);
     let r = &s["recording"];
@@ -183,6 +188,42 @@ fn the_rerun_cli_verifies_the_recordings_of_both_shipped_scenarios() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+    // The README's way to read a recording from Python gives the CSV's numbers.
+    let dir = tmp.path().join("py");
+    bump_run_with_csv(&dir);
+    let python = cli.with_file_name("python");
+    let out = std::process::Command::new(&python)
+        .arg(support::root().join("tools/read_recording.py"))
+        .arg(dir.join("recording.rrd"))
+        .arg("/deflection")
+        .output()
+        .expect("run tools/read_recording.py");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = read_csv(&dir.join("timeseries.csv"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), csv.rows);
+    for (k, line) in lines.iter().enumerate() {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().expect("number"))
+            .collect();
+        assert_eq!(v[0], k as f64, "{line}");
+        for (i, c) in ["defl_fl", "defl_fr", "defl_rl", "defl_rr"]
+            .iter()
+            .enumerate()
+        {
+            assert_eq!(
+                v[i + 1].to_bits(),
+                csv.columns[*c][k].to_bits(),
+                "{c} step {k}"
+            );
+        }
+    }
 }
 
 #[test]
@@ -293,4 +334,37 @@ fn compare_records_the_passive_and_the_active_car_side_by_side() {
     assert_eq!(peak("passive"), 0.0);
     assert!(peak("active") > 10.0);
     assert!(rec.has_blueprint);
+}
+
+#[test]
+fn viewer_without_a_rerun_viewer_warns_and_still_records_the_file() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    // No `rerun` on this PATH: the logger cannot spawn a viewer.
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_emsus"))
+        .args([
+            "run",
+            "scenarios/speed-bump.toml",
+            "--set",
+            "duration_s=0.5",
+            "--viewer",
+            "--out",
+            path_arg(&dir),
+        ])
+        .current_dir(support::root())
+        .env("PATH", "/usr/bin:/bin")
+        .output()
+        .expect("run emsus");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let log = std::fs::read_to_string(dir.join("logs/logger.log")).expect("logger log");
+    assert!(log.contains("no Rerun viewer"), "{log}");
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
+    assert_eq!(
+        rec.series("", &by_csv("heave_acc")).map(|v| v.len()),
+        Some(501)
+    );
 }
