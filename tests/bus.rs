@@ -28,7 +28,11 @@ fn run_ok(args: &[&str]) -> serde_json::Value {
 #[test]
 fn multi_process_runs_are_byte_identical_to_in_process_runs() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    for scenario in ["scenarios/c-grade-road.toml", "scenarios/speed-bump.toml"] {
+    for scenario in [
+        "scenarios/c-grade-road.toml",
+        "scenarios/speed-bump.toml",
+        "scenarios/actuator-fault-fl.toml",
+    ] {
         let mp = tmp.path().join("mp");
         let ip = tmp.path().join("ip");
         let m = run_ok(&["run", scenario, "--csv", "--out", path_arg(&mp)]);
@@ -175,22 +179,26 @@ fn ctrl_c_stops_the_run_with_exit_code_130_and_complete_outputs() {
 }
 
 #[test]
-fn a_role_that_dies_is_named_with_the_tail_of_its_log() {
+fn losing_the_plant_ends_the_run_naming_it_with_complete_outputs() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = stepping_realtime_run(&dir, false);
-    // The controller of RR is the one whose log names its corner; kill it.
-    let log = std::fs::read_to_string(dir.join("logs/controller-RR.log")).expect("log");
+    let mut run = stepping_realtime_run(&dir, true);
+    let log = std::fs::read_to_string(dir.join("logs/plant.log")).expect("log");
     assert!(log.contains("starting"), "{log}");
-    let victim = support::child_pid(run.pid, &["controller", "RR"]).expect("controller:RR");
+    let victim = support::child_pid(run.pid, &["role", "plant"]).expect("plant");
     let _ = std::process::Command::new("kill")
         .args(["-9", &victim])
         .status();
     let code = run.wait_exit(Duration::from_secs(15));
     assert_eq!(code, Some(1), "{}", run.seen.join("\n"));
     let all = run.seen.join("\n");
-    assert!(all.contains("role controller:RR ended"), "{all}");
-    assert!(all.contains("controller-RR.log"), "{all}");
+    assert!(all.contains("role plant ended"), "{all}");
+    assert!(all.contains("plant.log"), "{all}");
+    // The outputs hold every step up to where the run stopped.
+    let s = summary(&dir);
+    assert!(s["bus"]["failure"].as_str().is_some(), "{s}");
+    let steps = s["steps"].as_u64().expect("steps");
+    assert_eq!(read_csv(&dir.join("timeseries.csv")).rows as u64, steps + 1);
     // The logger was asked to close its recording: it is whole, up to where the run stopped.
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
     assert!(!rec.truncated, "the recording was closed");

@@ -86,6 +86,25 @@ pub fn node(config: &Config, name: &str) -> Result<Node<ipc::Service>, BusError>
         .map_err(ice(|| format!("create node `{name}`")))
 }
 
+/// Whether the run has a live node named `name` (iceoryx2's dead-node detection: a node whose
+/// process ended is dead, or gone once cleaned up). For the roles, whose nodes all exist before the
+/// first step, `false` while stepping means the process is gone.
+pub fn node_alive(config: &Config, name: &str) -> bool {
+    let mut alive = false;
+    let _ = Node::<ipc::Service>::list(config, |state| {
+        if let NodeState::Alive(view) = &state
+            && iceoryx2::node::NodeView::details(view)
+                .as_ref()
+                .is_some_and(|d| d.name() == name)
+        {
+            alive = true;
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    });
+    alive
+}
+
 /// How a role waits for its next sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaitStrategy {
@@ -193,6 +212,9 @@ impl<T: Stamped> Topic<T> {
             .service_builder(&name)
             .publish_subscribe::<T>()
             .subscriber_max_buffer_size(self.max_buffer)
+            // A full subscriber buffer holds the publisher back (retry until delivered) instead
+            // of losing its oldest sample (iceoryx2's default): nothing of a step is ever lost.
+            .enable_safe_overflow(false)
             .history_size(0)
             .max_publishers(self.max_publishers)
             .max_subscribers(self.max_subscribers)
@@ -495,13 +517,14 @@ pub mod topics {
         )
     }
 
-    /// Actuator output, actuator -> plant, road (its progress), collectors.
+    /// Actuator output, actuator -> plant, road (its progress), collectors. The plant has a
+    /// second publisher: it speaks for a dead actuator (no force) so that the run goes on.
     pub fn actuator_output() -> Topic<ActuatorOutput> {
         Topic::new(
             "emsus/actuator-output".into(),
             "actuator-output",
             COLLECTOR_BUFFER,
-            1,
+            2,
             4,
         )
     }

@@ -7,6 +7,7 @@
 
 pub mod bus;
 pub mod corner;
+pub mod faults;
 pub mod load;
 pub mod role;
 pub mod samples;

@@ -51,6 +51,11 @@ impl Role {
             .find(|r| r.code() == code)
     }
 
+    /// The name of the role's iceoryx2 node: `plant`, `controller-FL`, ...
+    pub fn node_name(self) -> String {
+        self.to_string().replace(':', "-")
+    }
+
     /// The role's command-line name: `road`, `plant`, `controller`, `actuator`, `logger`.
     pub fn command(self) -> &'static str {
         match self {
@@ -129,8 +134,7 @@ pub struct RoleLink {
 impl RoleContext {
     /// Creates the role's node and its status and control ports.
     pub fn link(&self, role: Role) -> Result<RoleLink, BusError> {
-        let name = role.to_string().replace(':', "-");
-        let node = bus::node(&self.config, &name)?;
+        let node = bus::node(&self.config, &role.node_name())?;
         let status = topics::status().publisher(&node, true)?;
         // Control is rare: always block on it.
         let control = topics::control().subscriber(&node, 16, self.run_id, WaitStrategy::Block)?;

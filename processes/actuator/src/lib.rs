@@ -13,11 +13,20 @@
 //! - Power drawn: R i^2 + F v (copper loss plus mechanical power; back-EMF constant = k_f), with
 //!   v the stroke velocity. Negative power is regenerated.
 //!
+//! - Faults (scheduled, so both runners apply them at the same step): open circuit (no current,
+//!   no force), short circuit (the terminals shorted: the back-EMF drives i' = (-k_f v / R - i) /
+//!   tau, a passive damper of k_f^2 / R at steady state, nothing drawn from the supply), stuck
+//!   current (the coil current held, the command ignored), derate (the force scaled).
+//! - Commands are checked as a driver would: one that is not finite or beyond the current limit,
+//!   or that did not come, is replaced by zero current for that corner at that step (the passive
+//!   fallback) and flagged in the corner's health.
+//!
 //! Pure model: no bus, no clock.
 
 pub mod role;
 
 use emsus_bus::bus::RunId;
+use emsus_bus::faults::{Fault, Kind, Target, health};
 use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
 use emsus_bus::scenario::ActuatorParams;
 
@@ -46,7 +55,7 @@ pub fn to_sample(
             voltage_v: out[i].voltage_v,
             power_w: out[i].power_w,
             saturated: u32::from(out[i].saturated),
-            health: 0,
+            health: out[i].health,
         }),
     }
 }
@@ -61,6 +70,7 @@ pub fn from_sample(s: &ActuatorOutput) -> ([f64; 4], [CornerOutput; 4]) {
             voltage_v: c.voltage_v,
             power_w: c.power_w,
             saturated: c.saturated != 0,
+            health: c.health,
         }),
     )
 }
@@ -78,6 +88,8 @@ pub struct CornerOutput {
     pub power_w: f64,
     /// True when the command was at the current limit.
     pub saturated: bool,
+    /// A code of [`emsus_bus::faults::health`].
+    pub health: u32,
 }
 
 /// Four corners of actuators with the same parameters.
@@ -90,6 +102,12 @@ pub struct Actuator {
     attenuation: Vec<(f64, f64, f64)>,
     coil_resistance_ohm: f64,
     current_a: [f64; 4],
+    /// The scheduled faults of the actuator hardware.
+    faults: Vec<Fault>,
+    /// The current a stuck-current fault holds, per corner, once it has started.
+    stuck_a: [Option<f64>; 4],
+    /// The coil currents at the start of the last step.
+    before_step: [f64; 4],
 }
 
 impl Actuator {
@@ -118,6 +136,132 @@ impl Actuator {
             attenuation,
             coil_resistance_ohm: p.coil_resistance_ohm,
             current_a: [0.0; 4],
+            faults: Vec::new(),
+            stuck_a: [None; 4],
+            before_step: [0.0; 4],
+        }
+    }
+
+    /// The same actuators with the actuator faults of `schedule` (others are ignored).
+    pub fn with_faults(mut self, schedule: &[Fault]) -> Self {
+        self.faults = schedule
+            .iter()
+            .filter(|f| matches!(f.target, Target::Actuator(_)))
+            .cloned()
+            .collect();
+        self
+    }
+
+    /// The hardware fault of corner `i` at step `k`, if any (the first scheduled wins).
+    fn fault_at(&self, i: usize, k: u64) -> Option<Kind> {
+        self.faults
+            .iter()
+            .find(|f| f.target == Target::Actuator(emsus_bus::Corner::ALL[i]) && f.active(k))
+            .map(|f| f.kind)
+    }
+
+    /// A command as the driver takes it: `None` (missing), not finite or beyond the limit gives
+    /// zero current and the health code saying why.
+    pub fn checked_command(&self, command: Option<f64>) -> (f64, u32) {
+        match command {
+            None => (0.0, health::COMMAND_MISSING),
+            Some(c) if !c.is_finite() || c.abs() > self.max_current_a => {
+                (0.0, health::COMMAND_INVALID)
+            }
+            Some(c) => (c, health::HEALTHY),
+        }
+    }
+
+    /// Step `k` with the scheduled faults and checked commands: as [`Actuator::step`] otherwise.
+    pub fn step_at(
+        &mut self,
+        k: u64,
+        command_a: &[Option<f64>; 4],
+        stroke_m: &[f64; 4],
+        stroke_m_per_s: &[f64; 4],
+        dt_s: f64,
+    ) -> [CornerOutput; 4] {
+        let checked = command_a.map(|c| self.checked_command(c));
+        let commands = checked.map(|(c, _)| c);
+        let mut out = self.step(&commands, stroke_m, stroke_m_per_s, dt_s);
+        for (i, o) in out.iter_mut().enumerate() {
+            o.health = checked[i].1;
+            match self.fault_at(i, k) {
+                Some(kind) => self.apply_fault(i, kind, o, stroke_m[i], stroke_m_per_s[i], dt_s),
+                None => self.stuck_a[i] = None,
+            }
+        }
+        out
+    }
+
+    /// Replaces corner `i`'s healthy output of this step by what the faulty hardware does.
+    fn apply_fault(
+        &mut self,
+        i: usize,
+        kind: Kind,
+        o: &mut CornerOutput,
+        stroke_m: f64,
+        v: f64,
+        dt_s: f64,
+    ) {
+        let kf = self.force_constant_n_per_a;
+        let r = self.coil_resistance_ohm;
+        match kind {
+            Kind::OpenCircuit => {
+                self.current_a[i] = 0.0;
+                *o = CornerOutput {
+                    force_n: 0.0,
+                    current_a: 0.0,
+                    // The open terminals show the back-EMF.
+                    voltage_v: kf * v,
+                    power_w: 0.0,
+                    saturated: false,
+                    health: health::OPEN_CIRCUIT,
+                };
+            }
+            Kind::ShortCircuit => {
+                // The healthy step above already moved the state: redo it from the state before,
+                // with the back-EMF current as the loop's target and no limit.
+                let tau = self.current_time_constant_s;
+                let decay = if tau > 0.0 { (-dt_s / tau).exp() } else { 0.0 };
+                let mean = if tau > 0.0 {
+                    tau / dt_s * (1.0 - decay)
+                } else {
+                    0.0
+                };
+                let target = if r > 0.0 { -kf * v / r } else { 0.0 };
+                let start = self.before_step[i];
+                self.current_a[i] = target + (start - target) * decay;
+                let current_a = target + (start - target) * mean;
+                *o = CornerOutput {
+                    force_n: self.force_n(current_a, stroke_m),
+                    current_a,
+                    voltage_v: 0.0,
+                    power_w: 0.0,
+                    saturated: false,
+                    health: health::SHORT_CIRCUIT,
+                };
+            }
+            Kind::StuckCurrent(value) => {
+                let held = *self.stuck_a[i].get_or_insert(value.unwrap_or(self.before_step[i]));
+                self.current_a[i] = held;
+                let force_n = self.force_n(held, stroke_m);
+                *o = CornerOutput {
+                    force_n,
+                    current_a: held,
+                    voltage_v: r * held + kf * v,
+                    power_w: r * held * held + force_n * v,
+                    saturated: false,
+                    health: health::STUCK_CURRENT,
+                };
+            }
+            Kind::Derate(factor) => {
+                o.force_n *= factor;
+                o.power_w = r * o.current_a * o.current_a + o.force_n * v;
+                o.health = health::DERATED;
+            }
+            // Not actuator kinds (validation keeps them off actuator targets).
+            _ => {}
         }
     }
 
@@ -158,6 +302,7 @@ impl Actuator {
         };
         let limit = self.max_current_a;
         let mut out = [CornerOutput::default(); 4];
+        self.before_step = self.current_a;
         for (i, o) in out.iter_mut().enumerate() {
             let command = command_a[i].clamp(-limit, limit);
             let start = self.current_a[i];
@@ -171,6 +316,7 @@ impl Actuator {
                 voltage_v: self.coil_resistance_ohm * current_a + self.force_constant_n_per_a * v,
                 power_w: self.coil_resistance_ohm * current_a * current_a + force_n * v,
                 saturated: command_a[i].abs() >= limit,
+                health: health::HEALTHY,
             };
         }
         out
@@ -207,6 +353,90 @@ mod tests {
         };
         let a = Actuator::new(&p);
         assert_eq!(a.force_n(1.0, 0.02), 122.2);
+    }
+
+    fn fault(kind: Kind, start_step: u64) -> Fault {
+        Fault {
+            index: 0,
+            target_name: "actuator:FL".into(),
+            target: Target::Actuator(emsus_bus::Corner::FrontLeft),
+            kind,
+            start_step,
+            end_step: None,
+        }
+    }
+
+    /// Ten steps of 1 ms at 1 A everywhere with FL's stroke rate `v`; the outputs of the last.
+    fn ten_steps(a: &mut Actuator, v: f64) -> [CornerOutput; 4] {
+        let mut out = [CornerOutput::default(); 4];
+        for k in 0..10 {
+            out = a.step_at(k, &[Some(1.0); 4], &[0.0; 4], &[v, 0.0, 0.0, 0.0], 0.001);
+        }
+        out
+    }
+
+    #[test]
+    fn an_open_circuit_gives_no_current_and_no_force_from_its_step_on() {
+        let p = ActuatorParams::default();
+        let mut a = Actuator::new(&p).with_faults(&[fault(Kind::OpenCircuit, 5)]);
+        let before = a.step_at(4, &[Some(1.0); 4], &[0.0; 4], &[0.1; 4], 0.001);
+        assert!(before[0].force_n > 0.0 && before[0].health == health::HEALTHY);
+        let out = a.step_at(5, &[Some(1.0); 4], &[0.0; 4], &[0.1; 4], 0.001);
+        assert_eq!((out[0].force_n, out[0].current_a), (0.0, 0.0));
+        assert_eq!(out[0].health, health::OPEN_CIRCUIT);
+        assert!(out[1].force_n > 0.0, "the other corners are untouched");
+    }
+
+    #[test]
+    fn a_short_circuit_is_a_passive_damper_of_kf_squared_over_r() {
+        let p = ActuatorParams::default();
+        let mut a = Actuator::new(&p).with_faults(&[fault(Kind::ShortCircuit, 0)]);
+        let v = 0.2;
+        let out = ten_steps(&mut a, v);
+        let c = p.force_constant_n_per_a.powi(2) / p.coil_resistance_ohm;
+        // Steady state after ten loop time constants; attenuation is zero at zero stroke.
+        assert!(((out[0].force_n + c * v) / (c * v)).abs() < 1e-6, "{out:?}");
+        assert_eq!(out[0].health, health::SHORT_CIRCUIT);
+        assert_eq!(out[0].power_w, 0.0, "nothing drawn from the supply");
+        let back = ten_steps(&mut a, -v);
+        assert!(back[0].force_n > 0.0, "it opposes the motion either way");
+    }
+
+    #[test]
+    fn stuck_current_ignores_the_command_and_derate_scales_the_force() {
+        let p = ActuatorParams::default();
+        let mut a = Actuator::new(&p).with_faults(&[fault(Kind::StuckCurrent(Some(0.5)), 0)]);
+        let out = a.step_at(0, &[Some(-1.8); 4], &[0.0; 4], &[0.0; 4], 0.001);
+        assert_eq!(out[0].current_a, 0.5);
+        assert_eq!(out[0].force_n, a.force_n(0.5, 0.0));
+        let mut healthy = Actuator::new(&p);
+        let mut derated = Actuator::new(&p).with_faults(&[fault(Kind::Derate(0.25), 0)]);
+        let h = ten_steps(&mut healthy, 0.0);
+        let d = ten_steps(&mut derated, 0.0);
+        assert_eq!(d[0].force_n, 0.25 * h[0].force_n);
+        assert_eq!(d[0].current_a, h[0].current_a);
+    }
+
+    #[test]
+    fn invalid_or_missing_commands_give_zero_current() {
+        let p = ActuatorParams::default();
+        let mut a = Actuator::new(&p);
+        let commands = [Some(f64::NAN), Some(1e6), None, Some(f64::INFINITY)];
+        for k in 0..5 {
+            let out = a.step_at(k, &commands, &[0.0; 4], &[0.0; 4], 0.001);
+            assert!(out.iter().all(|o| o.current_a == 0.0 && o.force_n == 0.0));
+        }
+        let out = a.step_at(5, &commands, &[0.0; 4], &[0.0; 4], 0.001);
+        let codes = out.map(|o| o.health);
+        assert_eq!(
+            codes,
+            [
+                health::COMMAND_INVALID,
+                health::COMMAND_INVALID,
+                health::COMMAND_MISSING,
+                health::COMMAND_INVALID
+            ]
+        );
     }
 
     #[test]

@@ -1,11 +1,16 @@
 //! The actuator role (all four corners): reads the four `CurrentCommand{k}` and the stroke from
 //! `PlantState{k}`, publishes `ActuatorOutput{k}`.
 
-use emsus_bus::bus::{BusError, topics};
+use std::time::Duration;
+
+use emsus_bus::bus::{self, BusError, topics};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::{Corner, Role};
 
 use crate::{Actuator, stroke, to_sample};
+
+/// How long a command may be late before the actuator checks that its controller lives.
+pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
 
 /// Runs the actuator role for `steps` steps of `dt_s`.
 pub fn run(
@@ -22,17 +27,35 @@ pub fn run(
         .into_iter()
         .collect::<Result<Vec<_>, _>>()?;
     link.ready()?;
+    // Corners whose controller is gone: their commands are missing (zero current) to the end.
+    let mut retired = [false; 4];
     for k in 0..=steps {
         // The commands first: each was sent after PlantState{k} reached every subscriber, so the
         // state is then already here and reading it costs no wait.
-        let mut command_a = [0.0; 4];
-        for (c, inbox) in command_a.iter_mut().zip(commands.iter_mut()) {
-            *c = inbox.next(k, ctx.sample_timeout)?.current_a;
+        let mut command_a = [None; 4];
+        for (i, inbox) in commands.iter_mut().enumerate() {
+            if retired[i] {
+                continue;
+            }
+            let controller = Role::Controller(Corner::ALL[i]).node_name();
+            // A command that does not come within a slice: is its controller still there?
+            let got = inbox.next_watched(k, LIVENESS_SLICE, ctx.sample_timeout, || {
+                Ok::<_, BusError>(bus::node_alive(&ctx.config, &controller))
+            })?;
+            match got {
+                Some(c) => command_a[i] = Some(c.current_a),
+                None => {
+                    retired[i] = true;
+                    tracing::warn!(step = k, %controller, "controller gone: corner passive");
+                }
+            }
         }
         let state = plant.next(k, ctx.sample_timeout)?;
         let (s, v) = stroke(&state);
-        let output = actuator.step(&command_a, &s, &v, dt_s);
-        out.send(to_sample(ctx.run_id, k, &command_a, &output))?;
+        let output = actuator.step_at(k, &command_a, &s, &v, dt_s);
+        // A missing command is recorded as NaN: none came.
+        let sent = command_a.map(|c| c.unwrap_or(f64::NAN));
+        out.send(to_sample(ctx.run_id, k, &sent, &output))?;
     }
     let rejected = plant.rejected() + commands.iter().map(|i| i.rejected()).sum::<u64>();
     link.done(RoleReport::finished(steps, rejected))

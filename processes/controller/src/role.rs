@@ -2,17 +2,20 @@
 //! `CurrentCommand{k, corner}`.
 
 use emsus_bus::bus::{BusError, topics};
+use emsus_bus::faults::{self, Fault};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::CurrentCommand;
 use emsus_bus::{Corner, Role};
 
 use crate::{Controller, measurement};
 
-/// Runs the controller of `corner` for `steps` steps of `dt_s`.
+/// Runs the controller of `corner` for `steps` steps of `dt_s`, with the controller faults of
+/// `schedule` on its output (`limit_a`: the actuator's current limit).
 pub fn run(
     ctx: &RoleContext,
     corner: Corner,
     mut controller: Controller,
+    (schedule, limit_a): (&[Fault], f64),
     steps: u64,
     dt_s: f64,
 ) -> Result<RoleReport, BusError> {
@@ -23,6 +26,7 @@ pub fn run(
     for k in 0..=steps {
         let state = plant.next(k, ctx.sample_timeout)?;
         let current_a = controller.next_current(&measurement(&state.corners[corner.index()]), dt_s);
+        let current_a = faults::controller_output(schedule, corner, k, current_a, limit_a);
         out.send(CurrentCommand {
             run_id: ctx.run_id,
             step: k,

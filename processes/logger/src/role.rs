@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use emsus_bus::bus::{BusError, Inbox, Stamped, WaitStrategy, topics};
+use emsus_bus::faults::{Fault, Watcher, health};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::{CurrentCommand, RoleState, RoleStatus};
 use emsus_bus::{Corner, Role};
@@ -72,9 +73,11 @@ pub fn run(
     ctx: &RoleContext,
     sinks: &Sinks,
     info: &RunInfo,
+    schedule: &[Fault],
     steps: u64,
     stop: &AtomicBool,
 ) -> Result<RoleReport, LoggerError> {
+    let mut watcher = Watcher::new(schedule);
     let mut link = ctx.link(Role::Logger)?;
     let interval = WaitStrategy::Interval;
     let buffer = topics::COLLECTOR_BUFFER;
@@ -96,10 +99,18 @@ pub fn run(
     writer.event(event(0, dt_s, Level::Info, "run started".into()))?;
     let mut recorded = 0u64;
     for k in 0..=steps {
-        let Some(frame) = next_frame(&mut s, k, dt_s, ctx.sample_timeout, stop)? else {
+        let Some((frame, health)) = next_frame(&mut s, k, dt_s, ctx.sample_timeout, stop)? else {
             break;
         };
         writer.frame(0, frame, realtime)?;
+        for text in watcher.step(k, &health) {
+            let level = if text.starts_with("fault") {
+                Level::Warn
+            } else {
+                Level::Info
+            };
+            writer.event(event(k, dt_s, level, text))?;
+        }
         recorded += 1;
         role_events(&mut s.status, &mut writer, dt_s)?;
     }
@@ -174,24 +185,38 @@ fn next_frame(
     dt_s: f64,
     timeout: Duration,
     stop: &AtomicBool,
-) -> Result<Option<Frame>, BusError> {
+) -> Result<Option<(Frame, [u32; 4])>, BusError> {
     let Some(state) = wait(&mut s.states, k, timeout, stop)? else {
         return Ok(None);
     };
+    let Some(output) = wait(&mut s.outputs, k, timeout, stop)? else {
+        return Ok(None);
+    };
     let mut commands = [CurrentCommand::default(); 4];
-    for (c, inbox) in commands.iter_mut().zip(s.commands.iter_mut()) {
+    for ((c, inbox), out) in commands
+        .iter_mut()
+        .zip(s.commands.iter_mut())
+        .zip(&output.corners)
+    {
+        // A corner whose controller is gone has no command to wait for: the actuator says so.
+        if out.health == health::COMMAND_MISSING {
+            c.current_a = f64::NAN;
+            continue;
+        }
         let Some(got) = wait(inbox, k, timeout, stop)? else {
             return Ok(None);
         };
         *c = got;
+        // With the actuator gone no command was acted on: recorded as NaN, as in the CSV.
+        if out.health == health::ACTUATOR_LOST {
+            c.current_a = f64::NAN;
+        }
     }
-    let Some(output) = wait(&mut s.outputs, k, timeout, stop)? else {
-        return Ok(None);
-    };
     let Some(road) = wait(&mut s.road, k, timeout, stop)? else {
         return Ok(None);
     };
-    Ok(Some(Frame::from_samples(
-        dt_s, &state, &commands, &output, &road,
+    Ok(Some((
+        Frame::from_samples(dt_s, &state, &commands, &output, &road),
+        output.corners.map(|c| c.health),
     )))
 }

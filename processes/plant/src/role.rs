@@ -5,11 +5,29 @@
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use emsus_bus::Role;
-use emsus_bus::bus::{BusError, topics};
+use emsus_bus::bus::{self, BusError, RunId, topics};
+use emsus_bus::faults::health;
 use emsus_bus::role::{RoleContext, RoleReport};
+use emsus_bus::samples::{ActuatorCorner, ActuatorOutput};
 use emsus_bus::scenario::VehicleParams;
 
 use crate::Plant;
+
+/// How long the actuator's output may be late before the plant checks that the actuator lives.
+pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
+
+/// The output of a lost actuator: no command taken, no current, no force.
+fn lost_actuator(run_id: RunId, step: u64) -> ActuatorOutput {
+    ActuatorOutput {
+        run_id,
+        step,
+        corners: [ActuatorCorner {
+            command_a: f64::NAN,
+            health: health::ACTUATOR_LOST,
+            ..ActuatorCorner::default()
+        }; 4],
+    }
+}
 
 /// Runs the plant role for `steps` steps of `dt_s`.
 pub fn run(
@@ -27,6 +45,10 @@ pub fn run(
         ctx.wait,
     )?;
     let mut forces = topics::actuator_output().subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
+    // Speaks for the actuator once its process is gone, so that everyone else goes on.
+    let stand_in = topics::actuator_output().publisher(&link.node, ctx.wait.may_block())?;
+    let actuator = Role::Actuator.node_name();
+    let mut actuator_lost = false;
     let start = link.ready()?;
     let mut pacer = Pacer::new(start.realtime_start_ns, dt_s);
     let mut plant = Plant::new(params);
@@ -38,7 +60,26 @@ pub fn run(
                 .outputs(&r.start_m)
                 .to_sample(ctx.run_id, k, &r.start_m),
         )?;
-        let a = forces.next(k, ctx.sample_timeout)?;
+        let got = if actuator_lost {
+            None
+        } else {
+            forces.next_watched(k, LIVENESS_SLICE, ctx.sample_timeout, || {
+                Ok::<_, BusError>(bus::node_alive(&ctx.config, &actuator))
+            })?
+        };
+        let a = match got {
+            Some(a) => a,
+            None => {
+                if !actuator_lost {
+                    tracing::warn!(step = k, "actuator gone: no force from now on");
+                    actuator_lost = true;
+                }
+                stand_in.send(lost_actuator(ctx.run_id, k))?;
+                // The plant's own subscription gets the stand-in too: reading it back keeps that
+                // buffer from filling (a full one would hold the stand-in publisher back).
+                forces.next(k, ctx.sample_timeout)?
+            }
+        };
         pacer.record(k, sent);
         if k < steps {
             plant.advance(&r.window(), &a.corners.map(|c| c.force_n), dt_s);

@@ -266,6 +266,7 @@ fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
     use tracing_subscriber::prelude::*;
     let stderr = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
@@ -331,12 +332,24 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     let span =
         tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = kind.name());
     let _guard = span.enter();
-    if !s.faults.is_empty() {
-        tracing::warn!(
-            count = s.faults.len(),
-            "scheduled faults are validated but not applied by this version"
+    let schedule = emsus_bus::faults::schedule(s);
+    let not_applied: Vec<usize> = schedule
+        .iter()
+        .filter(|f| !applied(f, a.in_process))
+        .map(|f| f.index)
+        .collect();
+    if !not_applied.is_empty() {
+        eprintln!(
+            "warning: faults {not_applied:?} are validated but this version does not apply their \
+             kind yet, or not in process (process faults need the bus; process stop, stream \
+             delay and drop are not applied yet)"
         );
     }
+    let mut watcher = emsus_bus::faults::Watcher::new(&schedule);
+    // Metrics before the first fault and from it on, to see what it did.
+    let split = schedule.iter().map(|f| f.start_step).min();
+    let mut before = MetricsAccumulator::new(s.dt_s);
+    let mut after = MetricsAccumulator::new(s.dt_s);
     let mut csv = if a.csv {
         Some(CsvWriter::create(&dir)?)
     } else {
@@ -361,6 +374,29 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     let mut write_error = None;
     let mut on_row = |row: &StepRow| {
         acc.add(row);
+        match split {
+            Some(at) if row.k >= at => after.add(row),
+            Some(_) => before.add(row),
+            None => {}
+        }
+        for text in watcher.step(row.k, &row.actuator.map(|a| a.health)) {
+            tracing::info!(step = row.k, "{text}");
+            if text.starts_with("fault") {
+                eprintln!("{text}");
+            }
+            if let Some(w) = writer.as_mut()
+                && write_error.is_none()
+                && let Err(e) = w.event(emsus_logger::Item::Event {
+                    run: 0,
+                    step: row.k,
+                    t_s: row.t_s,
+                    level: emsus_logger::Level::Warn,
+                    text,
+                })
+            {
+                write_error = Some(anyhow::Error::from(e));
+            }
+        }
         if let Some(w) = csv.as_mut()
             && write_error.is_none()
             && let Err(e) = w.write(row)
@@ -447,7 +483,10 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
         wall_s,
         steps_per_s: steps as f64 / wall_s.max(1e-9),
         interrupted,
-        faults_not_applied: s.faults.len(),
+        faults_not_applied: not_applied,
+        faults: watcher.records().to_vec(),
+        metrics_before_fault: split.map(|_| before.finish()),
+        metrics_after_fault: split.map(|_| after.finish()),
         metrics: acc.finish(),
         bus,
         recording,
@@ -480,10 +519,26 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
         interrupted,
         "done"
     );
+    if let Some(failure) = summary.bus.as_ref().and_then(|b| b.failure.clone()) {
+        return Err(anyhow::anyhow!(
+            "{failure}\nthe run stopped after step {}: its outputs hold every step up to there",
+            summary.steps
+        ));
+    }
     if interrupted {
         return Err(Interrupted.into());
     }
     Ok(())
+}
+
+/// Whether this version applies a fault's kind (in process there are no processes to kill).
+fn applied(f: &emsus_bus::faults::Fault, in_process: bool) -> bool {
+    use emsus_bus::faults::{Kind, Target};
+    match (f.target, f.kind) {
+        (Target::Actuator(_) | Target::Controller(_), _) => true,
+        (Target::Process(_), Kind::Kill) => !in_process,
+        _ => false,
+    }
 }
 
 /// The entity prefixes of the two runs in a comparison's recording.

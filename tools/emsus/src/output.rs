@@ -176,10 +176,18 @@ pub struct Summary {
     pub steps_per_s: f64,
     /// Stopped by Ctrl-C or SIGTERM: the outputs hold the steps up to then.
     pub interrupted: bool,
-    /// Scheduled faults that this version parses but does not apply yet.
-    pub faults_not_applied: usize,
+    /// Indices of scheduled faults whose kind this version does not apply yet.
+    pub faults_not_applied: Vec<usize>,
+    /// Every scheduled fault: injected, detected and handled (steps; t = step dt_s).
+    pub faults: Vec<emsus_bus::faults::FaultRecord>,
     /// The metrics.
     pub metrics: Metrics,
+    /// With faults: the metrics before the first fault's step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub metrics_before_fault: Option<Metrics>,
+    /// With faults: the metrics from the first fault's step on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub metrics_after_fault: Option<Metrics>,
     /// The bus of a multi-process run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bus: Option<crate::supervisor::BusReport>,

@@ -47,6 +47,26 @@ pub struct RoleArgs {
     /// Also stream to a Rerun viewer (logger role).
     #[arg(long)]
     pub viewer: bool,
+    /// The supervisor that spawned this role: the role ends when it dies (the logger closes its
+    /// recording first). Not given to roles started by hand.
+    #[arg(long)]
+    pub supervisor_pid: Option<i32>,
+}
+
+/// Makes the kernel end this role when its supervisor dies, even by SIGKILL: SIGKILL, or SIGTERM
+/// for the logger, which then closes its recording. A supervisor already gone ends it at once.
+fn follow_supervisor(role: Role, pid: i32) -> anyhow::Result<()> {
+    use nix::sys::signal::Signal;
+    let signal = if role == Role::Logger {
+        Signal::SIGTERM
+    } else {
+        Signal::SIGKILL
+    };
+    nix::sys::prctl::set_pdeathsig(signal).context("cannot follow the supervisor")?;
+    if nix::unistd::getppid().as_raw() != pid {
+        bail!("the supervisor (pid {pid}) is gone");
+    }
+    Ok(())
 }
 
 /// Runs one role to the end of the run.
@@ -68,6 +88,9 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         .try_init();
     let span = tracing::info_span!("role", %role, run_id = %a.run_id);
     let _guard = span.enter();
+    if let Some(pid) = a.supervisor_pid {
+        follow_supervisor(role, pid)?;
+    }
     if let Some(cpu) = a.cpu {
         let mut set = nix::sched::CpuSet::new();
         set.set(cpu).with_context(|| format!("--cpu {cpu}"))?;
@@ -97,10 +120,20 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 act.force_constant_n_per_a,
                 act.max_current_a,
             );
-            emsus_controller::role::run(&ctx, c, controller, steps, dt)?
+            let schedule = emsus_bus::faults::schedule(s);
+            emsus_controller::role::run(
+                &ctx,
+                c,
+                controller,
+                (&schedule, act.max_current_a),
+                steps,
+                dt,
+            )?
         }
         Role::Actuator => {
-            emsus_actuator::role::run(&ctx, emsus_actuator::Actuator::new(&s.actuator), steps, dt)?
+            let schedule = emsus_bus::faults::schedule(s);
+            let actuator = emsus_actuator::Actuator::new(&s.actuator).with_faults(&schedule);
+            emsus_actuator::role::run(&ctx, actuator, steps, dt)?
         }
         Role::Logger => {
             // SIGTERM (from the supervisor) or Ctrl-C: close the recording, then exit.
@@ -120,7 +153,8 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 run_id: a.run_id.clone(),
                 dt_s: dt,
             };
-            emsus_logger::role::run(&ctx, &sinks, &info, steps, &stop)?
+            let schedule = emsus_bus::faults::schedule(s);
+            emsus_logger::role::run(&ctx, &sinks, &info, &schedule, steps, &stop)?
         }
     };
     tracing::info!(rejected = report.rejected, "done");

@@ -82,6 +82,7 @@ pub struct Simulation<'a> {
     plant: Plant,
     controllers: [Controller; 4],
     actuator: Actuator,
+    faults: Vec<emsus_bus::faults::Fault>,
 }
 
 impl<'a> Simulation<'a> {
@@ -99,7 +100,8 @@ impl<'a> Simulation<'a> {
             road,
             plant: Plant::new(&scenario.vehicle),
             controllers: std::array::from_fn(|_| controller.clone()),
-            actuator: Actuator::new(a),
+            actuator: Actuator::new(a).with_faults(&emsus_bus::faults::schedule(scenario)),
+            faults: emsus_bus::faults::schedule(scenario),
         }
     }
 
@@ -120,11 +122,20 @@ impl<'a> Simulation<'a> {
                     deflection_m: c.deflection_m,
                     deflection_m_per_s: c.deflection_m_per_s,
                 };
-                *command = self.controllers[i].next_current(&m, dt);
+                let sent = self.controllers[i].next_current(&m, dt);
+                *command = emsus_bus::faults::controller_output(
+                    &self.faults,
+                    emsus_bus::Corner::ALL[i],
+                    k,
+                    sent,
+                    self.scenario.actuator.max_current_a,
+                );
             }
             let stroke = outputs.corners.map(|c| c.deflection_m);
             let stroke_rate = outputs.corners.map(|c| c.deflection_m_per_s);
-            let actuator = self.actuator.step(&command_a, &stroke, &stroke_rate, dt);
+            let actuator =
+                self.actuator
+                    .step_at(k, &command_a.map(Some), &stroke, &stroke_rate, dt);
             let held_over_step = k < steps;
             on_row(&StepRow {
                 k,

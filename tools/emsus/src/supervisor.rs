@@ -30,6 +30,8 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use serde::Serialize;
 
+use emsus_bus::faults::{self, Fault, Kind, Target};
+
 use crate::clean;
 use crate::runner::StepRow;
 
@@ -116,6 +118,10 @@ pub struct BusReport {
     pub interrupted: bool,
     /// Resources of the run still in /dev/shm or the iceoryx2 root after clean-up (should be none).
     pub leftover_resources: Vec<String>,
+    /// Why the run stopped before its end (a role it cannot go on without), after stepping began.
+    pub failure: Option<String>,
+    /// Roles that died while the run went on, with the step collected when they were seen gone.
+    pub lost_roles: BTreeMap<String, u64>,
     /// What the logger recorded, when there was one (moved to the run's summary).
     #[serde(skip)]
     pub recording: Option<RecordingReport>,
@@ -166,16 +172,30 @@ struct Exit {
     status: std::io::Result<ExitStatus>,
 }
 
+/// What the run becomes without `role`, if it can go on: controllers, the actuator and the
+/// logger can be lost; the road and the plant cannot.
+fn survivable(role: Role) -> Option<&'static str> {
+    match role {
+        Role::Controller(_) => Some("its corner gets zero current (a passive strut)"),
+        Role::Actuator => Some("no actuator force at any corner (passive struts)"),
+        Role::Logger => Some("the recording stops here"),
+        Role::Road | Role::Plant => None,
+    }
+}
+
 /// What the supervisor watches while it waits: its children's exits and the interrupt flag.
 struct Watch<'a> {
     children: &'a [Child],
     exits: &'a Receiver<Exit>,
     interrupt: &'a AtomicBool,
     prefix: &'a str,
-    /// The logger was spawned and has not died.
-    logger_alive: std::cell::Cell<bool>,
-    /// The logger died before it reported done.
-    logger_died: std::cell::Cell<bool>,
+    /// The logger was spawned.
+    with_logger: bool,
+    /// Roles that died and that the run goes on without (controllers, actuator, logger), with the
+    /// step the supervisor had collected when it saw them go.
+    lost: std::cell::RefCell<BTreeMap<Role, u64>>,
+    /// The last step collected.
+    step: std::cell::Cell<u64>,
 }
 
 impl Watch<'_> {
@@ -183,13 +203,35 @@ impl Watch<'_> {
         self.interrupt.load(Ordering::SeqCst)
     }
 
-    /// The roles whose states the supervisor waits for: the stepping ones and a live logger.
+    /// The roles whose states the supervisor waits for: the stepping ones and the logger, less
+    /// those lost.
     fn expected(&self) -> Vec<Role> {
-        let mut roles = Role::STEPPING.to_vec();
-        if self.logger_alive.get() {
+        let mut roles = self.stepping();
+        if self.logger_alive() {
             roles.push(Role::Logger);
         }
         roles
+    }
+
+    /// The stepping roles still there.
+    fn stepping(&self) -> Vec<Role> {
+        let lost = self.lost.borrow();
+        Role::STEPPING
+            .into_iter()
+            .filter(|r| !lost.contains_key(r))
+            .collect()
+    }
+
+    fn logger_alive(&self) -> bool {
+        self.with_logger && !self.lost.borrow().contains_key(&Role::Logger)
+    }
+
+    fn logger_died(&self) -> bool {
+        self.lost.borrow().contains_key(&Role::Logger)
+    }
+
+    fn pid_of(&self, role: Role) -> Option<Pid> {
+        self.children.iter().find(|c| c.role == role).map(|c| c.pid)
     }
 
     fn log_of(&self, role: Role) -> PathBuf {
@@ -213,16 +255,17 @@ impl Watch<'_> {
                 Ok(s) => s.to_string(),
                 Err(e) => e.to_string(),
             };
-            if exit.role == Role::Logger {
-                self.logger_alive.set(false);
-                self.logger_died.set(true);
+            if let Some(consequence) = survivable(exit.role) {
+                self.lost.borrow_mut().insert(exit.role, self.step.get());
                 eprintln!(
-                    "warning: the logger ended ({how}); the run goes on without it, the recording \
-                     stops here; last lines of {}:\n{}",
+                    "warning: the {} ended ({how}) at about step {}; the run goes on: {consequence}; \
+                     last lines of {}:\n{}",
+                    exit.role,
+                    self.step.get(),
                     log.display(),
                     tail(&log, 6)
                 );
-                tracing::warn!(%how, "the logger died; the run goes on");
+                tracing::info!(role = %exit.role, %how, "role lost; the run goes on");
                 // Its subscriptions would hold the publishers back once full: release them.
                 clean::clean_prefix(self.prefix);
                 continue;
@@ -341,6 +384,8 @@ pub fn run(
         realtime: None,
         interrupted: false,
         leftover_resources: Vec::new(),
+        lost_roles: BTreeMap::new(),
+        failure: None,
         recording: None,
     };
     let result = {
@@ -351,8 +396,9 @@ pub fn run(
             exits: &exits,
             interrupt,
             prefix: &prefix,
-            logger_alive: std::cell::Cell::new(opts.logger()),
-            logger_died: std::cell::Cell::new(false),
+            with_logger: opts.logger(),
+            lost: std::cell::RefCell::new(BTreeMap::new()),
+            step: std::cell::Cell::new(0),
         };
         let outcome = supervise(
             scenario,
@@ -373,10 +419,30 @@ pub fn run(
                 let _ = kill(c.pid, signal);
             }
         }
-        wait_for_exits(&children, &exits, Duration::from_secs(10));
-        if let Some(r) = report.recording.as_mut() {
-            r.logger_died |= watch.logger_died.get();
+        let gone: Vec<Role> = watch.lost.borrow().keys().copied().collect();
+        wait_for_exits(&children, &exits, &gone, Duration::from_secs(10));
+        if opts.logger() && report.recording.is_none() {
+            // Stopped early: the logger closed what it had.
+            report.recording = Some(RecordingReport {
+                file: opts.record.file.as_ref().map(|f| f.display().to_string()),
+                bytes: opts
+                    .record
+                    .file
+                    .as_ref()
+                    .and_then(|f| std::fs::metadata(f).ok())
+                    .map_or(0, |m| m.len()),
+                ..RecordingReport::default()
+            });
         }
+        if let Some(r) = report.recording.as_mut() {
+            r.logger_died |= watch.logger_died();
+        }
+        report.lost_roles = watch
+            .lost
+            .borrow()
+            .iter()
+            .map(|(r, k)| (r.to_string(), *k))
+            .collect();
         outcome
     };
     // Every port and service of the supervisor is dropped here; remove what dead roles left.
@@ -385,7 +451,15 @@ pub fn run(
     if !report.leftover_resources.is_empty() {
         tracing::warn!(left = ?report.leftover_resources, "resources of the run were left behind");
     }
-    result.map(|()| report)
+    match result {
+        // Once stepping has begun, the rows so far are the run's outputs: the caller writes them
+        // and then reports the failure.
+        Err(e) if report.startup_s > 0.0 => {
+            report.failure = Some(format!("{e:#}"));
+            Ok(report)
+        }
+        other => other.map(|()| report),
+    }
 }
 
 fn write_resolved_scenario(scenario: &Scenario, path: &Path) -> anyhow::Result<()> {
@@ -529,6 +603,7 @@ fn spawn_roles(
         };
         let mut child = command
             .args(&args)
+            .args(["--supervisor-pid", &std::process::id().to_string()])
             .stdin(Stdio::null())
             .stdout(out)
             .stderr(err)
@@ -548,9 +623,14 @@ fn spawn_roles(
     Ok((children, rx))
 }
 
-fn wait_for_exits(children: &[Child], exits: &Receiver<Exit>, deadline: Duration) {
+/// Waits for every child not in `gone` (whose exits were seen already) to exit; kills the rest.
+fn wait_for_exits(children: &[Child], exits: &Receiver<Exit>, gone: &[Role], deadline: Duration) {
     let until = Instant::now() + deadline;
-    let mut left: Vec<Role> = children.iter().map(|c| c.role).collect();
+    let mut left: Vec<Role> = children
+        .iter()
+        .map(|c| c.role)
+        .filter(|r| !gone.contains(r))
+        .collect();
     while !left.is_empty() {
         let now = Instant::now();
         if now >= until {
@@ -649,6 +729,11 @@ fn supervise(
     let stepping = Instant::now();
 
     let steps = scenario.steps();
+    // Process faults the supervisor carries out, at the step it collects.
+    let kills: Vec<Fault> = faults::schedule(scenario)
+        .into_iter()
+        .filter(|f| matches!((f.target, f.kind), (Target::Process(_), Kind::Kill)))
+        .collect();
     let progress = Progress::new(opts.progress, steps);
     let slice = Duration::from_millis(100);
     for k in 0..=steps {
@@ -674,6 +759,23 @@ fn supervise(
         ));
         report.rows += 1;
         progress.step(k);
+        watch.step.set(k);
+        for f in kills.iter().filter(|f| f.start_step == k) {
+            let Target::Process(role) = f.target else {
+                continue;
+            };
+            match watch.pid_of(role) {
+                Some(pid) => {
+                    tracing::info!(%role, step = k, "fault {}: killing", f.index);
+                    eprintln!("fault {}: killing {role} at step {k}", f.index);
+                    let _ = kill(pid, Signal::SIGKILL);
+                }
+                None => eprintln!(
+                    "warning: fault {}: {role} is not a process of this supervisor",
+                    f.index
+                ),
+            }
+        }
     }
     progress.finish();
     report.stepping_s = stepping.elapsed().as_secs_f64();
@@ -685,7 +787,7 @@ fn supervise(
         return Ok(());
     }
     let last_step = Instant::now();
-    let stepping_roles = || Role::STEPPING.to_vec();
+    let stepping_roles = || watch.stepping();
     let Some(mut done) = wait_for_state(
         services,
         watch,
@@ -701,7 +803,7 @@ fn supervise(
         let logger = wait_for_logger(services, watch, &mut done, LOGGER_FINISH_TIMEOUT)?;
         let mut r = RecordingReport {
             file: opts.record.file.as_ref().map(|f| f.display().to_string()),
-            logger_died: watch.logger_died.get(),
+            logger_died: watch.logger_died(),
             bytes: opts
                 .record
                 .file
@@ -748,7 +850,7 @@ fn wait_for_logger(
     timeout: Duration,
 ) -> anyhow::Result<Option<RoleStatus>> {
     let logger = || {
-        if watch.logger_alive.get() {
+        if watch.logger_alive() {
             vec![Role::Logger]
         } else {
             Vec::new()
@@ -761,7 +863,7 @@ fn wait_for_logger(
             Ok(status)
         }
         Ok(None) => Ok(None),
-        Err(e) if watch.logger_alive.get() => {
+        Err(e) if watch.logger_alive() => {
             eprintln!("warning: the logger did not finish its recording: {e:#}");
             Ok(None)
         }
