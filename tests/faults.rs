@@ -317,7 +317,9 @@ fn a_kill_matrix_of_twenty_runs_each_losing_a_random_non_critical_role_all_finis
     };
     for i in 0..20 {
         let role = roles[(next() % roles.len() as u64) as usize];
-        let at_ms = 100 + next() % 1800;
+        // Inside the run with room to spare: the plant may lead the supervisor by some hundred
+        // steps, and a role killed after its last step is not lost to the run.
+        let at_ms = 100 + next() % 1300;
         let scenario = with_fault(
             tmp.path(),
             &format!("kill-{i}"),
@@ -368,4 +370,44 @@ fn a_kill_matrix_of_twenty_runs_each_losing_a_random_non_critical_role_all_finis
             "run {i}"
         );
     }
+}
+
+#[test]
+fn every_file_of_a_running_run_is_owner_only() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let mut run = support::spawn(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--realtime",
+        "--set",
+        "duration_s=2",
+        "--out",
+        path_arg(&dir),
+    ]);
+    run.wait_line(std::time::Duration::from_secs(30), |l| {
+        l.starts_with("step ")
+    });
+    let cmdline = std::fs::read_to_string(format!(
+        "/proc/{}/cmdline",
+        support::child_pid(run.pid, &["role", "plant"]).expect("plant")
+    ))
+    .expect("cmdline");
+    let args: Vec<&str> = cmdline.split('\0').collect();
+    let run_id = args[args
+        .iter()
+        .position(|a| *a == "--run-id")
+        .expect("--run-id")
+        + 1];
+    let files = support::shm_files_of(&format!("emsus_{run_id}_"));
+    assert!(files.len() > 10, "{files:?}");
+    for f in &files {
+        let meta = std::fs::metadata(f).expect("metadata");
+        if meta.is_file() {
+            let mode = meta.permissions().mode() & 0o777;
+            assert_eq!(mode & 0o077, 0, "{f} is {mode:o}");
+        }
+    }
+    assert_eq!(run.wait_exit(DEADLINE), Some(0));
 }

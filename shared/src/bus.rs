@@ -165,6 +165,11 @@ pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
     fn run_id(&self) -> RunId;
     /// Step index.
     fn step(&self) -> u64;
+    /// Every physical value is finite (a sample that is not is rejected like one of another
+    /// run). Commands are exempt: the actuator checks them itself, as a driver would.
+    fn finite(&self) -> bool {
+        true
+    }
 }
 
 /// A typed topic: name and settings of a publish-subscribe service and its event service.
@@ -360,7 +365,7 @@ pub struct Inbox<T: Stamped> {
 }
 
 impl<T: Stamped> Inbox<T> {
-    /// Samples rejected so far for a wrong run id or step.
+    /// Samples rejected so far for a wrong run id or step, or a value that is not finite.
     pub fn rejected(&self) -> u64 {
         self.rejected
     }
@@ -374,7 +379,7 @@ impl<T: Stamped> Inbox<T> {
                 .map_err(ice(|| format!("receive on `{}`", self.label)))?;
             match got {
                 None => return Ok(None),
-                Some(s) if s.run_id() == self.run_id => return Ok(Some(*s)),
+                Some(s) if s.run_id() == self.run_id && s.finite() => return Ok(Some(*s)),
                 Some(_) => self.rejected += 1,
             }
         }
@@ -584,6 +589,29 @@ mod tests {
             let got = inbox.next(0, Duration::from_secs(1)).expect("step 0");
             assert_eq!((got.run_id, got.step), (run_id, 0));
             assert_eq!(inbox.rejected(), 2, "one wrong run, one wrong step");
+            // A plant state with a NaN is rejected too.
+            let states = topics::plant_state();
+            let _created = states.create(&node).expect("create");
+            let out = states.publisher(&node, false).expect("publisher");
+            let mut inbox = states
+                .subscriber(&node, 16, run_id, WaitStrategy::Yield)
+                .expect("subscriber");
+            let mut bad = crate::samples::PlantState {
+                run_id,
+                step: 0,
+                ..Default::default()
+            };
+            bad.corners[2].tyre_load_n = f64::NAN;
+            out.send(bad).expect("send");
+            out.send(crate::samples::PlantState {
+                run_id,
+                step: 0,
+                ..Default::default()
+            })
+            .expect("send");
+            let got = inbox.next(0, Duration::from_secs(1)).expect("step 0");
+            assert!(got.corners[2].tyre_load_n == 0.0);
+            assert_eq!(inbox.rejected(), 1, "the NaN state");
             let late = inbox.next(1, Duration::from_millis(20));
             assert!(
                 matches!(late, Err(BusError::Timeout { step: 1, .. })),

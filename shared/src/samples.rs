@@ -225,11 +225,53 @@ pub enum ControlCommand {
     Finish = 2,
 }
 
-stamped!(
-    RoadSample,
-    PlantState,
-    CurrentCommand,
-    ActuatorOutput,
-    RoleStatus,
-    Control
+macro_rules! stamped_finite {
+    ($($t:ty => $values:expr),* $(,)?) => {$(
+        impl Stamped for $t {
+            fn run_id(&self) -> RunId {
+                self.run_id
+            }
+            fn step(&self) -> u64 {
+                self.step
+            }
+            fn finite(&self) -> bool {
+                let values: &dyn Fn(&$t) -> bool = &$values;
+                values(self)
+            }
+        }
+    )*};
+}
+
+fn all_finite<'a>(xs: impl IntoIterator<Item = &'a f64>) -> bool {
+    xs.into_iter().all(|x| x.is_finite())
+}
+
+stamped!(CurrentCommand, RoleStatus, Control);
+
+stamped_finite!(
+    RoadSample => |s: &RoadSample| all_finite(s.start_m.iter().chain(&s.mid_m).chain(&s.end_m)),
+    PlantState => |s: &PlantState| {
+        all_finite(&[
+            s.heave_acc_m_per_s2,
+            s.pitch_acc_rad_per_s2,
+            s.roll_acc_rad_per_s2,
+            s.heave_m,
+            s.pitch_rad,
+            s.roll_rad,
+        ]) && all_finite(&s.road_m)
+            && s.corners.iter().all(|c| {
+                all_finite(&[
+                    c.deflection_m,
+                    c.deflection_m_per_s,
+                    c.body_acc_m_per_s2,
+                    c.body_m_per_s,
+                    c.tyre_load_n,
+                ])
+            })
+    },
+    // The command it acted on may be NaN (none came); what it did must be finite.
+    ActuatorOutput => |s: &ActuatorOutput| s
+        .corners
+        .iter()
+        .all(|c| all_finite(&[c.force_n, c.current_a, c.voltage_v, c.power_w])),
 );

@@ -64,9 +64,34 @@ pub fn emsus(args: &[&str], deadline: Duration) -> Run {
         }
         Err(_) => {
             let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
-            panic!("emsus {args:?} did not finish within {deadline:?}");
+            panic!(
+                "emsus {args:?} did not finish within {deadline:?}{}",
+                run_logs(args)
+            );
         }
     }
+}
+
+/// The tails of the role logs of the run directory given with `--out`, for a failure message.
+fn run_logs(args: &[&str]) -> String {
+    let Some(dir) = args.iter().position(|a| *a == "--out").map(|i| args[i + 1]) else {
+        return String::new();
+    };
+    let mut out = String::new();
+    let mut logs: Vec<PathBuf> = std::fs::read_dir(Path::new(dir).join("logs"))
+        .map(|d| d.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    logs.push(Path::new(dir).join("emsus.log"));
+    for log in logs {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        out.push_str(&format!(
+            "\n--- {}:\n{}",
+            log.display(),
+            lines[lines.len().saturating_sub(8)..].join("\n")
+        ));
+    }
+    out
 }
 
 /// The `.toml` files of a folder under the workspace root, sorted.

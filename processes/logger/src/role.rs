@@ -9,7 +9,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use emsus_bus::bus::{BusError, Inbox, Stamped, WaitStrategy, topics};
+use emsus_bus::bus::{self, BusError, Inbox, Stamped, WaitStrategy, topics};
 use emsus_bus::faults::{Fault, Watcher, health};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::{CurrentCommand, RoleState, RoleStatus};
@@ -99,7 +99,7 @@ pub fn run(
     writer.event(event(0, dt_s, Level::Info, "run started".into()))?;
     let mut recorded = 0u64;
     for k in 0..=steps {
-        let Some((frame, health)) = next_frame(&mut s, k, dt_s, ctx.sample_timeout, stop)? else {
+        let Some((frame, health)) = next_frame(&mut s, k, ctx, dt_s, stop)? else {
             break;
         };
         writer.frame(0, frame, realtime)?;
@@ -182,17 +182,21 @@ fn event(step: u64, dt_s: f64, level: Level, text: String) -> Item {
 fn next_frame(
     s: &mut Streams,
     k: u64,
+    ctx: &RoleContext,
     dt_s: f64,
-    timeout: Duration,
     stop: &AtomicBool,
 ) -> Result<Option<(Frame, [u32; 4])>, BusError> {
+    let (timeout, config) = (ctx.sample_timeout, &ctx.config);
     let Some(state) = wait(&mut s.states, k, timeout, stop)? else {
         return Ok(None);
     };
     let Some(output) = wait(&mut s.outputs, k, timeout, stop)? else {
         return Ok(None);
     };
-    let mut commands = [CurrentCommand::default(); 4];
+    let mut commands: [CurrentCommand; 4] = std::array::from_fn(|i| CurrentCommand {
+        corner: i as u32,
+        ..CurrentCommand::default()
+    });
     for ((c, inbox), out) in commands
         .iter_mut()
         .zip(s.commands.iter_mut())
@@ -203,10 +207,17 @@ fn next_frame(
             c.current_a = f64::NAN;
             continue;
         }
-        let Some(got) = wait(inbox, k, timeout, stop)? else {
-            return Ok(None);
-        };
-        *c = got;
+        // Its controller may die between its delivery to the actuator and to the logger: a
+        // command that is late and whose controller is gone is recorded as missing.
+        let controller = Role::Controller(Corner::ALL[c.corner as usize]).node_name();
+        let got = inbox.next_watched(k, SLICE, timeout, || {
+            Ok::<_, BusError>(!stop.load(Ordering::SeqCst) && bus::node_alive(config, &controller))
+        })?;
+        match got {
+            Some(got) => *c = got,
+            None if stop.load(Ordering::SeqCst) => return Ok(None),
+            None => c.current_a = f64::NAN,
+        }
         // With the actuator gone no command was acted on: recorded as NaN, as in the CSV.
         if out.health == health::ACTUATOR_LOST {
             c.current_a = f64::NAN;

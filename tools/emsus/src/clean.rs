@@ -41,6 +41,27 @@ pub fn resources_of(prefix: &str) -> Vec<String> {
     found
 }
 
+/// Makes every file of the run of `prefix` owner-only (keeping the owner's bits); returns those
+/// it changed. iceoryx2 creates its per-prefix management segment readable and writable by
+/// everyone (`rw-rw-rw-`); every process of a run is the same user, so owner-only loses nothing.
+pub fn make_owner_only(prefix: &str) -> Vec<String> {
+    use std::os::unix::fs::PermissionsExt as _;
+    let mut changed = Vec::new();
+    for path in resources_of(prefix) {
+        let Ok(meta) = std::fs::metadata(&path) else {
+            continue;
+        };
+        let mode = meta.permissions().mode();
+        if meta.is_file() && mode & 0o077 != 0 {
+            let owner_only = std::fs::Permissions::from_mode(mode & 0o700);
+            if std::fs::set_permissions(&path, owner_only).is_ok() {
+                changed.push(path);
+            }
+        }
+    }
+    changed
+}
+
 /// The prefixes of every emsus run with files in /dev/shm or the iceoryx2 root.
 pub fn run_prefixes() -> BTreeSet<String> {
     let mut names = Vec::new();

@@ -715,6 +715,9 @@ fn supervise(
         return Ok(());
     }
     report.startup_s = spawned.elapsed().as_secs_f64();
+    // Every port exists now: nothing of the run stays readable or writable by other users.
+    let widened = clean::make_owner_only(watch.prefix);
+    tracing::info!(?widened, "made owner-only");
     tracing::info!(startup_s = report.startup_s, "all roles ready");
     let realtime_start_ns = if opts.realtime {
         let start = SystemTime::now() + Duration::from_millis(20);
