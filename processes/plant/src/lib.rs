@@ -254,6 +254,45 @@ impl FullCar {
     }
 
     /// Body corner height and velocity (m, m/s) of corner `i`.
+    /// The car at rest on a road whose heights under the wheels are `road_m`: the static
+    /// equilibrium, in which each wheel sits where its tyre and spring balance and the body where
+    /// the four struts' forces and moments cancel (on an uneven road some warp load remains).
+    /// On a flat road it is the zero state.
+    pub fn at_rest_on(&self, road_m: &[f64; 4]) -> CarState {
+        // Tyre and spring in series per corner; the body rests where sum k_e (z_r - x_b) g = 0
+        // for g = (1, pitch lever, roll lever).
+        let k_e: [f64; 4] = std::array::from_fn(|i| {
+            let (ks, kt) = (self.spring_n_per_m[i], self.tyre_n_per_m[i]);
+            ks * kt / (ks + kt)
+        });
+        let g = |i: usize| nalgebra::Vector3::new(1.0, self.pitch_lever_m[i], self.roll_lever_m[i]);
+        let mut a = nalgebra::Matrix3::<f64>::zeros();
+        let mut b = nalgebra::Vector3::<f64>::zeros();
+        for i in 0..4 {
+            a += k_e[i] * g(i) * g(i).transpose();
+            b += k_e[i] * road_m[i] * g(i);
+        }
+        let Some(x) = a.lu().solve(&b) else {
+            return CarState::default();
+        };
+        let body = BodyState {
+            heave_m: x[0],
+            pitch_rad: x[1],
+            roll_rad: x[2],
+            ..BodyState::default()
+        };
+        let mut s = CarState {
+            body,
+            wheels: [WheelState::default(); 4],
+        };
+        for i in 0..4 {
+            let (xb, _) = self.body_corner(&s, i);
+            let (ks, kt) = (self.spring_n_per_m[i], self.tyre_n_per_m[i]);
+            s.wheels[i].height_m = (kt * road_m[i] + ks * xb) / (kt + ks);
+        }
+        s
+    }
+
     fn body_corner(&self, s: &CarState, i: usize) -> (f64, f64) {
         let b = &s.body;
         let (lp, lr) = (self.pitch_lever_m[i], self.roll_lever_m[i]);
@@ -384,11 +423,19 @@ pub struct Plant {
 }
 
 impl Plant {
-    /// A car at rest in static equilibrium.
+    /// A car at rest in static equilibrium on a flat road.
     pub fn new(params: &VehicleParams) -> Self {
+        Self::on_road(params, &[0.0; 4])
+    }
+
+    /// A car at rest in static equilibrium on the road under its wheels at t = 0, so that a run
+    /// does not begin with the wheels dropping onto (or being pushed up by) the road.
+    pub fn on_road(params: &VehicleParams, road_m: &[f64; 4]) -> Self {
+        let car = FullCar::new(params);
+        let state = car.at_rest_on(road_m);
         Self {
-            car: FullCar::new(params),
-            state: CarState::default(),
+            car,
+            state,
             held_force_n: [0.0; 4],
         }
     }
@@ -420,6 +467,32 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_car_at_rest_on_an_uneven_road_stays_at_rest() {
+        let car = FullCar::new(&VehicleParams::default());
+        let road = [0.012, -0.028, -0.004, 0.019];
+        let s = car.at_rest_on(&road);
+        let o = car.outputs(&s, &road, &[0.0; 4]);
+        assert!(o.heave_acc_m_per_s2.abs() < 1e-9, "{o:?}");
+        assert!(o.pitch_acc_rad_per_s2.abs() < 1e-9 && o.roll_acc_rad_per_s2.abs() < 1e-9);
+        let window = RoadWindow {
+            start_m: road,
+            mid_m: road,
+            end_m: road,
+        };
+        let next = car.step(&s, &window, &[0.0; 4], 0.001);
+        for i in 0..4 {
+            assert!((next.wheels[i].height_m - s.wheels[i].height_m).abs() < 1e-12);
+            assert!(
+                next.wheels[i].height_m_per_s.abs() < 1e-9,
+                "wheel {i} moves"
+            );
+            // Every tyre still carries load.
+            assert!(o.corners[i].in_contact);
+        }
+        assert_eq!(car.at_rest_on(&[0.0; 4]), CarState::default());
+    }
 
     fn flat() -> RoadWindow {
         RoadWindow::default()

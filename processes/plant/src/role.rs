@@ -51,9 +51,11 @@ pub fn run(
     let mut actuator_lost = false;
     let start = link.ready()?;
     let mut pacer = Pacer::new(start.realtime_start_ns, dt_s);
-    let mut plant = Plant::new(params);
+    let mut at_rest = None;
     for k in 0..=steps {
         let r = road.next(k, ctx.sample_timeout)?;
+        // At rest on the road under the wheels at t = 0, as the in-process runner starts.
+        let plant = at_rest.get_or_insert_with(|| Plant::on_road(params, &r.start_m));
         let sent = pacer.wait_for_step(k);
         out.send(
             plant

@@ -98,7 +98,8 @@ impl<'a> Simulation<'a> {
         Self {
             scenario,
             road,
-            plant: Plant::new(&scenario.vehicle),
+            // At rest on the road under the wheels at t = 0, not on a flat reference.
+            plant: Plant::on_road(&scenario.vehicle, &road.window(0, scenario.dt_s).start_m),
             controllers: std::array::from_fn(|_| controller.clone()),
             actuator: Actuator::new(a).with_faults(&emsus_bus::faults::schedule(scenario)),
             faults: emsus_bus::faults::schedule(scenario),
