@@ -285,10 +285,10 @@ impl FullCar {
             body,
             wheels: [WheelState::default(); 4],
         };
-        for i in 0..4 {
+        for (i, road) in road_m.iter().enumerate() {
             let (xb, _) = self.body_corner(&s, i);
             let (ks, kt) = (self.spring_n_per_m[i], self.tyre_n_per_m[i]);
-            s.wheels[i].height_m = (kt * road_m[i] + ks * xb) / (kt + ks);
+            s.wheels[i].height_m = (kt * road + ks * xb) / (kt + ks);
         }
         s
     }
