@@ -243,16 +243,7 @@ fn losing_the_road_to_a_fault_ends_the_run_with_exit_1_and_complete_outputs() {
 fn when_the_supervisor_is_killed_every_role_ends_within_a_second_and_clean_removes_the_rest() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = support::spawn(&[
-        "run",
-        "scenarios/c-grade-road.toml",
-        "--realtime",
-        "--out",
-        path_arg(&dir),
-    ]);
-    run.wait_line(std::time::Duration::from_secs(30), |l| {
-        l.starts_with("step ")
-    });
+    let (mut run, prefix) = stepping(&["scenarios/c-grade-road.toml"], &dir);
     let children: Vec<String> =
         std::fs::read_to_string(format!("/proc/{0}/task/{0}/children", run.pid))
             .expect("children")
@@ -260,14 +251,6 @@ fn when_the_supervisor_is_killed_every_role_ends_within_a_second_and_clean_remov
             .map(str::to_string)
             .collect();
     assert_eq!(children.len(), 8, "seven stepping roles and the logger");
-    let cmdline = std::fs::read_to_string(format!("/proc/{}/cmdline", children[0])).expect("cmd");
-    let args: Vec<&str> = cmdline.split('\0').collect();
-    let run_id = args[args
-        .iter()
-        .position(|a| *a == "--run-id")
-        .expect("--run-id")
-        + 1];
-    let prefix = format!("emsus_{run_id}_");
     let _ = std::process::Command::new("kill")
         .args(["-9", &run.pid.to_string()])
         .status();
@@ -284,6 +267,26 @@ fn when_the_supervisor_is_killed_every_role_ends_within_a_second_and_clean_remov
     let clean = emsus(&["clean"], DEADLINE);
     assert_eq!(clean.code, Some(0), "{}", clean.stderr);
     assert_eq!(support::shm_files_of(&prefix), Vec::<String>::new());
+}
+
+/// A paced bus run of `args` (scenario and options) once it is stepping, and its bus prefix.
+fn stepping(args: &[&str], dir: &Path) -> (support::Spawned, String) {
+    let mut all = vec!["run"];
+    all.extend(args);
+    all.extend(["--realtime", "--out", path_arg(dir)]);
+    let mut run = support::spawn(&all);
+    run.wait_line(std::time::Duration::from_secs(30), |l| {
+        l.starts_with("step ")
+    });
+    let plant = support::child_pid(run.pid, &["role", "plant"]).expect("plant");
+    let cmdline = std::fs::read_to_string(format!("/proc/{plant}/cmdline")).expect("cmdline");
+    let args: Vec<&str> = cmdline.split('\0').collect();
+    let run_id = args[args
+        .iter()
+        .position(|a| *a == "--run-id")
+        .expect("--run-id")
+        + 1];
+    (run, format!("emsus_{run_id}_"))
 }
 
 /// A process that has ended and waits for its parent to collect it.
@@ -377,30 +380,11 @@ fn every_file_of_a_running_run_is_owner_only() {
     use std::os::unix::fs::PermissionsExt as _;
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = support::spawn(&[
-        "run",
-        "scenarios/speed-bump.toml",
-        "--realtime",
-        "--set",
-        "duration_s=2",
-        "--out",
-        path_arg(&dir),
-    ]);
-    run.wait_line(std::time::Duration::from_secs(30), |l| {
-        l.starts_with("step ")
-    });
-    let cmdline = std::fs::read_to_string(format!(
-        "/proc/{}/cmdline",
-        support::child_pid(run.pid, &["role", "plant"]).expect("plant")
-    ))
-    .expect("cmdline");
-    let args: Vec<&str> = cmdline.split('\0').collect();
-    let run_id = args[args
-        .iter()
-        .position(|a| *a == "--run-id")
-        .expect("--run-id")
-        + 1];
-    let files = support::shm_files_of(&format!("emsus_{run_id}_"));
+    let (mut run, prefix) = stepping(
+        &["scenarios/speed-bump.toml", "--set", "duration_s=2"],
+        &dir,
+    );
+    let files = support::shm_files_of(&prefix);
     assert!(files.len() > 10, "{files:?}");
     for f in &files {
         let meta = std::fs::metadata(f).expect("metadata");
@@ -410,4 +394,50 @@ fn every_file_of_a_running_run_is_owner_only() {
         }
     }
     assert_eq!(run.wait_exit(DEADLINE), Some(0));
+}
+
+#[test]
+fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let (mut run, _) = stepping(
+        &["scenarios/c-grade-road.toml", "--set", "duration_s=2"],
+        &dir,
+    );
+    let hit = emsus(
+        &["fault", path_arg(&dir), "process:controller:FL", "kill"],
+        DEADLINE,
+    );
+    assert_eq!(hit.code, Some(0), "{}", hit.stderr);
+    assert!(
+        hit.stdout.starts_with("killed controller:FL"),
+        "{}",
+        hit.stdout
+    );
+    assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
+    let s = summary(&dir);
+    assert!(s["bus"]["lost_roles"]["controller:FL"].is_u64(), "{s}");
+    // The run is over: nothing left to kill.
+    let late = emsus(
+        &["fault", path_arg(&dir), "process:plant", "kill"],
+        DEADLINE,
+    );
+    assert_eq!(late.code, Some(1), "{}", late.stderr);
+    for (args, says) in [
+        (vec!["actuator:FL", "open-circuit"], "cannot be injected"),
+        (vec!["process:plant", "explode"], "unknown kind `explode`"),
+        (vec!["process:wheel", "kill"], "unknown target"),
+    ] {
+        let mut all = vec!["fault", path_arg(&dir)];
+        all.extend(&args);
+        let r = emsus(&all, DEADLINE);
+        assert_eq!(r.code, Some(2), "{args:?}: {}", r.stderr);
+        assert!(r.stderr.contains(says), "{args:?}: {}", r.stderr);
+    }
+    let nowhere = emsus(
+        &["fault", "/nonexistent", "process:plant", "kill"],
+        DEADLINE,
+    );
+    assert_eq!(nowhere.code, Some(2));
+    assert!(nowhere.stderr.contains("roles.json"), "{}", nowhere.stderr);
 }

@@ -86,6 +86,16 @@ pub enum Command {
     },
     /// Remove the shared-memory resources of dead runs (through iceoryx2's dead-node clean-up).
     Clean,
+    /// Inject a fault into a running bus run: `process:ROLE kill` (other faults are scheduled in
+    /// the scenario).
+    Fault {
+        /// The run directory of the running run (it holds roles.json).
+        run: PathBuf,
+        /// process:road|plant|actuator|logger or process:controller:CORNER.
+        target: String,
+        /// kill.
+        kind: String,
+    },
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
     Role(crate::role::RoleArgs),
@@ -235,6 +245,7 @@ pub fn run(args: Args) -> ExitCode {
         } => cmd_bench(json, scenario.as_deref(), repeats, in_process),
         Command::Modes { scenario } => cmd_modes(scenario.as_deref()),
         Command::Clean => cmd_clean(),
+        Command::Fault { run, target, kind } => cmd_fault(&run, &target, &kind),
         Command::Role(a) => crate::role::run(&a),
     };
     match result {
@@ -567,6 +578,58 @@ fn event(step: u64, dt_s: f64, text: &str) -> emsus_logger::Item {
         level: emsus_logger::Level::Info,
         text: text.to_string(),
     }
+}
+
+fn cmd_fault(run: &Path, target: &str, kind: &str) -> anyhow::Result<()> {
+    let bad = |msg: String| anyhow::Error::from(InputError(format!("error: {msg}")));
+    let kinds = emsus_bus::scenario::FaultSpec::kinds_for_target(target).map_err(bad)?;
+    if !kinds.contains(&kind) {
+        return Err(bad(format!(
+            "unknown kind `{kind}` for target `{target}`; expected one of {}",
+            kinds.join(", ")
+        )));
+    }
+    let Some(role) = target.strip_prefix("process:") else {
+        return Err(bad(format!(
+            "`{target}` cannot be injected into a running run by this version; only \
+             process:ROLE kill can. Schedule it in the scenario ([[fault]])"
+        )));
+    };
+    if kind != "kill" {
+        return Err(bad(format!(
+            "`{kind}` cannot be injected into a running run by this version; only kill can"
+        )));
+    }
+    let path = run.join(supervisor::ROLES_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        bad(format!(
+            "{}: {e}; expected the directory of a running bus run",
+            path.display()
+        ))
+    })?;
+    let doc: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| bad(format!("{}: not a roles file: {e}", path.display())))?;
+    let run_id = doc["run_id"].as_str().unwrap_or_default();
+    let pid = doc["pids"][role].as_i64().ok_or_else(|| {
+        bad(format!(
+            "{}: no process `{role}` in this run",
+            path.display()
+        ))
+    })?;
+    // The pid must still be that role of that run, not a process that reused the number.
+    let cmdline = std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    let args: Vec<&str> = cmdline.split('\0').collect();
+    let same_run = args.windows(2).any(|w| w == ["--run-id", run_id]);
+    if !same_run {
+        anyhow::bail!("{role} of run {run_id} is not running (the run ended, or the role did)");
+    }
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .with_context(|| format!("cannot kill {role} (pid {pid})"))?;
+    println!("killed {role} (pid {pid}) of run {run_id}");
+    Ok(())
 }
 
 fn cmd_clean() -> anyhow::Result<()> {

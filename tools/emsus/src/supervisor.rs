@@ -391,6 +391,7 @@ pub fn run(
     let result = {
         let mut services = Services::create(&config, run_id)?;
         let (children, exits) = spawn_roles(run_id, &scenario_path, &logs, opts)?;
+        write_roles(dir, run_id, &prefix, &children)?;
         let watch = Watch {
             children: &children,
             exits: &exits,
@@ -460,6 +461,26 @@ pub fn run(
         }
         other => other.map(|()| report),
     }
+}
+
+/// The file of a running run that names its processes, for `emsus fault`.
+pub const ROLES_FILE: &str = "roles.json";
+
+/// Writes `roles.json`: the run id, the prefix and every spawned role's pid.
+fn write_roles(dir: &Path, run_id: RunId, prefix: &str, children: &[Child]) -> anyhow::Result<()> {
+    let pids: BTreeMap<String, i32> = children
+        .iter()
+        .map(|c| (c.role.to_string(), c.pid.as_raw()))
+        .collect();
+    let doc = serde_json::json!({
+        "run_id": format!("{run_id:016x}"),
+        "prefix": prefix,
+        "supervisor_pid": std::process::id(),
+        "pids": pids,
+    });
+    let path = dir.join(ROLES_FILE);
+    std::fs::write(&path, format!("{doc:#}\n"))
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn write_resolved_scenario(scenario: &Scenario, path: &Path) -> anyhow::Result<()> {
