@@ -441,3 +441,39 @@ fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject()
     assert_eq!(nowhere.code, Some(2));
     assert!(nowhere.stderr.contains("roles.json"), "{}", nowhere.stderr);
 }
+
+#[test]
+fn a_stopped_process_is_waited_for_and_nothing_of_the_run_is_lost_or_stale() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for target in ["process:controller:RL", "process:road"] {
+        let name = target.replace(':', "-");
+        let scenario = with_fault(
+            tmp.path(),
+            &name,
+            &format!("at_s = 1.0\nuntil_s = 1.4\ntarget = \"{target}\"\nkind = \"stop\""),
+        );
+        let bus = run_csv(&scenario, &tmp.path().join(format!("{name}-bus")), &[]);
+        // In process there is nothing to stop: the same run without the fault.
+        let plain = run_csv(
+            &scenario,
+            &tmp.path().join(format!("{name}-ip")),
+            &["--in-process"],
+        );
+        for (col, values) in &plain.columns {
+            let got = &bus.columns[col];
+            assert!(
+                values
+                    .iter()
+                    .zip(got)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{target}: {col} differs"
+            );
+        }
+        let s = summary(&tmp.path().join(format!("{name}-bus")));
+        assert!(
+            s["wall_s"].as_f64().expect("wall") >= 0.4,
+            "{target}: the run waited 0.4 s for it: {s}"
+        );
+        assert_eq!(s["faults_not_applied"], serde_json::json!([]), "{s}");
+    }
+}

@@ -475,8 +475,11 @@ impl<T: Stamped> Inbox<T> {
             // A notification that arrived since the last poll returns at once, so no wake-up is
             // lost; a stale one only costs one more poll. The slice bounds the wait so that the
             // caller's deadline is honoured.
-            l.timed_wait(|_| {}, remaining.min(Duration::from_millis(50)))
-                .map_err(ice(|| format!("wait on `{}`", self.label)))?;
+            match l.timed_wait(|_| {}, remaining.min(Duration::from_millis(50))) {
+                // A signal (a stop and continue, say) cut the wait short: poll again.
+                Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(ice(|| format!("wait on `{}`", self.label))(e)),
+            }
         }
         Ok(())
     }

@@ -352,8 +352,8 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     if !not_applied.is_empty() {
         eprintln!(
             "warning: faults {not_applied:?} are validated but this version does not apply their \
-             kind yet, or not in process (process faults need the bus; process stop, stream \
-             delay and drop are not applied yet)"
+             kind yet, or not in process (process faults need the bus; stream delay and drop \
+             are not applied yet)"
         );
     }
     let mut watcher = emsus_bus::faults::Watcher::new(&schedule);
@@ -437,7 +437,8 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
             realtime: a.realtime,
             external: a.external.clone(),
             ready_timeout: Duration::from_secs_f64(ready_s.max(0.1)),
-            sample_timeout: Duration::from_secs(10),
+            // Longer than any stop fault, so that the roles wait out a stopped one.
+            sample_timeout: Duration::from_secs(10) + longest_stop(&schedule, s.dt_s),
             progress: true,
             controller: kind,
             pin: !a.no_pin,
@@ -542,12 +543,22 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The longest `stop` fault of a schedule, in wall time.
+fn longest_stop(schedule: &[emsus_bus::faults::Fault], dt_s: f64) -> Duration {
+    schedule
+        .iter()
+        .filter(|f| f.kind == emsus_bus::faults::Kind::Stop)
+        .map(|f| supervisor::stop_duration(f, dt_s))
+        .max()
+        .unwrap_or_default()
+}
+
 /// Whether this version applies a fault's kind (in process there are no processes to kill).
 fn applied(f: &emsus_bus::faults::Fault, in_process: bool) -> bool {
     use emsus_bus::faults::{Kind, Target};
     match (f.target, f.kind) {
         (Target::Actuator(_) | Target::Controller(_), _) => true,
-        (Target::Process(_), Kind::Kill) => !in_process,
+        (Target::Process(_), Kind::Kill | Kind::Stop) => !in_process,
         _ => false,
     }
 }

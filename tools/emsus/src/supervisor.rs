@@ -756,7 +756,12 @@ fn supervise(
     // Process faults the supervisor carries out, at the step it collects.
     let kills: Vec<Fault> = faults::schedule(scenario)
         .into_iter()
-        .filter(|f| matches!((f.target, f.kind), (Target::Process(_), Kind::Kill)))
+        .filter(|f| {
+            matches!(
+                (f.target, f.kind),
+                (Target::Process(_), Kind::Kill | Kind::Stop)
+            )
+        })
         .collect();
     let progress = Progress::new(opts.progress, steps);
     let slice = Duration::from_millis(100);
@@ -789,10 +794,25 @@ fn supervise(
                 continue;
             };
             match watch.pid_of(role) {
-                Some(pid) => {
+                Some(pid) if f.kind == Kind::Kill => {
                     tracing::info!(%role, step = k, "fault {}: killing", f.index);
                     eprintln!("fault {}: killing {role} at step {k}", f.index);
                     let _ = kill(pid, Signal::SIGKILL);
+                }
+                Some(pid) => {
+                    let wall = stop_duration(f, scenario.dt_s);
+                    eprintln!(
+                        "fault {}: stopping {role} at step {k} for {:.3} s of wall time",
+                        f.index,
+                        wall.as_secs_f64()
+                    );
+                    let _ = kill(pid, Signal::SIGSTOP);
+                    // The fault's own duration, not a synchronisation: the bus waits for the
+                    // stopped role meanwhile (back-pressure) and goes on when it is back.
+                    std::thread::spawn(move || {
+                        std::thread::sleep(wall);
+                        let _ = kill(pid, Signal::SIGCONT);
+                    });
                 }
                 None => eprintln!(
                     "warning: fault {}: {role} is not a process of this supervisor",
@@ -861,6 +881,17 @@ fn supervise(
 
 /// Steps between two looks at the roles' exits while samples flow.
 const EXIT_CHECK_STEPS: u64 = 256;
+
+/// How long a `stop` fault holds its process, in wall time: its length in sim time (to the end of
+/// the run without `until_s`). As fast as possible the bus waits for the stopped role, so sim time
+/// stands still meanwhile and cannot time it.
+pub fn stop_duration(f: &Fault, dt_s: f64) -> Duration {
+    let steps = f.end_step.map_or(u64::MAX, |e| e - f.start_step);
+    Duration::from_secs_f64((steps as f64 * dt_s).min(STOP_LIMIT.as_secs_f64()))
+}
+
+/// The longest stop: beyond it the roles' sample deadline would end the run.
+pub const STOP_LIMIT: Duration = Duration::from_secs(60);
 
 /// Longest wait for the logger to close its recording after the last step.
 const LOGGER_FINISH_TIMEOUT: Duration = Duration::from_secs(60);
