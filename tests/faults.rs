@@ -443,15 +443,20 @@ fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject()
 }
 
 #[test]
-fn a_stopped_process_is_waited_for_and_nothing_of_the_run_is_lost_or_stale() {
+fn a_stopped_process_or_a_delayed_stream_is_waited_for_and_nothing_is_lost_or_stale() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    for target in ["process:controller:RL", "process:road"] {
+    let stop =
+        |target: &str| format!("at_s = 1.0\nuntil_s = 1.4\ntarget = \"{target}\"\nkind = \"stop\"");
+    // 200 steps held back by 2 ms each: 0.4 s too.
+    let delay = "at_s = 1.0\nuntil_s = 1.2\ntarget = \"stream:plant-state\"\nkind = \"delay\"\n\
+                 delay_ms = 2.0";
+    for (target, fault) in [
+        ("process:controller:RL", stop("process:controller:RL")),
+        ("process:road", stop("process:road")),
+        ("stream:plant-state", delay.to_string()),
+    ] {
         let name = target.replace(':', "-");
-        let scenario = with_fault(
-            tmp.path(),
-            &name,
-            &format!("at_s = 1.0\nuntil_s = 1.4\ntarget = \"{target}\"\nkind = \"stop\""),
-        );
+        let scenario = with_fault(tmp.path(), &name, &fault);
         let bus = run_csv(&scenario, &tmp.path().join(format!("{name}-bus")), &[]);
         // In process there is nothing to stop: the same run without the fault.
         let plain = run_csv(

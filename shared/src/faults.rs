@@ -171,6 +171,24 @@ pub fn controller_output(
     }
 }
 
+/// How long the publisher of `stream` holds its sample of step `k` back, if a `delay` fault on
+/// that stream is active then (the publishing role sleeps before it sends: the fault itself).
+pub fn stream_delay(schedule: &[Fault], stream: &str, k: u64) -> Option<std::time::Duration> {
+    schedule.iter().find_map(|f| match (f.target, f.kind) {
+        (Target::Stream(name), Kind::Delay(ms)) if name == stream && f.active(k) => {
+            Some(std::time::Duration::from_secs_f64(ms.max(0.0) / 1000.0))
+        }
+        _ => None,
+    })
+}
+
+/// Sleeps for an active `delay` fault of `stream` at step `k`.
+pub fn delay_stream(schedule: &[Fault], stream: &str, k: u64) {
+    if let Some(d) = stream_delay(schedule, stream, k) {
+        std::thread::sleep(d);
+    }
+}
+
 /// What became of one scheduled fault, in steps (t = step dt).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FaultRecord {

@@ -16,6 +16,7 @@ pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
 pub fn run(
     ctx: &RoleContext,
     mut actuator: Actuator,
+    schedule: &[emsus_bus::faults::Fault],
     steps: u64,
     dt_s: f64,
 ) -> Result<RoleReport, BusError> {
@@ -55,6 +56,7 @@ pub fn run(
         let output = actuator.step_at(k, &command_a, &s, &v, dt_s);
         // A missing command is recorded as NaN: none came.
         let sent = command_a.map(|c| c.unwrap_or(f64::NAN));
+        emsus_bus::faults::delay_stream(schedule, "actuator-output", k);
         out.send(to_sample(ctx.run_id, k, &sent, &output))?;
     }
     let rejected = plant.rejected() + commands.iter().map(|i| i.rejected()).sum::<u64>();

@@ -27,6 +27,7 @@ pub fn run(
         let state = plant.next(k, ctx.sample_timeout)?;
         let current_a = controller.next_current(&measurement(&state.corners[corner.index()]), dt_s);
         let current_a = faults::controller_output(schedule, corner, k, current_a, limit_a);
+        faults::delay_stream(schedule, "current-command", k);
         out.send(CurrentCommand {
             run_id: ctx.run_id,
             step: k,

@@ -33,6 +33,7 @@ fn lost_actuator(run_id: RunId, step: u64) -> ActuatorOutput {
 pub fn run(
     ctx: &RoleContext,
     params: &VehicleParams,
+    schedule: &[emsus_bus::faults::Fault],
     steps: u64,
     dt_s: f64,
 ) -> Result<RoleReport, BusError> {
@@ -57,6 +58,7 @@ pub fn run(
         // At rest on the road under the wheels at t = 0, as the in-process runner starts.
         let plant = at_rest.get_or_insert_with(|| Plant::on_road(params, &r.start_m));
         let sent = pacer.wait_for_step(k);
+        emsus_bus::faults::delay_stream(schedule, "plant-state", k);
         out.send(
             plant
                 .outputs(&r.start_m)

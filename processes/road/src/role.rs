@@ -11,7 +11,13 @@ use emsus_bus::samples::RoadSample;
 use crate::Road;
 
 /// Runs the road role for `steps` steps of `dt_s`.
-pub fn run(ctx: &RoleContext, road: &Road, steps: u64, dt_s: f64) -> Result<RoleReport, BusError> {
+pub fn run(
+    ctx: &RoleContext,
+    road: &Road,
+    schedule: &[emsus_bus::faults::Fault],
+    steps: u64,
+    dt_s: f64,
+) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Road)?;
     let out = topics::road().publisher(&link.node, ctx.wait.may_block())?;
     let window = topics::ROAD_WINDOW;
@@ -28,6 +34,7 @@ pub fn run(ctx: &RoleContext, road: &Road, steps: u64, dt_s: f64) -> Result<Role
             progress.next(k - window, ctx.sample_timeout)?;
         }
         let w = road.window(k, dt_s);
+        emsus_bus::faults::delay_stream(schedule, "road", k);
         out.send(RoadSample {
             run_id: ctx.run_id,
             step: k,

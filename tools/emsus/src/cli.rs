@@ -352,8 +352,8 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     if !not_applied.is_empty() {
         eprintln!(
             "warning: faults {not_applied:?} are validated but this version does not apply their \
-             kind yet, or not in process (process faults need the bus; stream delay and drop \
-             are not applied yet)"
+             kind yet, or not in process (process and stream faults need the bus; stream drop \
+             and delays of events are not applied yet)"
         );
     }
     let mut watcher = emsus_bus::faults::Watcher::new(&schedule);
@@ -559,6 +559,7 @@ fn applied(f: &emsus_bus::faults::Fault, in_process: bool) -> bool {
     match (f.target, f.kind) {
         (Target::Actuator(_) | Target::Controller(_), _) => true,
         (Target::Process(_), Kind::Kill | Kind::Stop) => !in_process,
+        (Target::Stream(name), Kind::Delay(_)) => !in_process && name != "events",
         _ => false,
     }
 }

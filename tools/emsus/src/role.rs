@@ -107,10 +107,11 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         control_timeout: Duration::from_millis(a.control_timeout_ms),
     };
     let (steps, dt) = (s.steps(), s.dt_s);
+    let schedule = emsus_bus::faults::schedule(s);
     tracing::info!(steps, wait = a.wait.name(), "starting");
     let report = match role {
-        Role::Road => emsus_road::role::run(&ctx, &input::road(&loaded)?, steps, dt)?,
-        Role::Plant => emsus_plant::role::run(&ctx, &s.vehicle, steps, dt)?,
+        Role::Road => emsus_road::role::run(&ctx, &input::road(&loaded)?, &schedule, steps, dt)?,
+        Role::Plant => emsus_plant::role::run(&ctx, &s.vehicle, &schedule, steps, dt)?,
         Role::Controller(c) => {
             let kind = a.controller.unwrap_or(s.controller.kind);
             let act = &s.actuator;
@@ -120,7 +121,6 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 act.force_constant_n_per_a,
                 act.max_current_a,
             );
-            let schedule = emsus_bus::faults::schedule(s);
             emsus_controller::role::run(
                 &ctx,
                 c,
@@ -131,9 +131,8 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
             )?
         }
         Role::Actuator => {
-            let schedule = emsus_bus::faults::schedule(s);
             let actuator = emsus_actuator::Actuator::new(&s.actuator).with_faults(&schedule);
-            emsus_actuator::role::run(&ctx, actuator, steps, dt)?
+            emsus_actuator::role::run(&ctx, actuator, &schedule, steps, dt)?
         }
         Role::Logger => {
             // SIGTERM (from the supervisor) or Ctrl-C: close the recording, then exit.
@@ -153,7 +152,6 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 run_id: a.run_id.clone(),
                 dt_s: dt,
             };
-            let schedule = emsus_bus::faults::schedule(s);
             emsus_logger::role::run(&ctx, &sinks, &info, &schedule, steps, &stop)?
         }
     };
