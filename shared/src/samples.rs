@@ -143,7 +143,7 @@ pub struct ActuatorCorner {
     pub power_w: f64,
     /// 1 when the command was at the current limit.
     pub saturated: u32,
-    /// Health code: 0 healthy (faults issue adds the others).
+    /// Health code, one of `crate::faults::health` (0 healthy).
     pub health: u32,
 }
 

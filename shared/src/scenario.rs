@@ -47,7 +47,7 @@ pub struct Scenario {
     /// The electromagnetic actuator at each corner.
     #[serde(default)]
     pub actuator: ActuatorParams,
-    /// Scheduled faults (applied from the faults issue on; parsed and validated now).
+    /// Scheduled faults (see `crate::faults` for how they land on the step grid).
     #[serde(default, rename = "fault", skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<FaultSpec>,
 }
@@ -727,7 +727,7 @@ impl ActuatorParams {
     }
 }
 
-/// A scheduled fault. Applied from the faults issue on; its shape is validated now.
+/// A scheduled fault as written in the scenario; `crate::faults::schedule` types it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FaultSpec {

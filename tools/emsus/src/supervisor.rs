@@ -904,6 +904,10 @@ fn wait_for_logger(
     done: &mut BTreeMap<Role, RoleStatus>,
     timeout: Duration,
 ) -> anyhow::Result<Option<RoleStatus>> {
+    // Its done may have come in while the stepping roles' were awaited.
+    if let Some(status) = done.get(&Role::Logger) {
+        return Ok(Some(*status));
+    }
     let logger = || {
         if watch.logger_alive() {
             vec![Role::Logger]
