@@ -159,6 +159,21 @@ pub struct RealtimeReport {
     pub latency_max_s: f64,
 }
 
+impl RecordingReport {
+    /// The file of `sinks` and its size now; nothing else known yet.
+    fn of_file(sinks: &emsus_logger::Sinks) -> Self {
+        Self {
+            file: sinks.file.as_ref().map(|f| f.display().to_string()),
+            bytes: sinks
+                .file
+                .as_ref()
+                .and_then(|f| std::fs::metadata(f).ok())
+                .map_or(0, |m| m.len()),
+            ..Self::default()
+        }
+    }
+}
+
 /// A spawned role.
 struct Child {
     role: Role,
@@ -424,16 +439,7 @@ pub fn run(
         wait_for_exits(&children, &exits, &gone, Duration::from_secs(10));
         if opts.logger() && report.recording.is_none() {
             // Stopped early: the logger closed what it had.
-            report.recording = Some(RecordingReport {
-                file: opts.record.file.as_ref().map(|f| f.display().to_string()),
-                bytes: opts
-                    .record
-                    .file
-                    .as_ref()
-                    .and_then(|f| std::fs::metadata(f).ok())
-                    .map_or(0, |m| m.len()),
-                ..RecordingReport::default()
-            });
+            report.recording = Some(RecordingReport::of_file(&opts.record));
         }
         if let Some(r) = report.recording.as_mut() {
             r.logger_died |= watch.logger_died();
@@ -846,15 +852,8 @@ fn supervise(
     if opts.logger() {
         let logger = wait_for_logger(services, watch, &mut done, LOGGER_FINISH_TIMEOUT)?;
         let mut r = RecordingReport {
-            file: opts.record.file.as_ref().map(|f| f.display().to_string()),
             logger_died: watch.logger_died(),
-            bytes: opts
-                .record
-                .file
-                .as_ref()
-                .and_then(|f| std::fs::metadata(f).ok())
-                .map_or(0, |m| m.len()),
-            ..RecordingReport::default()
+            ..RecordingReport::of_file(&opts.record)
         };
         if let Some(s) = logger {
             r.complete = s.handled + s.dropped == steps + 1;
