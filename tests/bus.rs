@@ -130,21 +130,9 @@ fn a_run_leaves_nothing_in_shared_memory_or_the_iceoryx2_root() {
     assert_eq!(shm_files_of(prefix), Vec::<String>::new());
 }
 
-/// A paced run of the C road (5 s of wall time), once it is stepping.
-fn stepping_realtime_run(dir: &Path, csv: bool) -> support::Spawned {
-    let mut args = vec![
-        "run",
-        "scenarios/c-grade-road.toml",
-        "--realtime",
-        "--out",
-        path_arg(dir),
-    ];
-    if csv {
-        args.push("--csv");
-    }
-    let mut run = spawn(&args);
-    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
-    run
+/// A paced run of the C road (5 s of wall time) with its CSV, once it is stepping.
+fn stepping_realtime_run(dir: &Path) -> support::Spawned {
+    support::stepping(&["scenarios/c-grade-road.toml", "--csv"], dir).0
 }
 
 #[test]
@@ -152,7 +140,7 @@ fn ctrl_c_stops_the_run_with_exit_code_130_and_complete_outputs() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
     // Real time, so that the run is still going when the signal comes.
-    let mut run = stepping_realtime_run(&dir, true);
+    let mut run = stepping_realtime_run(&dir);
     let _ = std::process::Command::new("kill")
         .args(["-INT", &run.pid.to_string()])
         .status();
@@ -182,7 +170,7 @@ fn ctrl_c_stops_the_run_with_exit_code_130_and_complete_outputs() {
 fn losing_the_plant_ends_the_run_naming_it_with_complete_outputs() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = stepping_realtime_run(&dir, true);
+    let mut run = stepping_realtime_run(&dir);
     let log = std::fs::read_to_string(dir.join("logs/plant.log")).expect("log");
     assert!(log.contains("starting"), "{log}");
     let victim = support::child_pid(run.pid, &["role", "plant"]).expect("plant");

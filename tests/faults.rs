@@ -243,7 +243,7 @@ fn losing_the_road_to_a_fault_ends_the_run_with_exit_1_and_complete_outputs() {
 fn when_the_supervisor_is_killed_every_role_ends_within_a_second_and_clean_removes_the_rest() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let (mut run, prefix) = stepping(&["scenarios/c-grade-road.toml"], &dir);
+    let (mut run, prefix) = support::stepping(&["scenarios/c-grade-road.toml"], &dir);
     let children: Vec<String> =
         std::fs::read_to_string(format!("/proc/{0}/task/{0}/children", run.pid))
             .expect("children")
@@ -267,26 +267,6 @@ fn when_the_supervisor_is_killed_every_role_ends_within_a_second_and_clean_remov
     let clean = emsus(&["clean"], DEADLINE);
     assert_eq!(clean.code, Some(0), "{}", clean.stderr);
     assert_eq!(support::shm_files_of(&prefix), Vec::<String>::new());
-}
-
-/// A paced bus run of `args` (scenario and options) once it is stepping, and its bus prefix.
-fn stepping(args: &[&str], dir: &Path) -> (support::Spawned, String) {
-    let mut all = vec!["run"];
-    all.extend(args);
-    all.extend(["--realtime", "--out", path_arg(dir)]);
-    let mut run = support::spawn(&all);
-    run.wait_line(std::time::Duration::from_secs(30), |l| {
-        l.starts_with("step ")
-    });
-    let plant = support::child_pid(run.pid, &["role", "plant"]).expect("plant");
-    let cmdline = std::fs::read_to_string(format!("/proc/{plant}/cmdline")).expect("cmdline");
-    let args: Vec<&str> = cmdline.split('\0').collect();
-    let run_id = args[args
-        .iter()
-        .position(|a| *a == "--run-id")
-        .expect("--run-id")
-        + 1];
-    (run, format!("emsus_{run_id}_"))
 }
 
 /// A process that has ended and waits for its parent to collect it.
@@ -380,7 +360,7 @@ fn every_file_of_a_running_run_is_owner_only() {
     use std::os::unix::fs::PermissionsExt as _;
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let (mut run, prefix) = stepping(
+    let (mut run, prefix) = support::stepping(
         &["scenarios/speed-bump.toml", "--set", "duration_s=2"],
         &dir,
     );
@@ -400,7 +380,7 @@ fn every_file_of_a_running_run_is_owner_only() {
 fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let (mut run, _) = stepping(
+    let (mut run, _) = support::stepping(
         &["scenarios/c-grade-road.toml", "--set", "duration_s=2"],
         &dir,
     );

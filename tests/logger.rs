@@ -7,7 +7,7 @@ mod support;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use support::{DEADLINE, emsus, path_arg, read_csv, spawn, summary};
+use support::{DEADLINE, emsus, path_arg, read_csv, summary};
 
 /// The series written as `csv` in timeseries.csv.
 fn by_csv(csv: &str) -> emsus_logger::Series {
@@ -230,15 +230,7 @@ fn the_rerun_cli_verifies_the_recordings_of_both_shipped_scenarios() {
 fn an_interrupted_run_has_a_whole_recording_of_every_collected_step() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = spawn(&[
-        "run",
-        "scenarios/c-grade-road.toml",
-        "--realtime",
-        "--csv",
-        "--out",
-        path_arg(&dir),
-    ]);
-    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    let (mut run, _) = support::stepping(&["scenarios/c-grade-road.toml", "--csv"], &dir);
     let _ = std::process::Command::new("kill")
         .args(["-INT", &run.pid.to_string()])
         .status();
@@ -266,17 +258,15 @@ fn a_logger_that_dies_is_reported_and_the_run_goes_on_with_a_decodable_partial_f
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
     let rrd = dir.join("recording.rrd");
-    let mut run = spawn(&[
-        "run",
-        "scenarios/c-grade-road.toml",
-        "--realtime",
-        "--set",
-        "duration_s=4",
-        "--csv",
-        "--out",
-        path_arg(&dir),
-    ]);
-    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    let (mut run, _) = support::stepping(
+        &[
+            "scenarios/c-grade-road.toml",
+            "--set",
+            "duration_s=4",
+            "--csv",
+        ],
+        &dir,
+    );
     // Some batches are on disk: kill the logger in the middle of the run.
     support::wait_until(Duration::from_secs(10), "recording grows", || {
         std::fs::metadata(&rrd).is_ok_and(|m| m.len() > 400_000)

@@ -293,3 +293,22 @@ pub fn wait_until(deadline: Duration, what: &str, mut cond: impl FnMut() -> bool
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+/// A paced (`--realtime`) bus run of `args` (scenario and options) in `dir`, once it is stepping,
+/// and its bus prefix.
+pub fn stepping(args: &[&str], dir: &Path) -> (Spawned, String) {
+    let mut all = vec!["run"];
+    all.extend(args);
+    all.extend(["--realtime", "--out", path_arg(dir)]);
+    let mut run = spawn(&all);
+    run.wait_line(Duration::from_secs(30), |l| l.starts_with("step "));
+    let plant = child_pid(run.pid, &["role", "plant"]).expect("plant");
+    let cmdline = std::fs::read_to_string(format!("/proc/{plant}/cmdline")).expect("cmdline");
+    let args: Vec<&str> = cmdline.split('\0').collect();
+    let run_id = args[args
+        .iter()
+        .position(|a| *a == "--run-id")
+        .expect("--run-id")
+        + 1];
+    (run, format!("emsus_{run_id}_"))
+}

@@ -30,6 +30,7 @@ pub fn run(
     link.ready()?;
     // Corners whose controller is gone: their commands are missing (zero current) to the end.
     let mut retired = [false; 4];
+    let controllers = Corner::ALL.map(|c| Role::Controller(c).node_name());
     for k in 0..=steps {
         // The commands first: each was sent after PlantState{k} reached every subscriber, so the
         // state is then already here and reading it costs no wait.
@@ -38,10 +39,10 @@ pub fn run(
             if retired[i] {
                 continue;
             }
-            let controller = Role::Controller(Corner::ALL[i]).node_name();
+            let controller = &controllers[i];
             // A command that does not come within a slice: is its controller still there?
             let got = inbox.next_watched(k, LIVENESS_SLICE, ctx.sample_timeout, || {
-                Ok::<_, BusError>(bus::node_alive(&ctx.config, &controller))
+                Ok::<_, BusError>(bus::node_alive(&ctx.config, controller))
             })?;
             match got {
                 Some(c) => command_a[i] = Some(c.current_a),

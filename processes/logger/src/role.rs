@@ -43,6 +43,8 @@ struct Streams {
     commands: Vec<Inbox<CurrentCommand>>,
     outputs: Inbox<emsus_bus::samples::ActuatorOutput>,
     status: Inbox<RoleStatus>,
+    /// The controllers' node names, for the liveness check of a late command.
+    controller_nodes: [String; 4],
 }
 
 impl Streams {
@@ -91,6 +93,7 @@ pub fn run(
             .collect::<Result<_, _>>()?,
         outputs: topics::actuator_output().subscriber(node, buffer, ctx.run_id, interval)?,
         status: topics::status().subscriber(node, 256, ctx.run_id, interval)?,
+        controller_nodes: Corner::ALL.map(|c| Role::Controller(c).node_name()),
     };
     let mut writer = Writer::spawn(Recorder::create(sinks, info, &[""])?)?;
     let start = link.ready()?;
@@ -209,9 +212,9 @@ fn next_frame(
         }
         // Its controller may die between its delivery to the actuator and to the logger: a
         // command that is late and whose controller is gone is recorded as missing.
-        let controller = Role::Controller(Corner::ALL[c.corner as usize]).node_name();
+        let controller = &s.controller_nodes[c.corner as usize];
         let got = inbox.next_watched(k, SLICE, timeout, || {
-            Ok::<_, BusError>(!stop.load(Ordering::SeqCst) && bus::node_alive(config, &controller))
+            Ok::<_, BusError>(!stop.load(Ordering::SeqCst) && bus::node_alive(config, controller))
         })?;
         match got {
             Some(got) => *c = got,
