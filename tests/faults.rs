@@ -423,7 +423,7 @@ fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject()
 }
 
 #[test]
-fn a_stopped_process_or_a_delayed_stream_is_waited_for_and_nothing_is_lost_or_stale() {
+fn a_stopped_road_or_a_delayed_stream_is_waited_for_and_nothing_is_lost_or_stale() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let stop =
         |target: &str| format!("at_s = 1.0\nuntil_s = 1.4\ntarget = \"{target}\"\nkind = \"stop\"");
@@ -431,7 +431,6 @@ fn a_stopped_process_or_a_delayed_stream_is_waited_for_and_nothing_is_lost_or_st
     let delay = "at_s = 1.0\nuntil_s = 1.2\ntarget = \"stream:plant-state\"\nkind = \"delay\"\n\
                  delay_ms = 2.0";
     for (target, fault) in [
-        ("process:controller:RL", stop("process:controller:RL")),
         ("process:road", stop("process:road")),
         ("stream:plant-state", delay.to_string()),
     ] {
@@ -460,5 +459,127 @@ fn a_stopped_process_or_a_delayed_stream_is_waited_for_and_nothing_is_lost_or_st
             "{target}: the run waited 0.4 s for it: {s}"
         );
         assert_eq!(s["faults_not_applied"], serde_json::json!([]), "{s}");
+    }
+}
+
+#[test]
+fn a_stopped_controller_leaves_its_corner_passive_and_catches_up_when_it_is_back() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let scenario = with_fault(
+        tmp.path(),
+        "stop",
+        "at_s = 1.0\nuntil_s = 3.0\ntarget = \"process:controller:FL\"\nkind = \"stop\"",
+    );
+    let dir = tmp.path().join("run");
+    let csv = run_csv(&scenario, &dir, &["--stall-ms", "50"]);
+    let s = summary(&dir);
+    let f = &s["faults"][0];
+    let k = detected(&s);
+    let back = f["recovered_step"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{f}")) as usize;
+    // Continued when the supervisor has collected step 3000; the plant may be ahead of it.
+    assert!((3000..5000).contains(&back), "{f}");
+    assert_eq!(f["ended_step"], 3000, "{f}");
+    // Passive within five steps of its command going missing, to the step it answered again.
+    for i in k + 5..back {
+        assert!(
+            csv.columns["current_fl"][i].abs() < 1e-6,
+            "step {i} (detected {k}, back {back})"
+        );
+    }
+    // The bus did not wait for it: the other corners and the plant went on through the stop.
+    assert!(
+        s["bus"]["skipped_for_stalled"].as_u64().expect("skipped") > 0,
+        "{s}"
+    );
+    assert!(
+        csv.columns["current_fl"][back..]
+            .iter()
+            .any(|i| i.abs() > 0.1),
+        "FL active again"
+    );
+    assert!(
+        csv.columns["current_fr"][k..back]
+            .iter()
+            .any(|i| i.abs() > 0.1)
+    );
+    // What it answered for steps the bus had left behind was dropped and counted, never used.
+    assert!(
+        s["bus"]["rejected_samples"]["actuator"]
+            .as_u64()
+            .expect("rejected")
+            > 0,
+        "{s}"
+    );
+    all_finite(&csv, &["command_fl"]);
+    assert_eq!(csv.rows, 5001);
+}
+
+#[test]
+fn dropped_commands_and_states_hit_the_same_steps_in_both_runners() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let plain = run_csv(
+        &with_fault(
+            tmp.path(),
+            "none",
+            "at_s = 4.9\ntarget = \"actuator:FL\"\nkind = \"derate\"\nfactor = 1.0",
+        ),
+        &tmp.path().join("none"),
+        &["--in-process"],
+    );
+    for stream in ["current-command", "plant-state"] {
+        let scenario = with_fault(
+            tmp.path(),
+            stream,
+            &format!(
+                "at_s = 1.0\nuntil_s = 3.0\ntarget = \"stream:{stream}\"\nkind = \"drop\"\n\
+                 fraction = 0.2"
+            ),
+        );
+        let bus_dir = tmp.path().join(format!("{stream}-bus"));
+        let bus = run_csv(&scenario, &bus_dir, &[]);
+        let ip = run_csv(
+            &scenario,
+            &tmp.path().join(format!("{stream}-ip")),
+            &["--in-process"],
+        );
+        for (col, values) in &ip.columns {
+            assert!(
+                values
+                    .iter()
+                    .zip(&bus.columns[col])
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{stream}: {col} differs between the runners"
+            );
+        }
+        // Nothing changes before the fault; after it, the run is another one.
+        let fl = &bus.columns["current_fl"];
+        assert!((0..1000).all(|k| fl[k].to_bits() == plain.columns["current_fl"][k].to_bits()));
+        assert!((1000..3000).any(|k| fl[k].to_bits() != plain.columns["current_fl"][k].to_bits()));
+        all_finite(&bus, &[]);
+        let s = summary(&bus_dir);
+        assert_eq!(s["faults_not_applied"], serde_json::json!([]), "{s}");
+        if stream == "current-command" {
+            // A lost command is a passive step at its corner (the step's mean current far below
+            // what was sent): about a fifth of the steps inside the fault, none outside.
+            let sent = &bus.columns["command_fl"];
+            let share = |from: usize, to: usize| {
+                let driven: Vec<usize> = (from..to).filter(|&k| sent[k].abs() > 0.1).collect();
+                let lost = driven
+                    .iter()
+                    .filter(|&&k| fl[k].abs() < 0.25 * sent[k].abs())
+                    .count();
+                lost as f64 / driven.len() as f64
+            };
+            assert!(
+                (0.14..0.26).contains(&share(1000, 3000)),
+                "{}",
+                share(1000, 3000)
+            );
+            assert_eq!(share(0, 1000), 0.0);
+            assert_eq!(share(3000, 5000), 0.0);
+            assert!(detected(&s) >= 1000, "{s}");
+        }
     }
 }

@@ -8,7 +8,12 @@
 
 use std::fmt::Debug;
 use std::marker::PhantomData;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::service::port_factory::PortFactory as _;
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -264,15 +269,43 @@ impl<T: Stamped> Topic<T> {
     }
 
     /// A publisher on an existing topic; it notifies after each send when `notify` is set.
+    /// A full subscriber buffer holds it back until the sample is delivered.
     pub fn publisher(
         &self,
         node: &Node<ipc::Service>,
         notify: bool,
     ) -> Result<Outbox<T>, BusError> {
-        let publisher = self
-            .open_pubsub(node)?
+        self.make_publisher(node, notify, None)
+    }
+
+    /// A publisher that stops waiting for an expendable subscriber (see
+    /// [`Topic::expendable_subscriber`]) whose buffer has stayed full for `stall`: that subscriber
+    /// misses samples until it takes them again, and the others are not held back by it. Which
+    /// subscribers are expendable is read by [`Outbox::find_expendable`].
+    pub fn sparing_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+        notify: bool,
+        stall: Duration,
+    ) -> Result<Outbox<T>, BusError> {
+        self.make_publisher(node, notify, Some(Stalls::new(stall)))
+    }
+
+    fn make_publisher(
+        &self,
+        node: &Node<ipc::Service>,
+        notify: bool,
+        stalls: Option<Stalls>,
+    ) -> Result<Outbox<T>, BusError> {
+        let service = self.open_pubsub(node)?;
+        let mut builder = service
             .publisher_builder()
-            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered);
+        if let Some(st) = &stalls {
+            let st = st.clone();
+            builder = builder.set_backpressure_handler(move |info: &BackpressureInfo| st.on(info));
+        }
+        let publisher = builder
             .create()
             .map_err(ice(|| format!("publisher on `{}`", self.name)))?;
         let notifier = if notify {
@@ -286,10 +319,28 @@ impl<T: Stamped> Topic<T> {
             None
         };
         Ok(Outbox {
+            service,
             publisher,
             notifier,
             label: self.label,
+            stalls,
         })
+    }
+
+    /// A subscriber that a [`Topic::sparing_publisher`] may skip while it stalls, and which then
+    /// catches up: [`Inbox::next`] gives the first sample of the step asked for *or later*, and
+    /// counts the older (stale) ones as rejected. A controller is one: its corner may go passive
+    /// while it is away, but the bus must not wait for it.
+    pub fn expendable_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+        buffer: usize,
+        run_id: RunId,
+        wait: WaitStrategy,
+    ) -> Result<Inbox<T>, BusError> {
+        let mut inbox = self.make_subscriber(node, buffer, run_id, wait, Some(EXPENDABLE))?;
+        inbox.catch_up = true;
+        Ok(inbox)
     }
 
     /// A subscriber on an existing topic holding up to `buffer` samples.
@@ -300,10 +351,26 @@ impl<T: Stamped> Topic<T> {
         run_id: RunId,
         wait: WaitStrategy,
     ) -> Result<Inbox<T>, BusError> {
-        let subscriber = self
-            .open_pubsub(node)?
+        self.make_subscriber(node, buffer, run_id, wait, None)
+    }
+
+    fn make_subscriber(
+        &self,
+        node: &Node<ipc::Service>,
+        buffer: usize,
+        run_id: RunId,
+        wait: WaitStrategy,
+        port: Option<&str>,
+    ) -> Result<Inbox<T>, BusError> {
+        let service = self.open_pubsub(node)?;
+        let mut builder = service
             .subscriber_builder()
-            .buffer_size(buffer.min(self.max_buffer))
+            .buffer_size(buffer.min(self.max_buffer));
+        if let Some(port) = port {
+            let name = PortName::new(port).map_err(ice(|| format!("port name `{port}`")))?;
+            builder = builder.name(&name);
+        }
+        let subscriber = builder
             .create()
             .map_err(ice(|| format!("subscriber on `{}`", self.name)))?;
         let listener = if wait.may_block() {
@@ -323,6 +390,7 @@ impl<T: Stamped> Topic<T> {
             run_id,
             label: self.label,
             rejected: 0,
+            catch_up: false,
         })
     }
 }
@@ -333,14 +401,92 @@ pub struct CreatedTopic<T: Stamped> {
     _event: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
 }
 
+/// The port name of an expendable subscriber.
+const EXPENDABLE: &str = "expendable";
+
+/// An expendable subscriber's port id and when its publisher last skipped it.
+type Expendable = (u128, Option<Instant>);
+
+/// What a sparing publisher knows of its expendable subscribers: their port ids and when it last
+/// skipped each. Shared with the publisher's backpressure handler.
+#[derive(Clone)]
+struct Stalls {
+    limit: Duration,
+    receivers: Arc<Mutex<Vec<Expendable>>>,
+    skipped: Arc<AtomicU64>,
+}
+
+impl Stalls {
+    fn new(limit: Duration) -> Self {
+        Self {
+            limit,
+            receivers: Arc::default(),
+            skipped: Arc::default(),
+        }
+    }
+
+    /// The handler: wait for any subscriber that is not expendable; skip an expendable one whose
+    /// buffer has been full for the limit, and at once while it was skipped within the limit (a
+    /// stalled subscriber costs one wait, not one per sample).
+    fn on(&self, info: &BackpressureInfo) -> BackpressureAction {
+        let Ok(mut receivers) = self.receivers.lock() else {
+            return BackpressureAction::Retry;
+        };
+        let Some((_, last)) = receivers
+            .iter_mut()
+            .find(|(id, _)| *id == info.receiver_port_id)
+        else {
+            return BackpressureAction::Retry;
+        };
+        let recent = last.is_some_and(|t| t.elapsed() < self.limit);
+        if recent || info.elapsed_time >= self.limit {
+            *last = Some(Instant::now());
+            self.skipped.fetch_add(1, Ordering::Relaxed);
+            BackpressureAction::DiscardData
+        } else {
+            std::thread::yield_now();
+            BackpressureAction::Retry
+        }
+    }
+}
+
 /// The sending end of a topic.
 pub struct Outbox<T: Stamped> {
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Option<iceoryx2::port::notifier::Notifier<ipc::Service>>,
     label: &'static str,
+    stalls: Option<Stalls>,
 }
 
 impl<T: Stamped> Outbox<T> {
+    /// Reads which subscribers of the topic are expendable (call it once every role is ready);
+    /// returns how many. Always 0 for a publisher that is not sparing.
+    pub fn find_expendable(&self) -> usize {
+        let Some(stalls) = &self.stalls else {
+            return 0;
+        };
+        let mut ids = Vec::new();
+        self.service.dynamic_config().list_subscribers(|d| {
+            if d.subscriber_name.as_str() == EXPENDABLE {
+                ids.push((d.subscriber_id.value(), None));
+            }
+            CallbackProgression::Continue
+        });
+        let n = ids.len();
+        if let Ok(mut r) = stalls.receivers.lock() {
+            *r = ids;
+        }
+        n
+    }
+
+    /// Samples not delivered to a stalled expendable subscriber.
+    pub fn skipped(&self) -> u64 {
+        self.stalls
+            .as_ref()
+            .map_or(0, |s| s.skipped.load(Ordering::Relaxed))
+    }
+
     /// Sends one sample (copied into shared memory) and wakes blocked subscribers.
     pub fn send(&self, sample: T) -> Result<(), BusError> {
         self.publisher
@@ -362,6 +508,8 @@ pub struct Inbox<T: Stamped> {
     run_id: RunId,
     label: &'static str,
     rejected: u64,
+    /// Take the first sample of the step asked for or later (an expendable subscriber).
+    catch_up: bool,
 }
 
 impl<T: Stamped> Inbox<T> {
@@ -415,12 +563,13 @@ impl<T: Stamped> Inbox<T> {
     }
 
     /// Waits for the sample of `step`, until `timeout`. Samples of another run or step are
-    /// counted in [`Inbox::rejected`] and dropped, never returned.
+    /// counted in [`Inbox::rejected`] and dropped, never returned. An expendable subscriber takes
+    /// a later step too, and drops only older ones.
     pub fn next(&mut self, step: u64, timeout: Duration) -> Result<T, BusError> {
         let start = Instant::now();
         loop {
             if let Some(s) = self.try_next()? {
-                if s.step() == step {
+                if s.step() == step || (self.catch_up && s.step() > step) {
                     return Ok(s);
                 }
                 self.rejected += 1;

@@ -182,6 +182,46 @@ pub fn stream_delay(schedule: &[Fault], stream: &str, k: u64) -> Option<std::tim
     })
 }
 
+/// Whether the sample of step `k` of `stream` for `corner` is lost to an active `drop` fault.
+/// The receiver applies it (it finds the sample missing at once instead of after a deadline),
+/// and the choice is a hash of the fault, the step and the corner: the same samples are lost in
+/// every run and in both runners.
+pub fn dropped(schedule: &[Fault], stream: &str, k: u64, corner: Corner) -> bool {
+    schedule.iter().any(|f| match (f.target, f.kind) {
+        (Target::Stream(name), Kind::Drop(fraction)) if name == stream && f.active(k) => {
+            let key = (f.index as u64) << 56 ^ (corner.index() as u64) << 48 ^ k;
+            uniform(key) < fraction
+        }
+        _ => false,
+    })
+}
+
+/// What a receiver of `stream` works with at step `k`: the fresh sample, or, when that one is
+/// dropped, the last one it got (a zero-order hold), which `last` keeps.
+pub fn held<T: Copy>(
+    schedule: &[Fault],
+    (stream, k, corner): (&str, u64, Corner),
+    fresh: T,
+    last: &mut Option<T>,
+) -> T {
+    if dropped(schedule, stream, k, corner)
+        && let Some(l) = *last
+    {
+        return l;
+    }
+    *last = Some(fresh);
+    fresh
+}
+
+/// A uniform number in [0, 1) from a key (splitmix64's finaliser).
+fn uniform(key: u64) -> f64 {
+    let mut z = key.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
 /// Sleeps for an active `delay` fault of `stream` at step `k`.
 pub fn delay_stream(schedule: &[Fault], stream: &str, k: u64) {
     if let Some(d) = stream_delay(schedule, stream, k) {
@@ -206,14 +246,22 @@ pub struct FaultRecord {
     pub handled_step: Option<u64>,
     /// The step it ended at (`until_s`), if it did.
     pub ended_step: Option<u64>,
+    /// The first step after detection at which its corner left the fallback (a controller back
+    /// from a stall, say), if it did.
+    pub recovered_step: Option<u64>,
     /// How it was handled.
     pub handling: String,
 }
 
 /// The health code a fault shows on its corner, and the corner, for faults the actuator output
 /// reveals.
-fn shows_as(f: &Fault) -> Option<(usize, u32)> {
+fn shows_as(f: &Fault, health_now: &[u32; 4]) -> Option<(usize, u32)> {
     match (f.target, f.kind) {
+        // A lost command, at whichever corner loses one first.
+        (Target::Stream("current-command"), Kind::Drop(_)) => health_now
+            .iter()
+            .position(|&h| h == health::COMMAND_MISSING)
+            .map(|i| (i, health::COMMAND_MISSING)),
         (Target::Actuator(c), Kind::OpenCircuit) => Some((c.index(), health::OPEN_CIRCUIT)),
         (Target::Actuator(c), Kind::ShortCircuit) => Some((c.index(), health::SHORT_CIRCUIT)),
         (Target::Actuator(c), Kind::StuckCurrent(_)) => Some((c.index(), health::STUCK_CURRENT)),
@@ -247,6 +295,7 @@ impl Watcher {
                     detected_step: None,
                     handled_step: None,
                     ended_step: None,
+                    recovered_step: None,
                     handling: String::new(),
                 })
                 .collect(),
@@ -269,7 +318,21 @@ impl Watcher {
                 r.ended_step = Some(k);
                 events.push(format!("fault {} ended: {} {}", f.index, r.target, r.kind));
             }
-            if let Some((corner, code)) = shows_as(f)
+            if let Some((corner, code)) = shows_as(f, health_now)
+                && !matches!(f.kind, Kind::Drop(_))
+                && r.detected_step.is_some()
+                && r.recovered_step.is_none()
+                && health_now[corner] != code
+            {
+                r.recovered_step = Some(k);
+                events.push(format!(
+                    "fault {} recovered at step {k}: {} {}",
+                    f.index,
+                    Corner::ALL[corner],
+                    health::name(health_now[corner])
+                ));
+            }
+            if let Some((corner, code)) = shows_as(f, health_now)
                 && r.detected_step.is_none()
                 && k >= f.start_step
                 && health_now[corner] == code

@@ -118,6 +118,9 @@ pub struct RoleContext {
     pub sample_timeout: Duration,
     /// Longest wait for the supervisor's start and finish.
     pub control_timeout: Duration,
+    /// How long a live controller may keep the bus waiting before it counts as stalled: its
+    /// corner gets zero current and the plant stops waiting for it until it catches up.
+    pub stall: Duration,
 }
 
 /// A role's link to the supervisor: its node, status and control ports.

@@ -753,13 +753,11 @@ pub struct FaultSpec {
 /// Processes a `process:` fault may name.
 pub const PROCESS_NAMES: [&str; 5] = ["road", "plant", "actuator", "controller", "logger"];
 /// Streams a `stream:` fault may name.
-pub const STREAM_NAMES: [&str; 5] = [
-    "road",
-    "plant-state",
-    "current-command",
-    "actuator-output",
-    "events",
-];
+pub const STREAM_NAMES: [&str; 4] = ["road", "plant-state", "current-command", "actuator-output"];
+/// Streams a `drop` may hit: a lost command is a passive step at its corner, a lost state is a
+/// step on the controller's last measurement. The others carry the lock-step itself (the road,
+/// the force), so losing one of their samples has no meaning the physics could show.
+pub const DROPPABLE_STREAMS: [&str; 2] = ["plant-state", "current-command"];
 
 impl FaultSpec {
     /// The fault kinds that fit a target, or an explanation of why the target is unknown.
@@ -775,7 +773,8 @@ impl FaultSpec {
             ["process", name] if PROCESS_NAMES.contains(name) && *name != "controller" => {
                 Ok(&["kill", "stop"])
             }
-            ["stream", name] if STREAM_NAMES.contains(name) => Ok(&["delay", "drop"]),
+            ["stream", name] if DROPPABLE_STREAMS.contains(name) => Ok(&["delay", "drop"]),
+            ["stream", name] if STREAM_NAMES.contains(name) => Ok(&["delay"]),
             _ => Err(format!(
                 "unknown target `{target}`; expected actuator:CORNER, controller:CORNER, \
                  process:road|plant|actuator|logger, process:controller:CORNER or \

@@ -146,7 +146,10 @@ impl Actuator {
     pub fn with_faults(mut self, schedule: &[Fault]) -> Self {
         self.faults = schedule
             .iter()
-            .filter(|f| matches!(f.target, Target::Actuator(_)))
+            .filter(|f| {
+                matches!(f.target, Target::Actuator(_))
+                    || f.target == Target::Stream("current-command")
+            })
             .cloned()
             .collect();
         self
@@ -181,7 +184,13 @@ impl Actuator {
         stroke_m_per_s: &[f64; 4],
         dt_s: f64,
     ) -> [CornerOutput; 4] {
-        let checked = command_a.map(|c| self.checked_command(c));
+        let mut checked = command_a.map(|c| self.checked_command(c));
+        for (i, c) in checked.iter_mut().enumerate() {
+            let corner = emsus_bus::Corner::ALL[i];
+            if emsus_bus::faults::dropped(&self.faults, "current-command", k, corner) {
+                *c = self.checked_command(None);
+            }
+        }
         let commands = checked.map(|(c, _)| c);
         let mut out = self.step(&commands, stroke_m, stroke_m_per_s, dt_s);
         for (i, o) in out.iter_mut().enumerate() {

@@ -1,13 +1,18 @@
 //! The controller role of one corner: reads its corner of `PlantState{k}` and publishes
 //! `CurrentCommand{k, corner}`.
 
-use emsus_bus::bus::{BusError, topics};
+use std::time::Duration;
+
+use emsus_bus::bus::{self, BusError, topics};
 use emsus_bus::faults::{self, Fault};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::CurrentCommand;
 use emsus_bus::{Corner, Role};
 
 use crate::{Controller, measurement};
+
+/// How long a state may be late before the controller checks that the plant is still there.
+pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
 
 /// Runs the controller of `corner` for `steps` steps of `dt_s`, with the controller faults of
 /// `schedule` on its output (`limit_a`: the actuator's current limit).
@@ -21,20 +26,58 @@ pub fn run(
 ) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Controller(corner))?;
     let out = topics::current_command(corner).publisher(&link.node, ctx.wait.may_block())?;
-    let mut plant = topics::plant_state().subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
+    // Expendable: if this process stalls, the plant goes on without it and it catches up on the
+    // newest state when it is back, never answering a step the bus has left behind.
+    let mut plant =
+        topics::plant_state().expendable_subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
+    let plant_node = Role::Plant.node_name();
     link.ready()?;
-    for k in 0..=steps {
-        let state = plant.next(k, ctx.sample_timeout)?;
-        let current_a = controller.next_current(&measurement(&state.corners[corner.index()]), dt_s);
-        let current_a = faults::controller_output(schedule, corner, k, current_a, limit_a);
-        faults::delay_stream(schedule, "current-command", k);
+    let mut last: Option<u64> = None;
+    let mut answered = 0;
+    let mut measured = None;
+    let mut k = 0;
+    while k <= steps {
+        // The plant may finish while this controller is away (its last states skipped): then
+        // there is nothing left to answer.
+        let got = plant.next_watched(k, LIVENESS_SLICE, ctx.sample_timeout, || {
+            Ok::<_, BusError>(bus::node_alive(&ctx.config, &plant_node))
+        })?;
+        let Some(state) = got else {
+            tracing::warn!(
+                step = k,
+                "the plant finished while this controller was away"
+            );
+            break;
+        };
+        let step = state.step;
+        if step > k {
+            tracing::warn!(from = k, to = step, "caught up after a stall");
+        }
+        // After a stall the controller's memory spans the whole gap.
+        let gap = last.map_or(1, |l| step - l) as f64;
+        let fresh = measurement(&state.corners[corner.index()]);
+        let m = faults::held(
+            schedule,
+            ("plant-state", step, corner),
+            fresh,
+            &mut measured,
+        );
+        let current_a = controller.next_current(&m, dt_s * gap);
+        let current_a = faults::controller_output(schedule, corner, step, current_a, limit_a);
+        faults::delay_stream(schedule, "current-command", step);
         out.send(CurrentCommand {
             run_id: ctx.run_id,
-            step: k,
+            step,
             corner: corner.index() as u32,
             reserved: 0,
             current_a,
         })?;
+        last = Some(step);
+        answered += 1;
+        k = step + 1;
     }
-    link.done(RoleReport::finished(steps, plant.rejected()))
+    link.done(RoleReport {
+        handled: answered,
+        ..RoleReport::finished(last.unwrap_or(0), plant.rejected())
+    })
 }

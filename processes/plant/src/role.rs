@@ -38,7 +38,9 @@ pub fn run(
     dt_s: f64,
 ) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Plant)?;
-    let out = topics::plant_state().publisher(&link.node, ctx.wait.may_block())?;
+    // A stalled controller must not hold the plant back: its corner is passive meanwhile.
+    let out =
+        topics::plant_state().sparing_publisher(&link.node, ctx.wait.may_block(), ctx.stall)?;
     let mut road = topics::road().subscriber(
         &link.node,
         topics::ROAD_WINDOW as usize + 2,
@@ -51,6 +53,11 @@ pub fn run(
     let actuator = Role::Actuator.node_name();
     let mut actuator_lost = false;
     let start = link.ready()?;
+    let expendable = out.find_expendable();
+    tracing::debug!(
+        expendable,
+        "subscribers the plant may skip while they stall"
+    );
     let mut pacer = Pacer::new(start.realtime_start_ns, dt_s);
     let mut at_rest = None;
     for k in 0..=steps {
@@ -92,6 +99,7 @@ pub fn run(
     let mut report = pacer.report();
     report.step = steps;
     report.rejected = road.rejected() + forces.rejected();
+    report.dropped = out.skipped();
     link.done(report)
 }
 

@@ -126,6 +126,10 @@ pub struct RunArgs {
     /// Longest wait for every role to be ready (s); default 10, or 300 with --external.
     #[arg(long)]
     pub ready_timeout_s: Option<f64>,
+    /// How long a live controller may hold the bus back (ms) before its corner goes passive
+    /// (zero current) and the bus goes on without it until it catches up.
+    #[arg(long, default_value_t = supervisor::DEFAULT_STALL.as_millis() as u64)]
+    pub stall_ms: u64,
     /// Use this controller instead of the scenario's: fuzzy-pid, pid, skyhook or passive.
     #[arg(long, value_parser = parse_controller)]
     pub controller: Option<ControllerKind>,
@@ -439,6 +443,7 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
             ready_timeout: Duration::from_secs_f64(ready_s.max(0.1)),
             // Longer than any stop fault, so that the roles wait out a stopped one.
             sample_timeout: Duration::from_secs(10) + longest_stop(&schedule, s.dt_s),
+            stall: Duration::from_millis(a.stall_ms.max(1)),
             progress: true,
             controller: kind,
             pin: !a.no_pin,
@@ -559,7 +564,9 @@ fn applied(f: &emsus_bus::faults::Fault, in_process: bool) -> bool {
     match (f.target, f.kind) {
         (Target::Actuator(_) | Target::Controller(_), _) => true,
         (Target::Process(_), Kind::Kill | Kind::Stop) => !in_process,
-        (Target::Stream(name), Kind::Delay(_)) => !in_process && name != "events",
+        (Target::Stream(_), Kind::Delay(_)) => !in_process,
+        // Applied by the receiver, the same way in both runners.
+        (Target::Stream(_), Kind::Drop(_)) => true,
         _ => false,
     }
 }
@@ -866,6 +873,7 @@ fn bench_multi(
             external: Vec::new(),
             ready_timeout: Duration::from_secs(10),
             sample_timeout: Duration::from_secs(30),
+            stall: supervisor::DEFAULT_STALL,
             progress: false,
             controller: kind,
             pin: true,

@@ -41,6 +41,9 @@ pub struct RoleArgs {
     /// Longest wait for the supervisor's start and finish (ms).
     #[arg(long, default_value_t = 300_000)]
     pub control_timeout_ms: u64,
+    /// How long a live controller may hold the bus back before it counts as stalled (ms).
+    #[arg(long, default_value_t = crate::supervisor::DEFAULT_STALL.as_millis() as u64)]
+    pub stall_ms: u64,
     /// The recording file (logger role).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -105,6 +108,7 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         wait: a.wait,
         sample_timeout: Duration::from_millis(a.sample_timeout_ms),
         control_timeout: Duration::from_millis(a.control_timeout_ms),
+        stall: Duration::from_millis(a.stall_ms),
     };
     let (steps, dt) = (s.steps(), s.dt_s);
     let schedule = emsus_bus::faults::schedule(s);

@@ -110,6 +110,8 @@ impl<'a> Simulation<'a> {
     pub fn run(mut self, mut on_row: impl FnMut(&StepRow)) -> u64 {
         let steps = self.scenario.steps();
         let dt = self.scenario.dt_s;
+        // The last measurement each controller got (held over a dropped state).
+        let mut measured = [None; 4];
         for k in 0..=steps {
             let window = self.road.window(k, dt);
             let outputs = self.plant.outputs(&window.start_m);
@@ -117,16 +119,23 @@ impl<'a> Simulation<'a> {
             // multi-process test checks that both runners write byte-identical rows).
             let mut command_a = [0.0; 4];
             for (i, (command, c)) in command_a.iter_mut().zip(&outputs.corners).enumerate() {
-                let m = CornerMeasurement {
+                let fresh = CornerMeasurement {
                     body_acc_m_per_s2: c.body_acc_m_per_s2,
                     body_m_per_s: c.body_m_per_s,
                     deflection_m: c.deflection_m,
                     deflection_m_per_s: c.deflection_m_per_s,
                 };
+                let corner = emsus_bus::Corner::ALL[i];
+                let m = emsus_bus::faults::held(
+                    &self.faults,
+                    ("plant-state", k, corner),
+                    fresh,
+                    &mut measured[i],
+                );
                 let sent = self.controllers[i].next_current(&m, dt);
                 *command = emsus_bus::faults::controller_output(
                     &self.faults,
-                    emsus_bus::Corner::ALL[i],
+                    corner,
                     k,
                     sent,
                     self.scenario.actuator.max_current_a,

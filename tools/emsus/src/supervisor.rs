@@ -48,6 +48,8 @@ pub struct Options {
     pub ready_timeout: Duration,
     /// Longest wait for any one sample while stepping.
     pub sample_timeout: Duration,
+    /// How long a live controller may hold the bus back before it counts as stalled.
+    pub stall: Duration,
     /// Show a progress bar (on a terminal) or progress lines.
     pub progress: bool,
     /// Controller kind at every corner.
@@ -122,6 +124,8 @@ pub struct BusReport {
     pub failure: Option<String>,
     /// Roles that died while the run went on, with the step collected when they were seen gone.
     pub lost_roles: BTreeMap<String, u64>,
+    /// Plant states not delivered to a stalled controller (its corner was passive meanwhile).
+    pub skipped_for_stalled: u64,
     /// What the logger recorded, when there was one (moved to the run's summary).
     #[serde(skip)]
     pub recording: Option<RecordingReport>,
@@ -328,6 +332,8 @@ fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Options) -> Vec<
         opts.wait.name().to_string(),
         "--sample-timeout-ms".to_string(),
         opts.sample_timeout.as_millis().to_string(),
+        "--stall-ms".to_string(),
+        opts.stall.as_millis().to_string(),
     ]);
     if role == Role::Logger {
         args.extend([
@@ -400,6 +406,7 @@ pub fn run(
         interrupted: false,
         leftover_resources: Vec::new(),
         lost_roles: BTreeMap::new(),
+        skipped_for_stalled: 0,
         failure: None,
         recording: None,
     };
@@ -771,6 +778,8 @@ fn supervise(
         .collect();
     let progress = Progress::new(opts.progress, steps);
     let slice = Duration::from_millis(100);
+    // Stopped controllers and the step each is continued at.
+    let mut stopped: Vec<(Pid, Option<u64>)> = Vec::new();
     for k in 0..=steps {
         if watch.interrupted() {
             report.interrupted = true;
@@ -795,6 +804,14 @@ fn supervise(
         report.rows += 1;
         progress.step(k);
         watch.step.set(k);
+        stopped.retain(|&(pid, end)| {
+            let ends = end == Some(k);
+            if ends {
+                eprintln!("continuing a stopped controller at step {k}");
+                let _ = kill(pid, Signal::SIGCONT);
+            }
+            !ends
+        });
         for f in kills.iter().filter(|f| f.start_step == k) {
             let Target::Process(role) = f.target else {
                 continue;
@@ -804,6 +821,13 @@ fn supervise(
                     tracing::info!(%role, step = k, "fault {}: killing", f.index);
                     eprintln!("fault {}: killing {role} at step {k}", f.index);
                     let _ = kill(pid, Signal::SIGKILL);
+                }
+                Some(pid) if matches!(role, Role::Controller(_)) => {
+                    // The bus goes on without a stalled controller, so sim time runs during the
+                    // stop and times it: continued at the step the fault ends.
+                    eprintln!("fault {}: stopping {role} at step {k}", f.index);
+                    let _ = kill(pid, Signal::SIGSTOP);
+                    stopped.push((pid, f.end_step));
                 }
                 Some(pid) => {
                     let wall = stop_duration(f, scenario.dt_s);
@@ -828,6 +852,10 @@ fn supervise(
         }
     }
     progress.finish();
+    // A stop that lasts to the end of the run ends with it: the controller finishes by itself.
+    for (pid, _) in stopped {
+        let _ = kill(pid, Signal::SIGCONT);
+    }
     report.stepping_s = stepping.elapsed().as_secs_f64();
     report.rejected_samples.insert(
         "supervisor".into(),
@@ -865,6 +893,9 @@ fn supervise(
     }
     for (role, s) in &done {
         report.rejected_samples.insert(role.to_string(), s.rejected);
+        if *role == Role::Plant {
+            report.skipped_for_stalled = s.dropped;
+        }
         if *role == Role::Plant && opts.realtime {
             report.realtime = Some(RealtimeReport {
                 sched_fifo: fifo_wanted(opts),
@@ -888,6 +919,11 @@ pub fn stop_duration(f: &Fault, dt_s: f64) -> Duration {
     let steps = f.end_step.map_or(u64::MAX, |e| e - f.start_step);
     Duration::from_secs_f64((steps as f64 * dt_s).min(STOP_LIMIT.as_secs_f64()))
 }
+
+/// How long a live controller may hold the bus back before it counts as stalled, by default:
+/// long against any scheduling hiccup of a loaded machine (so that an undisturbed run stays
+/// deterministic), short against a stop.
+pub const DEFAULT_STALL: Duration = Duration::from_millis(200);
 
 /// The longest stop: beyond it the roles' sample deadline would end the run.
 pub const STOP_LIMIT: Duration = Duration::from_secs(60);
