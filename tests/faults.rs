@@ -405,6 +405,10 @@ fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject()
     assert_eq!(late.code, Some(1), "{}", late.stderr);
     for (args, says) in [
         (vec!["actuator:FL", "open-circuit"], "cannot be injected"),
+        (
+            vec!["process:plant", "stop", "--for-s=-1"],
+            "--for-s must be",
+        ),
         (vec!["process:plant", "explode"], "unknown kind `explode`"),
         (vec!["process:wheel", "kill"], "unknown target"),
     ] {
@@ -582,4 +586,59 @@ fn dropped_commands_and_states_hit_the_same_steps_in_both_runners() {
             assert!(detected(&s) >= 1000, "{s}");
         }
     }
+}
+
+#[test]
+fn emsus_fault_stops_a_controller_by_hand_and_its_corner_goes_passive_until_it_is_back() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let (mut run, _) = support::stepping(
+        &[
+            "scenarios/c-grade-road.toml",
+            "--set",
+            "duration_s=2",
+            "--stall-ms",
+            "20",
+            "--csv",
+        ],
+        &dir,
+    );
+    let hit = emsus(
+        &[
+            "fault",
+            path_arg(&dir),
+            "process:controller:RL",
+            "stop",
+            "--for-s",
+            "0.3",
+        ],
+        DEADLINE,
+    );
+    assert_eq!(hit.code, Some(0), "{}", hit.stderr);
+    assert!(
+        hit.stdout.contains("continued controller:RL"),
+        "{}",
+        hit.stdout
+    );
+    assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
+    let csv = read_csv(&dir.join("timeseries.csv"));
+    // Paced at 1 kHz, a 0.3 s stop is about 300 steps of zero current at RL (less the stall
+    // limit), while the other corners go on.
+    let current = &csv.columns["current_rl"];
+    let longest_passive = current
+        .split(|i| i.abs() > 1e-6)
+        .map(<[f64]>::len)
+        .max()
+        .unwrap_or(0);
+    assert!(
+        (150..600).contains(&longest_passive),
+        "RL passive for {longest_passive} steps"
+    );
+    assert!(current[current.len() - 100..].iter().any(|i| i.abs() > 0.1));
+    assert!(
+        summary(&dir)["bus"]["skipped_for_stalled"]
+            .as_u64()
+            .expect("skipped")
+            > 0
+    );
 }

@@ -86,15 +86,18 @@ pub enum Command {
     },
     /// Remove the shared-memory resources of dead runs (through iceoryx2's dead-node clean-up).
     Clean,
-    /// Inject a fault into a running bus run: `process:ROLE kill` (other faults are scheduled in
-    /// the scenario).
+    /// Inject a fault into a running bus run: `process:ROLE kill` or `process:ROLE stop` (other
+    /// faults are scheduled in the scenario).
     Fault {
         /// The run directory of the running run (it holds roles.json).
         run: PathBuf,
         /// process:road|plant|actuator|logger or process:controller:CORNER.
         target: String,
-        /// kill.
+        /// kill (SIGKILL) or stop (SIGSTOP, then SIGCONT after --for-s).
         kind: String,
+        /// How long a stop lasts (s of wall time); the command returns when it is over.
+        #[arg(long, default_value_t = 1.0)]
+        for_s: f64,
     },
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
@@ -249,7 +252,12 @@ pub fn run(args: Args) -> ExitCode {
         } => cmd_bench(json, scenario.as_deref(), repeats, in_process),
         Command::Modes { scenario } => cmd_modes(scenario.as_deref()),
         Command::Clean => cmd_clean(),
-        Command::Fault { run, target, kind } => cmd_fault(&run, &target, &kind),
+        Command::Fault {
+            run,
+            target,
+            kind,
+            for_s,
+        } => cmd_fault(&run, &target, &kind, for_s),
         Command::Role(a) => crate::role::run(&a),
     };
     match result {
@@ -599,7 +607,7 @@ fn event(step: u64, dt_s: f64, text: &str) -> emsus_logger::Item {
     }
 }
 
-fn cmd_fault(run: &Path, target: &str, kind: &str) -> anyhow::Result<()> {
+fn cmd_fault(run: &Path, target: &str, kind: &str, for_s: f64) -> anyhow::Result<()> {
     let bad = |msg: String| anyhow::Error::from(InputError(format!("error: {msg}")));
     let kinds = emsus_bus::scenario::FaultSpec::kinds_for_target(target).map_err(bad)?;
     if !kinds.contains(&kind) {
@@ -611,12 +619,13 @@ fn cmd_fault(run: &Path, target: &str, kind: &str) -> anyhow::Result<()> {
     let Some(role) = target.strip_prefix("process:") else {
         return Err(bad(format!(
             "`{target}` cannot be injected into a running run by this version; only \
-             process:ROLE kill can. Schedule it in the scenario ([[fault]])"
+             process:ROLE kill and stop can. Schedule it in the scenario ([[fault]])"
         )));
     };
-    if kind != "kill" {
+    let limit = supervisor::STOP_LIMIT.as_secs_f64();
+    if kind == "stop" && !(for_s > 0.0 && for_s <= limit) {
         return Err(bad(format!(
-            "`{kind}` cannot be injected into a running run by this version; only kill can"
+            "--for-s must be a number of seconds in (0, {limit}], got {for_s}"
         )));
     }
     let path = run.join(supervisor::ROLES_FILE);
@@ -642,12 +651,20 @@ fn cmd_fault(run: &Path, target: &str, kind: &str) -> anyhow::Result<()> {
     if !same_run {
         anyhow::bail!("{role} of run {run_id} is not running (the run ended, or the role did)");
     }
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(pid as i32),
-        nix::sys::signal::Signal::SIGKILL,
-    )
-    .with_context(|| format!("cannot kill {role} (pid {pid})"))?;
-    println!("killed {role} (pid {pid}) of run {run_id}");
+    use nix::sys::signal::{Signal, kill};
+    let pid = nix::unistd::Pid::from_raw(pid as i32);
+    if kind == "kill" {
+        kill(pid, Signal::SIGKILL).with_context(|| format!("cannot kill {role} (pid {pid})"))?;
+        println!("killed {role} (pid {pid}) of run {run_id}");
+        return Ok(());
+    }
+    kill(pid, Signal::SIGSTOP).with_context(|| format!("cannot stop {role} (pid {pid})"))?;
+    println!("stopped {role} (pid {pid}) of run {run_id} for {for_s} s");
+    // The fault's own length, not a synchronisation.
+    std::thread::sleep(Duration::from_secs_f64(for_s));
+    // The run may have ended meanwhile (and the pid gone with it): nothing to continue then.
+    let _ = kill(pid, Signal::SIGCONT);
+    println!("continued {role} (pid {pid})");
     Ok(())
 }
 
