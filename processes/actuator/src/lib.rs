@@ -23,6 +23,8 @@
 //!
 //! Pure model: no bus, no clock.
 
+pub mod magnet;
+pub mod orthogonal;
 pub mod role;
 
 use emsus_bus::bus::RunId;
