@@ -129,7 +129,7 @@ pub struct CurrentCommand {
 /// One corner of [`ActuatorOutput`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.ActuatorCorner.v1")]
+#[type_name("emsus.ActuatorCorner.v2")]
 pub struct ActuatorCorner {
     /// The command it acted on (A).
     pub command_a: f64,
@@ -141,6 +141,10 @@ pub struct ActuatorCorner {
     pub voltage_v: f64,
     /// Electrical power drawn (W).
     pub power_w: f64,
+    /// Copper loss (W).
+    pub copper_w: f64,
+    /// Mechanical power (W).
+    pub mechanical_w: f64,
     /// 1 when the command was at the current limit.
     pub saturated: u32,
     /// Health code, one of `crate::faults::health` (0 healthy).
@@ -150,7 +154,7 @@ pub struct ActuatorCorner {
 /// `ActuatorOutput{k}`: what the four actuators do over step k.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.ActuatorOutput.v1")]
+#[type_name("emsus.ActuatorOutput.v2")]
 pub struct ActuatorOutput {
     /// Run id.
     pub run_id: RunId,

@@ -674,6 +674,29 @@ pub struct ActuatorParams {
     pub attenuation_n_per_mm: Vec<f64>,
     /// Coil resistance (ohm), for the copper loss in the energy figures. Default 3.0 (assumed).
     pub coil_resistance_ohm: f64,
+    /// How the coil current is made: `current-source` (default, the paper's: the current follows
+    /// the command with the loop's lag) or `rl` (L di/dt = V - R i - k_e v, a PI current loop
+    /// with back-EMF feed-forward and a supply limit; its bandwidth 1 / (2 pi
+    /// current_time_constant_s)).
+    pub coil: CoilModel,
+    /// Coil inductance (H), for `coil = "rl"`. Default 0.003 (assumed: a few mH).
+    pub coil_inductance_h: f64,
+    /// Supply voltage limit (V), for `coil = "rl"`. Default 48 (assumed).
+    pub supply_voltage_v: f64,
+    /// Scale the force by the field the coils see as they cross the rings (the ripple of the
+    /// magnet model). Default false.
+    pub ripple: bool,
+}
+
+/// How the actuator's coil current is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CoilModel {
+    /// The current follows the command with a first-order lag (the paper's current source).
+    #[default]
+    CurrentSource,
+    /// The coil's circuit: inductance, resistance, back-EMF, a PI current loop, a supply limit.
+    Rl,
 }
 
 impl Default for ActuatorParams {
@@ -685,6 +708,10 @@ impl Default for ActuatorParams {
             attenuation_current_a: vec![0.5, 1.0, 1.5],
             attenuation_n_per_mm: vec![0.187, 0.376, 0.618],
             coil_resistance_ohm: 3.0,
+            coil: CoilModel::CurrentSource,
+            coil_inductance_h: 0.003,
+            supply_voltage_v: 48.0,
+            ripple: false,
         }
     }
 }
@@ -701,6 +728,24 @@ impl ActuatorParams {
             self.current_time_constant_s,
         );
         p.non_negative("actuator.coil_resistance_ohm", self.coil_resistance_ohm);
+        p.positive("actuator.coil_inductance_h", self.coil_inductance_h);
+        p.positive("actuator.supply_voltage_v", self.supply_voltage_v);
+        if self.coil == CoilModel::Rl {
+            for (key, v) in [
+                ("actuator.coil_resistance_ohm", self.coil_resistance_ohm),
+                (
+                    "actuator.current_time_constant_s",
+                    self.current_time_constant_s,
+                ),
+            ] {
+                if v.is_finite() && v <= 0.0 {
+                    p.add(
+                        key,
+                        format!("must be greater than 0 with coil = \"rl\", got {v}"),
+                    );
+                }
+            }
+        }
         if self.attenuation_current_a.len() != self.attenuation_n_per_mm.len() {
             p.add(
                 "actuator.attenuation_n_per_mm",

@@ -30,7 +30,7 @@ pub mod role;
 use emsus_bus::bus::RunId;
 use emsus_bus::faults::{Fault, Kind, Target, health};
 use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
-use emsus_bus::scenario::ActuatorParams;
+use emsus_bus::scenario::{ActuatorParams, CoilModel};
 
 /// Stroke and stroke velocity of each corner (m, m/s): the suspension deflection and its rate.
 pub fn stroke(state: &PlantState) -> ([f64; 4], [f64; 4]) {
@@ -56,6 +56,8 @@ pub fn to_sample(
             current_a: out[i].current_a,
             voltage_v: out[i].voltage_v,
             power_w: out[i].power_w,
+            copper_w: out[i].copper_w,
+            mechanical_w: out[i].mechanical_w,
             saturated: u32::from(out[i].saturated),
             health: out[i].health,
         }),
@@ -71,6 +73,8 @@ pub fn from_sample(s: &ActuatorOutput) -> ([f64; 4], [CornerOutput; 4]) {
             current_a: c.current_a,
             voltage_v: c.voltage_v,
             power_w: c.power_w,
+            copper_w: c.copper_w,
+            mechanical_w: c.mechanical_w,
             saturated: c.saturated != 0,
             health: c.health,
         }),
@@ -84,10 +88,15 @@ pub struct CornerOutput {
     pub force_n: f64,
     /// Mean actual coil current over the step (A).
     pub current_a: f64,
-    /// Coil voltage (V): R i + k_f v.
+    /// Coil voltage (V), mean over the step: R i + k_e v (+ L di/dt with the RL coil).
     pub voltage_v: f64,
-    /// Electrical power drawn (W); negative is regenerated.
+    /// Electrical power drawn (W), mean over the step; negative is regenerated.
     pub power_w: f64,
+    /// Copper loss R i^2 (W), mean over the step.
+    pub copper_w: f64,
+    /// Mechanical power (W), mean over the step: F v with the current source, k_e v i at the
+    /// coil's terminals with the RL coil.
+    pub mechanical_w: f64,
     /// True when the command was at the current limit.
     pub saturated: bool,
     /// A code of [`emsus_bus::faults::health`].
@@ -103,6 +112,13 @@ pub struct Actuator {
     /// Attenuation segments (from current A, value N/mm, slope N/mm per A), from 0 A up.
     attenuation: Vec<(f64, f64, f64)>,
     coil_resistance_ohm: f64,
+    coil: CoilModel,
+    inductance_h: f64,
+    supply_v: f64,
+    /// The field ripple's force factor over stroke, when it is on.
+    ripple: Option<Ripple>,
+    /// The PI current loop's integral (V), per corner (RL coil).
+    integral_v: [f64; 4],
     current_a: [f64; 4],
     /// The scheduled faults of the actuator hardware.
     faults: Vec<Fault>,
@@ -137,6 +153,13 @@ impl Actuator {
             current_time_constant_s: p.current_time_constant_s,
             attenuation,
             coil_resistance_ohm: p.coil_resistance_ohm,
+            coil: p.coil,
+            inductance_h: p.coil_inductance_h,
+            supply_v: p.supply_voltage_v,
+            ripple: p
+                .ripple
+                .then(|| Ripple::new(&magnet::MagnetArray::default())),
+            integral_v: [0.0; 4],
             current_a: [0.0; 4],
             faults: Vec::new(),
             stuck_a: [None; 4],
@@ -220,14 +243,32 @@ impl Actuator {
         match kind {
             Kind::OpenCircuit => {
                 self.current_a[i] = 0.0;
+                self.integral_v[i] = 0.0;
                 *o = CornerOutput {
                     force_n: 0.0,
                     current_a: 0.0,
                     // The open terminals show the back-EMF.
                     voltage_v: kf * v,
                     power_w: 0.0,
+                    copper_w: 0.0,
+                    mechanical_w: 0.0,
                     saturated: false,
                     health: health::OPEN_CIRCUIT,
+                };
+            }
+            Kind::ShortCircuit if self.coil == CoilModel::Rl => {
+                // The terminals shorted: V = 0, redone from the state before the step.
+                self.current_a[i] = self.before_step[i];
+                let e = self.rl_step(i, None, v, self.back_emf_constant(stroke_m), dt_s);
+                *o = CornerOutput {
+                    force_n: self.force_n(e.current_a, stroke_m),
+                    current_a: e.current_a,
+                    voltage_v: 0.0,
+                    power_w: 0.0,
+                    copper_w: e.copper_w,
+                    mechanical_w: e.mechanical_w,
+                    saturated: false,
+                    health: health::SHORT_CIRCUIT,
                 };
             }
             Kind::ShortCircuit => {
@@ -244,11 +285,14 @@ impl Actuator {
                 let start = self.before_step[i];
                 self.current_a[i] = target + (start - target) * decay;
                 let current_a = target + (start - target) * mean;
+                let force_n = self.force_n(current_a, stroke_m);
                 *o = CornerOutput {
-                    force_n: self.force_n(current_a, stroke_m),
+                    force_n,
                     current_a,
                     voltage_v: 0.0,
                     power_w: 0.0,
+                    copper_w: r * current_a * current_a,
+                    mechanical_w: force_n * v,
                     saturated: false,
                     health: health::SHORT_CIRCUIT,
                 };
@@ -257,18 +301,24 @@ impl Actuator {
                 let held = *self.stuck_a[i].get_or_insert(value.unwrap_or(self.before_step[i]));
                 self.current_a[i] = held;
                 let force_n = self.force_n(held, stroke_m);
+                self.integral_v[i] = 0.0;
                 *o = CornerOutput {
                     force_n,
                     current_a: held,
                     voltage_v: r * held + kf * v,
                     power_w: r * held * held + force_n * v,
+                    copper_w: r * held * held,
+                    mechanical_w: force_n * v,
                     saturated: false,
                     health: health::STUCK_CURRENT,
                 };
             }
             Kind::Derate(factor) => {
                 o.force_n *= factor;
-                o.power_w = r * o.current_a * o.current_a + o.force_n * v;
+                if self.coil == CoilModel::CurrentSource {
+                    o.mechanical_w = o.force_n * v;
+                    o.power_w = o.copper_w + o.mechanical_w;
+                }
                 o.health = health::DERATED;
             }
             // Not actuator kinds (validation keeps them off actuator targets).
@@ -287,11 +337,85 @@ impl Actuator {
         seg.1 + seg.2 * (i - seg.0)
     }
 
-    /// Force (N) at current `i` (A) and stroke `stroke_m` (m).
+    /// Force (N) at current `i` (A) and stroke `stroke_m` (m): the force map, times the field
+    /// ripple when it is on.
     pub fn force_n(&self, i: f64, stroke_m: f64) -> f64 {
         let magnitude = self.force_constant_n_per_a * i.abs()
             - self.attenuation_n_per_mm(i.abs()) * (stroke_m * 1000.0).abs();
-        magnitude.max(0.0).copysign(i)
+        magnitude.max(0.0).copysign(i) * self.ripple_at(stroke_m)
+    }
+
+    fn ripple_at(&self, stroke_m: f64) -> f64 {
+        self.ripple.as_ref().map_or(1.0, |r| r.at(stroke_m))
+    }
+
+    /// Back-EMF constant at a stroke (V s/m): the force constant, times the field ripple.
+    pub fn back_emf_constant(&self, stroke_m: f64) -> f64 {
+        self.force_constant_n_per_a * self.ripple_at(stroke_m)
+    }
+
+    /// Magnetic energy stored in corner `i`'s coil (J), RL coil: L i^2 / 2.
+    pub fn stored_j(&self, i: usize) -> f64 {
+        0.5 * self.inductance_h * self.current_a[i].powi(2)
+    }
+
+    /// The coil current of corner `i` now (A).
+    pub fn current_now_a(&self, i: usize) -> f64 {
+        self.current_a[i]
+    }
+
+    /// One step of corner `i`'s RL coil: driven by the PI current loop towards `command` (or
+    /// shorted, V = 0, for `None`), at stroke velocity `v` with back-EMF constant `ke`.
+    ///
+    /// The loop is PI with K_p = L w and K_i = R w (w = 1 / current_time_constant_s), which
+    /// cancels the coil's pole: with the back-EMF fed forward the closed loop is first order with
+    /// time constant 1 / w, until the supply limit clips the voltage (the integral then holds:
+    /// anti-windup). Substeps of a hundredth of the fastest time constant, each by the implicit
+    /// midpoint rule, for which L (i1^2 - i0^2) / 2 = h V i_m - h R i_m^2 - h k_e v i_m holds
+    /// exactly: the energy balance closes to round-off.
+    fn rl_step(
+        &mut self,
+        i: usize,
+        command: Option<f64>,
+        v: f64,
+        ke: f64,
+        dt_s: f64,
+    ) -> Electrical {
+        let (l, r) = (self.inductance_h, self.coil_resistance_ohm);
+        let w = 1.0 / self.current_time_constant_s;
+        let fastest = self.current_time_constant_s.min(l / r);
+        let n = ((dt_s / (fastest / 100.0)).ceil() as usize).clamp(1, 100_000);
+        let h = dt_s / n as f64;
+        let mut e = Electrical::default();
+        let mut current = self.current_a[i];
+        for _ in 0..n {
+            let volts = match command {
+                None => {
+                    self.integral_v[i] = 0.0;
+                    0.0
+                }
+                Some(c) => {
+                    let err = c - current;
+                    let integral = self.integral_v[i] + r * w * err * h;
+                    let want = l * w * err + integral + ke * v;
+                    let volts = want.clamp(-self.supply_v, self.supply_v);
+                    if volts == want {
+                        self.integral_v[i] = integral;
+                    }
+                    volts
+                }
+            };
+            let next = ((l - h * r / 2.0) * current + h * (volts - ke * v)) / (l + h * r / 2.0);
+            let mid = 0.5 * (current + next);
+            e.current_a += mid / n as f64;
+            e.voltage_v += volts / n as f64;
+            e.power_w += volts * mid / n as f64;
+            e.copper_w += r * mid * mid / n as f64;
+            e.mechanical_w += ke * v * mid / n as f64;
+            current = next;
+        }
+        self.current_a[i] = current;
+        e
     }
 
     /// Advances every corner over one step of `dt_s` with the commands (A) and the stroke and
@@ -314,23 +438,89 @@ impl Actuator {
         let limit = self.max_current_a;
         let mut out = [CornerOutput::default(); 4];
         self.before_step = self.current_a;
+        let r = self.coil_resistance_ohm;
         for (i, o) in out.iter_mut().enumerate() {
             let command = command_a[i].clamp(-limit, limit);
-            let start = self.current_a[i];
-            self.current_a[i] = command + (start - command) * decay;
-            let current_a = command + (start - command) * mean_factor;
-            let force_n = self.force_n(current_a, stroke_m[i]);
             let v = stroke_m_per_s[i];
-            *o = CornerOutput {
-                force_n,
-                current_a,
-                voltage_v: self.coil_resistance_ohm * current_a + self.force_constant_n_per_a * v,
-                power_w: self.coil_resistance_ohm * current_a * current_a + force_n * v,
-                saturated: command_a[i].abs() >= limit,
-                health: health::HEALTHY,
+            let saturated = command_a[i].abs() >= limit;
+            *o = match self.coil {
+                CoilModel::CurrentSource => {
+                    let start = self.current_a[i];
+                    self.current_a[i] = command + (start - command) * decay;
+                    let current_a = command + (start - command) * mean_factor;
+                    let force_n = self.force_n(current_a, stroke_m[i]);
+                    let copper_w = r * current_a * current_a;
+                    let mechanical_w = force_n * v;
+                    CornerOutput {
+                        force_n,
+                        current_a,
+                        voltage_v: r * current_a + self.back_emf_constant(stroke_m[i]) * v,
+                        power_w: copper_w + mechanical_w,
+                        copper_w,
+                        mechanical_w,
+                        saturated,
+                        health: health::HEALTHY,
+                    }
+                }
+                CoilModel::Rl => {
+                    let ke = self.back_emf_constant(stroke_m[i]);
+                    let e = self.rl_step(i, Some(command), v, ke, dt_s);
+                    CornerOutput {
+                        force_n: self.force_n(e.current_a, stroke_m[i]),
+                        current_a: e.current_a,
+                        voltage_v: e.voltage_v,
+                        power_w: e.power_w,
+                        copper_w: e.copper_w,
+                        mechanical_w: e.mechanical_w,
+                        saturated,
+                        health: health::HEALTHY,
+                    }
+                }
             };
         }
         out
+    }
+}
+
+/// Means over a step of the RL coil's electrical quantities.
+#[derive(Debug, Clone, Copy, Default)]
+struct Electrical {
+    current_a: f64,
+    voltage_v: f64,
+    power_w: f64,
+    copper_w: f64,
+    mechanical_w: f64,
+}
+
+/// The field ripple's force factor, tabulated over stroke (linear between points).
+#[derive(Debug, Clone)]
+struct Ripple {
+    factors: Vec<f64>,
+}
+
+impl Ripple {
+    /// Tabulated stroke range (m), either way; beyond it the end value holds.
+    const RANGE_M: f64 = 0.06;
+    /// Table spacing (m).
+    const STEP_M: f64 = 0.25e-3;
+    /// Axial length of a coil (Table 4, `H_c`).
+    const COIL_M: f64 = 9.5e-3;
+
+    fn new(m: &magnet::MagnetArray) -> Self {
+        let n = (2.0 * Self::RANGE_M / Self::STEP_M).round() as usize;
+        Self {
+            factors: (0..=n)
+                .map(|j| m.ripple_factor(-Self::RANGE_M + j as f64 * Self::STEP_M, Self::COIL_M))
+                .collect(),
+        }
+    }
+
+    fn at(&self, stroke_m: f64) -> f64 {
+        let u =
+            ((stroke_m + Self::RANGE_M) / Self::STEP_M).clamp(0.0, (self.factors.len() - 1) as f64);
+        let j = (u.floor() as usize).min(self.factors.len() - 2);
+        let f = u - j as f64;
+        self.factors[j] * (1.0 - f) + self.factors[j + 1] * f
     }
 }
 
@@ -465,5 +655,102 @@ mod tests {
         let out = a.step(&[5.0, 0.0, 0.0, 0.0], &[0.0; 4], &[0.0; 4], 0.001);
         assert!(out[0].saturated && !out[1].saturated);
         assert!(out[0].current_a <= 1.8);
+    }
+
+    fn rl() -> ActuatorParams {
+        ActuatorParams {
+            coil: CoilModel::Rl,
+            ..ActuatorParams::default()
+        }
+    }
+
+    #[test]
+    fn an_rl_current_step_settles_with_the_loop_bandwidth() {
+        let p = rl();
+        let tau = p.current_time_constant_s;
+        let mut a = Actuator::new(&p);
+        // Steps of tau / 20 so that the current can be followed in time (five substeps each).
+        let dt = tau / 20.0;
+        let mut at = |t: f64, a: &mut Actuator| {
+            let n = (t / dt).round() as usize;
+            for _ in 0..n {
+                a.step(&[1.0; 4], &[0.0; 4], &[0.0; 4], dt);
+            }
+            a.current_now_a(0)
+        };
+        let one = at(tau, &mut a);
+        assert!((one - (1.0 - (-1.0f64).exp())).abs() < 0.01, "{one}");
+        let five = at(4.0 * tau, &mut a);
+        assert!((five - 1.0).abs() < 0.01, "{five}");
+        // The 1 A step asks L w = 18.8 V at first: below the supply, so no clipping.
+        assert!(p.coil_inductance_h / tau < p.supply_voltage_v);
+    }
+
+    #[test]
+    fn the_rl_energy_balance_closes() {
+        let p = rl();
+        let mut a = Actuator::new(&p);
+        let dt = 0.001;
+        let (mut drawn, mut lost, mut work, mut moved) = (0.0, 0.0, 0.0, 0.0);
+        for k in 0..3000 {
+            let t = k as f64 * dt;
+            let command = 1.7 * (7.0 * t).sin() * (0.9 + 0.1 * (31.0 * t).cos());
+            let v = 0.3 * (11.0 * t).cos();
+            let out = a.step(&[command; 4], &[0.0; 4], &[v; 4], dt);
+            drawn += out[0].power_w * dt;
+            lost += out[0].copper_w * dt;
+            work += out[0].mechanical_w * dt;
+            moved += out[0].power_w.abs() * dt;
+        }
+        let stored = a.stored_j(0);
+        let imbalance = drawn - lost - work - stored;
+        assert!(imbalance.abs() < 1e-6 * moved, "{imbalance} J of {moved} J");
+        assert!(lost > 0.0 && work.abs() > 0.0 && stored > 0.0);
+    }
+
+    #[test]
+    fn the_supply_limits_the_rl_coil() {
+        let p = rl();
+        let mut a = Actuator::new(&p);
+        // 1 m/s makes 122 V of back-EMF, far beyond 48 V: the current cannot be held.
+        let mut out = [CornerOutput::default(); 4];
+        for _ in 0..20 {
+            out = a.step(&[1.8; 4], &[0.0; 4], &[1.0; 4], 0.001);
+        }
+        assert!(out[0].voltage_v <= p.supply_voltage_v + 1e-9);
+        assert!(
+            out[0].current_a < 0.0,
+            "the back-EMF wins: {}",
+            out[0].current_a
+        );
+    }
+
+    #[test]
+    fn a_shorted_rl_coil_is_the_same_damper() {
+        let p = rl();
+        let mut a = Actuator::new(&p).with_faults(&[fault(Kind::ShortCircuit, 0)]);
+        let v = 0.2;
+        let out = ten_steps(&mut a, v);
+        let c = p.force_constant_n_per_a.powi(2) / p.coil_resistance_ohm;
+        // L / R = 1 ms: ten of them settle it.
+        assert!(((out[0].force_n + c * v) / (c * v)).abs() < 1e-3, "{out:?}");
+        assert_eq!(out[0].power_w, 0.0);
+    }
+
+    #[test]
+    fn the_ripple_scales_the_force_with_the_field_the_coils_see() {
+        let p = ActuatorParams {
+            ripple: true,
+            attenuation_current_a: vec![],
+            attenuation_n_per_mm: vec![],
+            ..ActuatorParams::default()
+        };
+        let a = Actuator::new(&p);
+        assert!((a.force_n(1.0, 0.0) - 122.2).abs() < 1e-9);
+        let m = magnet::MagnetArray::default();
+        let half = m.pitch_m() / 2.0;
+        let want = 122.2 * m.ripple_factor(half, 9.5e-3);
+        assert!((a.force_n(1.0, half) - want).abs() < 0.01 * want.abs());
+        assert!(a.force_n(1.0, half) < 0.9 * 122.2);
     }
 }

@@ -84,6 +84,9 @@ pub enum Command {
         /// The scenario file.
         scenario: Option<PathBuf>,
     },
+    /// The actuator's design tools: its magnet field, force characteristics, and the L9 analysis.
+    #[command(subcommand)]
+    Magnet(MagnetCommand),
     /// Remove the shared-memory resources of dead runs (through iceoryx2's dead-node clean-up).
     Clean,
     /// Inject a fault into a running bus run: `process:ROLE kill` or `process:ROLE stop` (other
@@ -102,6 +105,38 @@ pub enum Command {
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
     Role(crate::role::RoleArgs),
+}
+
+/// `emsus magnet ...`.
+#[derive(Debug, Subcommand)]
+pub enum MagnetCommand {
+    /// B_y along the air gap from the paper's surface-current model (Eq. 1-6): min, max, peaks.
+    Field {
+        /// Print `x_mm,b_t` CSV instead.
+        #[arg(long)]
+        csv: bool,
+        /// Remanence of the magnets (T); the paper gives 1.38-1.44.
+        #[arg(long, default_value_t = 1.41)]
+        remanence_t: f64,
+        /// Radius of the line along which B_y is evaluated (mm); default mid-gap, 29.3.
+        #[arg(long)]
+        radius_mm: Option<f64>,
+        /// Points along the 90 mm.
+        #[arg(long, default_value_t = 901)]
+        points: usize,
+    },
+    /// The current-force characteristic (-1.8 to 1.8 A) and the displacement-force curves at
+    /// 0.5, 1.0 and 1.5 A (the paper's Figure 9), of a scenario's actuator or the paper's.
+    Force {
+        /// Print CSV (`current_a,force_n`, then the stroke curves) instead.
+        #[arg(long)]
+        csv: bool,
+        /// The scenario whose `[actuator]` to use.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+    },
+    /// The L9 orthogonal analysis recomputed from the paper's Table 2.
+    Orthogonal,
 }
 
 /// Arguments of `emsus run`.
@@ -251,6 +286,7 @@ pub fn run(args: Args) -> ExitCode {
             repeats,
         } => cmd_bench(json, scenario.as_deref(), repeats, in_process),
         Command::Modes { scenario } => cmd_modes(scenario.as_deref()),
+        Command::Magnet(m) => cmd_magnet(m),
         Command::Clean => cmd_clean(),
         Command::Fault {
             run,
@@ -665,6 +701,48 @@ fn cmd_fault(run: &Path, target: &str, kind: &str, for_s: f64) -> anyhow::Result
     // The run may have ended meanwhile (and the pid gone with it): nothing to continue then.
     let _ = kill(pid, Signal::SIGCONT);
     println!("continued {role} (pid {pid})");
+    Ok(())
+}
+
+fn cmd_magnet(m: MagnetCommand) -> anyhow::Result<()> {
+    let bad = |msg: String| anyhow::Error::from(InputError(format!("error: {msg}")));
+    let text = match m {
+        MagnetCommand::Field {
+            csv,
+            remanence_t,
+            radius_mm,
+            points,
+        } => {
+            if !(remanence_t.is_finite() && remanence_t > 0.0) {
+                return Err(bad(format!(
+                    "--remanence-t must be a positive number of tesla, got {remanence_t}"
+                )));
+            }
+            let m = crate::magnet::array(remanence_t, radius_mm);
+            let (small, _) = m.small;
+            let (large, _) = m.large;
+            if !(m.radius_m.is_finite() && m.radius_m > small && m.radius_m < large) {
+                return Err(bad(format!(
+                    "--radius-mm must lie between the layers' centre lines, {:.1} and {:.1} mm",
+                    small * 1e3,
+                    large * 1e3
+                )));
+            }
+            if points < 2 {
+                return Err(bad(format!("--points must be at least 2, got {points}")));
+            }
+            crate::magnet::field(&m, points, csv)
+        }
+        MagnetCommand::Force { csv, scenario } => {
+            let params = match scenario {
+                Some(path) => input::load(&path, &[], None)?.scenario.actuator,
+                None => emsus_bus::scenario::ActuatorParams::default(),
+            };
+            crate::magnet::force(&params, csv)
+        }
+        MagnetCommand::Orthogonal => crate::magnet::orthogonal_table(),
+    };
+    print!("{text}");
     Ok(())
 }
 

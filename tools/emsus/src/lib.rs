@@ -8,6 +8,7 @@ pub mod clean;
 pub mod cli;
 pub mod compare;
 pub mod input;
+pub mod magnet;
 pub mod metrics;
 pub mod output;
 pub mod role;

@@ -281,6 +281,11 @@ pub fn metrics_table(m: &Metrics) -> String {
     );
     let _ = writeln!(
         t,
+        "{:<34} {:.2} J copper loss, {:.2} J mechanical work",
+        "", m.copper_loss_j, m.mechanical_work_j
+    );
+    let _ = writeln!(
+        t,
         "{:<34} {} s",
         "tyre lift-off FL FR RL RR",
         lift.join(" ")
