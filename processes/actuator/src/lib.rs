@@ -671,7 +671,7 @@ mod tests {
         let mut a = Actuator::new(&p);
         // Steps of tau / 20 so that the current can be followed in time (five substeps each).
         let dt = tau / 20.0;
-        let mut at = |t: f64, a: &mut Actuator| {
+        let at = |t: f64, a: &mut Actuator| {
             let n = (t / dt).round() as usize;
             for _ in 0..n {
                 a.step(&[1.0; 4], &[0.0; 4], &[0.0; 4], dt);

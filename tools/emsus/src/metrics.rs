@@ -45,13 +45,25 @@ pub struct MetricsAccumulator {
     wk: WkFilter,
     wk_sum2: f64,
     wk_sum4: f64,
-    energy_drawn_j: f64,
-    energy_regenerated_j: f64,
-    copper_loss_j: f64,
-    mechanical_work_j: f64,
+    /// Per corner: energy drawn, regenerated, copper loss, mechanical work (J).
+    energy: [[f64; 4]; 4],
 }
 
 /// The metrics of one run. RMS and peaks are over the rows t_k = k dt, k = 0 ..= steps.
+/// One actuator's energy over a run (J).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct CornerEnergy {
+    /// Electrical energy drawn from the supply.
+    pub drawn_j: f64,
+    /// Electrical energy given back to the supply.
+    pub regenerated_j: f64,
+    /// Copper loss.
+    #[serde(default)]
+    pub copper_loss_j: f64,
+    /// Mechanical work on the car (negative: taken from the motion).
+    pub mechanical_work_j: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// RMS heave (centroid) acceleration (m/s^2).
@@ -91,7 +103,11 @@ pub struct Metrics {
     /// Copper loss of all four coils (J).
     pub copper_loss_j: f64,
     /// Mechanical work of all four actuators on the car (J); negative: taken from the motion.
+    #[serde(default)]
     pub mechanical_work_j: f64,
+    /// Per corner FL FR RL RR: energy drawn, regenerated, copper loss and mechanical work (J).
+    #[serde(default)]
+    pub energy_by_corner: [CornerEnergy; 4],
     /// Time each tyre spent off the road (s).
     pub lift_off_s: [f64; 4],
 }
@@ -114,10 +130,7 @@ impl MetricsAccumulator {
             wk: WkFilter::new(dt_s),
             wk_sum2: 0.0,
             wk_sum4: 0.0,
-            energy_drawn_j: 0.0,
-            energy_regenerated_j: 0.0,
-            copper_loss_j: 0.0,
-            mechanical_work_j: 0.0,
+            energy: [[0.0; 4]; 4],
         }
     }
 
@@ -143,13 +156,14 @@ impl MetricsAccumulator {
             // The actuator output of a row is held over the step that follows it; the last row
             // has no step after it.
             if row.held_over_step {
-                self.copper_loss_j += a.copper_w * self.dt_s;
-                self.mechanical_work_j += a.mechanical_w * self.dt_s;
                 let e = a.power_w * self.dt_s;
+                let [drawn, regenerated, copper, work] = &mut self.energy[i];
+                *copper += a.copper_w * self.dt_s;
+                *work += a.mechanical_w * self.dt_s;
                 if e >= 0.0 {
-                    self.energy_drawn_j += e;
+                    *drawn += e;
                 } else {
-                    self.energy_regenerated_j -= e;
+                    *regenerated -= e;
                 }
             }
         }
@@ -185,10 +199,18 @@ impl MetricsAccumulator {
                     self.saturated_rows[i] as f64 / n as f64
                 }
             }),
-            energy_drawn_j: self.energy_drawn_j,
-            energy_regenerated_j: self.energy_regenerated_j,
-            copper_loss_j: self.copper_loss_j,
-            mechanical_work_j: self.mechanical_work_j,
+            energy_drawn_j: self.energy.iter().map(|e| e[0]).sum(),
+            energy_regenerated_j: self.energy.iter().map(|e| e[1]).sum(),
+            copper_loss_j: self.energy.iter().map(|e| e[2]).sum(),
+            mechanical_work_j: self.energy.iter().map(|e| e[3]).sum(),
+            energy_by_corner: self
+                .energy
+                .map(|[drawn, regenerated, copper, work]| CornerEnergy {
+                    drawn_j: drawn,
+                    regenerated_j: regenerated,
+                    copper_loss_j: copper,
+                    mechanical_work_j: work,
+                }),
             lift_off_s: std::array::from_fn(|i| self.lifted_rows[i] as f64 * self.dt_s),
         }
     }

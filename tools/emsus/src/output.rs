@@ -68,7 +68,8 @@ fn utc_stamp() -> String {
 }
 
 /// Column names of `timeseries.csv`: those of `golden/passive_bump.csv` first, then the actuator
-/// and the road per corner, then the body heave (m), pitch and roll angles (rad).
+/// and the road per corner, then the body heave (m), pitch and roll angles (rad), then the coils'
+/// voltage (V), electrical power drawn, copper loss and mechanical power (W) per corner.
 pub fn csv_header() -> String {
     let mut cols = vec![
         "t".to_string(),
@@ -84,6 +85,13 @@ pub fn csv_header() -> String {
         );
     }
     cols.extend(["heave".into(), "pitch".into(), "roll".into()]);
+    for prefix in ["voltage", "power", "copper", "mechanical"] {
+        cols.extend(
+            Corner::ALL
+                .iter()
+                .map(|c| format!("{prefix}_{}", c.suffix())),
+        );
+    }
     cols.join(",")
 }
 
@@ -108,6 +116,15 @@ pub fn csv_line(row: &StepRow, line: &mut String) {
     put(row.actuator.map(|a| a.force_n));
     put(row.road_m);
     let _ = write!(line, ",{},{},{}", o.heave_m, o.pitch_rad, o.roll_rad);
+    let mut put = |xs: [f64; 4]| {
+        for x in xs {
+            let _ = write!(line, ",{x}");
+        }
+    };
+    put(row.actuator.map(|a| a.voltage_v));
+    put(row.actuator.map(|a| a.power_w));
+    put(row.actuator.map(|a| a.copper_w));
+    put(row.actuator.map(|a| a.mechanical_w));
     line.push('\n');
 }
 
