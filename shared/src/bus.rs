@@ -164,6 +164,10 @@ const HYBRID_YIELD: Duration = Duration::from_micros(200);
 /// road's window and the collectors' buffers.
 pub const POLL_INTERVAL: Duration = Duration::from_millis(5);
 
+/// How long a sample may be late before its receiver asks iceoryx2's dead-node detection whether
+/// the sender's node still lives.
+pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
+
 /// A sample that carries its run and step.
 pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
     /// Run id.
@@ -617,6 +621,20 @@ impl<T: Stamped> Inbox<T> {
                 .into());
             }
         }
+    }
+
+    /// Waits for the sample of `step` while the node `sender` lives: `None` once it is gone
+    /// (asked after every [`LIVENESS_SLICE`] without a sample), failing after `timeout` in all.
+    pub fn next_while_alive(
+        &mut self,
+        step: u64,
+        timeout: Duration,
+        config: &Config,
+        sender: &str,
+    ) -> Result<Option<T>, BusError> {
+        self.next_watched(step, LIVENESS_SLICE, timeout, || {
+            Ok::<_, BusError>(node_alive(config, sender))
+        })
     }
 
     fn block(&self, remaining: Duration) -> Result<(), BusError> {

@@ -10,9 +10,6 @@ use emsus_bus::{Corner, Role};
 
 use crate::{Actuator, stroke, to_sample};
 
-/// How long a command may be late before the actuator checks that its controller lives.
-pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
-
 /// How the actuator hears from a corner's controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Link {
@@ -63,7 +60,7 @@ fn wait_for_command(
     let mut link = Link::Live;
     // A command that does not come within a slice: is its controller still there, and for how
     // long has it kept the bus waiting?
-    let got = inbox.next_watched(k, LIVENESS_SLICE, ctx.sample_timeout, || {
+    let got = inbox.next_watched(k, bus::LIVENESS_SLICE, ctx.sample_timeout, || {
         if !bus::node_alive(&ctx.config, controller) {
             link = Link::Retired;
         } else if state.out_for(k)? >= ctx.stall {

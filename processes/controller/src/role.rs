@@ -1,18 +1,13 @@
 //! The controller role of one corner: reads its corner of `PlantState{k}` and publishes
 //! `CurrentCommand{k, corner}`.
 
-use std::time::Duration;
-
-use emsus_bus::bus::{self, BusError, topics};
+use emsus_bus::bus::{BusError, topics};
 use emsus_bus::faults::{self, Fault};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::CurrentCommand;
 use emsus_bus::{Corner, Role};
 
 use crate::{Controller, measurement};
-
-/// How long a state may be late before the controller checks that the plant is still there.
-pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
 
 /// Runs the controller of `corner` for `steps` steps of `dt_s`, with the controller faults of
 /// `schedule` on its output (`limit_a`: the actuator's current limit).
@@ -39,9 +34,7 @@ pub fn run(
     while k <= steps {
         // The plant may finish while this controller is away (its last states skipped): then
         // there is nothing left to answer.
-        let got = plant.next_watched(k, LIVENESS_SLICE, ctx.sample_timeout, || {
-            Ok::<_, BusError>(bus::node_alive(&ctx.config, &plant_node))
-        })?;
+        let got = plant.next_while_alive(k, ctx.sample_timeout, &ctx.config, &plant_node)?;
         let Some(state) = got else {
             tracing::warn!(
                 step = k,

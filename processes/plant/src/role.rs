@@ -5,16 +5,13 @@
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use emsus_bus::Role;
-use emsus_bus::bus::{self, BusError, RunId, topics};
+use emsus_bus::bus::{BusError, RunId, topics};
 use emsus_bus::faults::health;
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::{ActuatorCorner, ActuatorOutput};
 use emsus_bus::scenario::VehicleParams;
 
 use crate::Plant;
-
-/// How long the actuator's output may be late before the plant checks that the actuator lives.
-pub const LIVENESS_SLICE: Duration = Duration::from_millis(5);
 
 /// The output of a lost actuator: no command taken, no current, no force.
 fn lost_actuator(run_id: RunId, step: u64) -> ActuatorOutput {
@@ -74,9 +71,7 @@ pub fn run(
         let got = if actuator_lost {
             None
         } else {
-            forces.next_watched(k, LIVENESS_SLICE, ctx.sample_timeout, || {
-                Ok::<_, BusError>(bus::node_alive(&ctx.config, &actuator))
-            })?
+            forces.next_while_alive(k, ctx.sample_timeout, &ctx.config, &actuator)?
         };
         let a = match got {
             Some(a) => a,
