@@ -264,7 +264,7 @@ fn bad_scenarios_are_rejected_with_file_line_and_key() {
 
 #[test]
 fn bad_command_lines_are_rejected_with_exit_code_2() {
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 6] = [
         (
             &["run", "scenarios/c-grade-road.toml", "--controller", "lqr"],
             "unknown controller `lqr`",
@@ -289,6 +289,10 @@ fn bad_command_lines_are_rejected_with_exit_code_2() {
         (
             &["compare", "scenarios/c-grade-road.toml", "--seeds", "0"],
             "--seeds",
+        ),
+        (
+            &["run", "scenarios/c-grade-road.toml", "--stall-ms", "0"],
+            "--stall-ms must be a positive number",
         ),
     ];
     for (args, fragment) in cases {

@@ -597,8 +597,6 @@ fn emsus_fault_stops_a_controller_by_hand_and_its_corner_goes_passive_until_it_i
             "scenarios/c-grade-road.toml",
             "--set",
             "duration_s=2",
-            "--stall-ms",
-            "20",
             "--csv",
         ],
         &dir,
@@ -623,7 +621,7 @@ fn emsus_fault_stops_a_controller_by_hand_and_its_corner_goes_passive_until_it_i
     assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
     let csv = read_csv(&dir.join("timeseries.csv"));
     // Paced at 1 kHz, a 0.3 s stop is about 300 steps of zero current at RL (less the stall
-    // limit), while the other corners go on.
+    // limit, five steps when paced), while the other corners go on.
     let current = &csv.columns["current_rl"];
     let longest_passive = current
         .split(|i| i.abs() > 1e-6)

@@ -165,9 +165,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub ready_timeout_s: Option<f64>,
     /// How long a live controller may hold the bus back (ms) before its corner goes passive
-    /// (zero current) and the bus goes on without it until it catches up.
-    #[arg(long, default_value_t = supervisor::DEFAULT_STALL.as_millis() as u64)]
-    pub stall_ms: u64,
+    /// (zero current) and the bus goes on without it until it catches up. Default 200 as fast as
+    /// possible, five steps with --realtime.
+    #[arg(long)]
+    pub stall_ms: Option<f64>,
     /// Use this controller instead of the scenario's: fuzzy-pid, pid, skyhook or passive.
     #[arg(long, value_parser = parse_controller)]
     pub controller: Option<ControllerKind>,
@@ -375,6 +376,14 @@ fn simulate_metrics(
 }
 
 fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
+    if let Some(ms) = a.stall_ms
+        && !(ms.is_finite() && ms > 0.0)
+    {
+        return Err(InputError(format!(
+            "error: --stall-ms must be a positive number of milliseconds, got {ms}"
+        ))
+        .into());
+    }
     let loaded = input::load(&a.scenario, &a.set, a.seed)?;
     let s = &loaded.scenario;
     let kind = a.controller.unwrap_or(s.controller.kind);
@@ -487,7 +496,7 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
             ready_timeout: Duration::from_secs_f64(ready_s.max(0.1)),
             // Longer than any stop fault, so that the roles wait out a stopped one.
             sample_timeout: Duration::from_secs(10) + longest_stop(&schedule, s.dt_s),
-            stall: Duration::from_millis(a.stall_ms.max(1)),
+            stall: supervisor::stall_limit(a.stall_ms, a.realtime, s.dt_s),
             progress: true,
             controller: kind,
             pin: !a.no_pin,

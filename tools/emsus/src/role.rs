@@ -41,9 +41,9 @@ pub struct RoleArgs {
     /// Longest wait for the supervisor's start and finish (ms).
     #[arg(long, default_value_t = 300_000)]
     pub control_timeout_ms: u64,
-    /// How long a live controller may hold the bus back before it counts as stalled (ms).
-    #[arg(long, default_value_t = crate::supervisor::DEFAULT_STALL.as_millis() as u64)]
-    pub stall_ms: u64,
+    /// How long a live controller may hold the bus back before it counts as stalled (us).
+    #[arg(long, default_value_t = crate::supervisor::DEFAULT_STALL.as_micros() as u64)]
+    pub stall_us: u64,
     /// The recording file (logger role).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -108,7 +108,7 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         wait: a.wait,
         sample_timeout: Duration::from_millis(a.sample_timeout_ms),
         control_timeout: Duration::from_millis(a.control_timeout_ms),
-        stall: Duration::from_millis(a.stall_ms),
+        stall: Duration::from_micros(a.stall_us.max(1)),
     };
     let (steps, dt) = (s.steps(), s.dt_s);
     let schedule = emsus_bus::faults::schedule(s);

@@ -332,8 +332,8 @@ fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Options) -> Vec<
         opts.wait.name().to_string(),
         "--sample-timeout-ms".to_string(),
         opts.sample_timeout.as_millis().to_string(),
-        "--stall-ms".to_string(),
-        opts.stall.as_millis().to_string(),
+        "--stall-us".to_string(),
+        opts.stall.as_micros().to_string(),
     ]);
     if role == Role::Logger {
         args.extend([
@@ -924,6 +924,16 @@ pub fn stop_duration(f: &Fault, dt_s: f64) -> Duration {
 /// long against any scheduling hiccup of a loaded machine (so that an undisturbed run stays
 /// deterministic), short against a stop.
 pub const DEFAULT_STALL: Duration = Duration::from_millis(200);
+
+/// The stall limit of a run: `ms` if given, else five steps of wall time when paced (a command
+/// later than that has missed five deadlines), else [`DEFAULT_STALL`].
+pub fn stall_limit(ms: Option<f64>, realtime: bool, dt_s: f64) -> Duration {
+    match ms {
+        Some(ms) => Duration::from_secs_f64(ms / 1000.0),
+        None if realtime => Duration::from_secs_f64(5.0 * dt_s),
+        None => DEFAULT_STALL,
+    }
+}
 
 /// The longest stop: beyond it the roles' sample deadline would end the run.
 pub const STOP_LIMIT: Duration = Duration::from_secs(60);
