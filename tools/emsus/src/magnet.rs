@@ -101,7 +101,15 @@ pub fn force(p: &ActuatorParams, csv: bool) -> String {
             (f - paper) / paper.abs() * 100.0
         );
     }
-    let _ = writeln!(out, "force lost per mm of stroke (Figure 9):");
+    let _ = writeln!(
+        out,
+        "force lost per mm of stroke (Figure 9){}:",
+        if p.ripple {
+            ", with the field ripple on (the scenario's `actuator.ripple`)"
+        } else {
+            ""
+        }
+    );
     for (i, paper) in FIGURE_9_A.iter().zip([0.187, 0.376, 0.618]) {
         let slope = (a.force_n(*i, 0.0) - a.force_n(*i, 0.010)) / 10.0;
         let _ = writeln!(out, "  {i:3.1} A: {slope:.3} N/mm   paper {paper:.3} N/mm");
