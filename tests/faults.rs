@@ -472,7 +472,7 @@ fn a_stopped_controller_leaves_its_corner_passive_and_catches_up_when_it_is_back
     let scenario = with_fault(
         tmp.path(),
         "stop",
-        "at_s = 1.0\nuntil_s = 3.0\ntarget = \"process:controller:FL\"\nkind = \"stop\"",
+        "at_s = 1.0\nuntil_s = 2.5\ntarget = \"process:controller:FL\"\nkind = \"stop\"",
     );
     let dir = tmp.path().join("run");
     let csv = run_csv(&scenario, &dir, &["--stall-ms", "50"]);
@@ -482,9 +482,10 @@ fn a_stopped_controller_leaves_its_corner_passive_and_catches_up_when_it_is_back
     let back = f["recovered_step"]
         .as_u64()
         .unwrap_or_else(|| panic!("{f}")) as usize;
-    // Continued when the supervisor has collected step 3000; the plant may be ahead of it.
-    assert!((3000..5000).contains(&back), "{f}");
-    assert_eq!(f["ended_step"], 3000, "{f}");
+    // Continued when the supervisor has collected step 2500; the plant may be ahead of it, by at
+    // most the supervisor's buffer (2048 steps), so it is back before the run ends.
+    assert!((2500..5000).contains(&back), "{f}");
+    assert_eq!(f["ended_step"], 2500, "{f}");
     // Passive within five steps of its command going missing, to the step it answered again.
     for i in k + 5..back {
         assert!(
