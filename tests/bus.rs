@@ -141,9 +141,7 @@ fn ctrl_c_stops_the_run_with_exit_code_130_and_complete_outputs() {
     let dir = tmp.path().join("run");
     // Real time, so that the run is still going when the signal comes.
     let mut run = stepping_realtime_run(&dir);
-    let _ = std::process::Command::new("kill")
-        .args(["-INT", &run.pid.to_string()])
-        .status();
+    support::signal(run.pid, "INT");
     assert_eq!(
         run.wait_exit(Duration::from_secs(5)),
         Some(130),
@@ -174,9 +172,7 @@ fn losing_the_plant_ends_the_run_naming_it_with_complete_outputs() {
     let log = std::fs::read_to_string(dir.join("logs/plant.log")).expect("log");
     assert!(log.contains("starting"), "{log}");
     let victim = support::child_pid(run.pid, &["role", "plant"]).expect("plant");
-    let _ = std::process::Command::new("kill")
-        .args(["-9", &victim])
-        .status();
+    support::signal(&victim, "9");
     let code = run.wait_exit(Duration::from_secs(15));
     assert_eq!(code, Some(1), "{}", run.seen.join("\n"));
     let all = run.seen.join("\n");

@@ -251,9 +251,7 @@ fn when_the_supervisor_is_killed_every_role_ends_within_a_second_and_clean_remov
             .map(str::to_string)
             .collect();
     assert_eq!(children.len(), 8, "seven stepping roles and the logger");
-    let _ = std::process::Command::new("kill")
-        .args(["-9", &run.pid.to_string()])
-        .status();
+    support::signal(run.pid, "9");
     assert_eq!(
         run.wait_exit(std::time::Duration::from_secs(5)),
         None,

@@ -231,9 +231,7 @@ fn an_interrupted_run_has_a_whole_recording_of_every_collected_step() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
     let (mut run, _) = support::stepping(&["scenarios/c-grade-road.toml", "--csv"], &dir);
-    let _ = std::process::Command::new("kill")
-        .args(["-INT", &run.pid.to_string()])
-        .status();
+    support::signal(run.pid, "INT");
     assert_eq!(
         run.wait_exit(Duration::from_secs(15)),
         Some(130),
@@ -272,9 +270,7 @@ fn a_logger_that_dies_is_reported_and_the_run_goes_on_with_a_decodable_partial_f
         std::fs::metadata(&rrd).is_ok_and(|m| m.len() > 400_000)
     });
     let logger = support::child_pid(run.pid, &["role", "logger"]).expect("logger process");
-    let _ = std::process::Command::new("kill")
-        .args(["-9", &logger])
-        .status();
+    support::signal(&logger, "9");
     assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
     let all = run.seen.join("\n");
     assert!(all.contains("warning: the logger ended"), "{all}");

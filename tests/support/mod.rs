@@ -282,6 +282,14 @@ pub fn child_pid(parent: u32, words: &[&str]) -> Option<String> {
         .map(str::to_string)
 }
 
+/// Sends signal `sig` (`INT`, `9`, ...) to process `pid` with kill(1); whether it was still there
+/// is for the caller's assertions to show.
+pub fn signal(pid: impl std::fmt::Display, sig: &str) {
+    let _ = Command::new("kill")
+        .args([format!("-{sig}"), pid.to_string()])
+        .status();
+}
+
 /// Waits until `cond` holds, polling; fails the test with `what` past `deadline`.
 pub fn wait_until(deadline: Duration, what: &str, mut cond: impl FnMut() -> bool) {
     let until = std::time::Instant::now() + deadline;

@@ -259,16 +259,9 @@ impl Actuator {
             Kind::ShortCircuit if self.coil == CoilModel::Rl => {
                 // The terminals shorted: V = 0, redone from the state before the step.
                 self.current_a[i] = self.before_step[i];
-                let e = self.rl_step(i, None, v, self.back_emf_constant(stroke_m), dt_s);
                 *o = CornerOutput {
-                    force_n: self.force_n(e.current_a, stroke_m),
-                    current_a: e.current_a,
-                    voltage_v: 0.0,
-                    power_w: 0.0,
-                    copper_w: e.copper_w,
-                    mechanical_w: e.mechanical_w,
-                    saturated: false,
                     health: health::SHORT_CIRCUIT,
+                    ..self.rl_step(i, None, stroke_m, v, dt_s)
                 };
             }
             Kind::ShortCircuit => {
@@ -365,7 +358,8 @@ impl Actuator {
     }
 
     /// One step of corner `i`'s RL coil: driven by the PI current loop towards `command` (or
-    /// shorted, V = 0, for `None`), at stroke velocity `v` with back-EMF constant `ke`.
+    /// shorted, V = 0, for `None`) at stroke `stroke_m` and stroke velocity `v`; its output with
+    /// the step's means (healthy, not saturated: the caller says otherwise).
     ///
     /// The loop is PI with K_p = L w and K_i = R w (w = 1 / current_time_constant_s), which
     /// cancels the coil's pole: with the back-EMF fed forward the closed loop is first order with
@@ -377,16 +371,17 @@ impl Actuator {
         &mut self,
         i: usize,
         command: Option<f64>,
+        stroke_m: f64,
         v: f64,
-        ke: f64,
         dt_s: f64,
-    ) -> Electrical {
+    ) -> CornerOutput {
+        let ke = self.back_emf_constant(stroke_m);
         let (l, r) = (self.inductance_h, self.coil_resistance_ohm);
         let w = 1.0 / self.current_time_constant_s;
         let fastest = self.current_time_constant_s.min(l / r);
         let n = ((dt_s / (fastest / 100.0)).ceil() as usize).clamp(1, 100_000);
         let h = dt_s / n as f64;
-        let mut e = Electrical::default();
+        let mut e = CornerOutput::default();
         let mut current = self.current_a[i];
         for _ in 0..n {
             let volts = match command {
@@ -415,6 +410,7 @@ impl Actuator {
             current = next;
         }
         self.current_a[i] = current;
+        e.force_n = self.force_n(e.current_a, stroke_m);
         e
     }
 
@@ -462,34 +458,14 @@ impl Actuator {
                         health: health::HEALTHY,
                     }
                 }
-                CoilModel::Rl => {
-                    let ke = self.back_emf_constant(stroke_m[i]);
-                    let e = self.rl_step(i, Some(command), v, ke, dt_s);
-                    CornerOutput {
-                        force_n: self.force_n(e.current_a, stroke_m[i]),
-                        current_a: e.current_a,
-                        voltage_v: e.voltage_v,
-                        power_w: e.power_w,
-                        copper_w: e.copper_w,
-                        mechanical_w: e.mechanical_w,
-                        saturated,
-                        health: health::HEALTHY,
-                    }
-                }
+                CoilModel::Rl => CornerOutput {
+                    saturated,
+                    ..self.rl_step(i, Some(command), stroke_m[i], v, dt_s)
+                },
             };
         }
         out
     }
-}
-
-/// Means over a step of the RL coil's electrical quantities.
-#[derive(Debug, Clone, Copy, Default)]
-struct Electrical {
-    current_a: f64,
-    voltage_v: f64,
-    power_w: f64,
-    copper_w: f64,
-    mechanical_w: f64,
 }
 
 /// The field ripple's force factor, tabulated over stroke (linear between points).

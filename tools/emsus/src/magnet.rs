@@ -3,9 +3,9 @@
 
 use std::fmt::Write as _;
 
+use emsus_actuator::Actuator;
 use emsus_actuator::magnet::{MagnetArray, peaks};
 use emsus_actuator::orthogonal;
-use emsus_actuator::{Actuator, magnet};
 use emsus_bus::scenario::ActuatorParams;
 
 /// The paper's numbers for B_y along the gap (mT): its model, and its FEM.
@@ -192,7 +192,7 @@ pub fn orthogonal_table() -> String {
 pub fn array(remanence_t: f64, radius_mm: Option<f64>) -> MagnetArray {
     MagnetArray {
         remanence_t,
-        radius_m: radius_mm.map_or(magnet::MagnetArray::GAP_MIDDLE_M, |r| r * 1e-3),
+        radius_m: radius_mm.map_or(MagnetArray::GAP_MIDDLE_M, |r| r * 1e-3),
         ..MagnetArray::default()
     }
 }
