@@ -8,6 +8,7 @@
 
 use std::fmt::Debug;
 use std::marker::PhantomData;
+use std::rc::Rc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -20,6 +21,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::Corner;
+use crate::samples::Answered;
 
 /// Run identifier stamped into every sample.
 pub type RunId = u64;
@@ -395,6 +397,8 @@ impl<T: Stamped> Topic<T> {
             label: self.label,
             rejected: 0,
             catch_up: false,
+            mates: None,
+            spins: 0,
         })
     }
 }
@@ -504,6 +508,51 @@ impl<T: Stamped> Outbox<T> {
     }
 }
 
+/// How many empty polls pass between two readings of the clock while waiting by polling alone
+/// (spin, yield).
+///
+/// A process switch on this kind of virtual machine flushes the TLB (no PCID), so every page a
+/// poll touches costs a page walk on each turn: reading the clock (the vDSO's code and data
+/// pages) on every poll made each turn measurably slower. Timeouts are milliseconds and those
+/// polls microseconds apart, so reading the clock every 64th poll is still far finer than any
+/// deadline. A strategy that may sleep between polls reads it on every poll.
+const POLLS_PER_CLOCK_READ: u32 = 64;
+
+/// The time a wait has taken. Polling alone, it is read only every [`POLLS_PER_CLOCK_READ`]
+/// polls and starts at the first reading, so a sample found in the first polls never reads the
+/// clock at all. A zero timeout is over at once.
+#[derive(Debug)]
+struct PollClock {
+    start: Option<Instant>,
+    every: u32,
+    polls: u32,
+    waited: Duration,
+}
+
+impl PollClock {
+    fn new(wait: WaitStrategy) -> Self {
+        let polling = matches!(wait, WaitStrategy::Spin | WaitStrategy::Yield);
+        Self {
+            start: (!polling).then(Instant::now),
+            every: if polling { POLLS_PER_CLOCK_READ } else { 1 },
+            polls: 0,
+            waited: Duration::ZERO,
+        }
+    }
+
+    fn waited(&mut self, timeout: Duration) -> Duration {
+        if timeout.is_zero() {
+            return Duration::ZERO;
+        }
+        self.polls += 1;
+        if self.polls.is_multiple_of(self.every) {
+            let start = *self.start.get_or_insert_with(Instant::now);
+            self.waited = start.elapsed();
+        }
+        self.waited
+    }
+}
+
 /// The receiving end of a topic.
 pub struct Inbox<T: Stamped> {
     subscriber: Subscriber<ipc::Service, T, ()>,
@@ -514,9 +563,20 @@ pub struct Inbox<T: Stamped> {
     rejected: u64,
     /// Take the first sample of the step asked for or later (an expendable subscriber).
     catch_up: bool,
+    /// The boards that tell when nobody else on this role's CPU needs it: while they do,
+    /// yielding and blocking strategies spin instead (see [`Progress`]).
+    mates: Option<Rc<Mates>>,
+    /// Polls while spinning, for the occasional yield.
+    spins: u32,
 }
 
 impl<T: Stamped> Inbox<T> {
+    /// Spins instead of yielding or blocking while waiting for a step `mates` are ready for
+    /// ([`Mates::ready`]).
+    pub fn spin_when(&mut self, mates: Rc<Mates>) {
+        self.mates = Some(mates);
+    }
+
     /// Samples rejected so far for a wrong run id or step, or a value that is not finite.
     pub fn rejected(&self) -> u64 {
         self.rejected
@@ -540,21 +600,43 @@ impl<T: Stamped> Inbox<T> {
     /// Waits up to `timeout` for the next sample of this run, whatever its step; `None` when
     /// none came.
     pub fn next_any(&mut self, timeout: Duration) -> Result<Option<T>, BusError> {
-        let start = Instant::now();
+        let mut clock = PollClock::new(self.wait);
         loop {
             if let Some(s) = self.try_next()? {
                 return Ok(Some(s));
             }
-            let waited = start.elapsed();
+            let waited = clock.waited(timeout);
             if waited >= timeout {
                 return Ok(None);
             }
-            self.pause(waited, timeout)?;
+            self.pause(waited, timeout, None)?;
         }
     }
 
-    /// One wait of the strategy between two polls.
-    fn pause(&self, waited: Duration, timeout: Duration) -> Result<(), BusError> {
+    /// One wait of the strategy between two polls, waiting for `step` if known.
+    fn pause(
+        &mut self,
+        waited: Duration,
+        timeout: Duration,
+        step: Option<u64>,
+    ) -> Result<(), BusError> {
+        // Hybrid spins only in its yielding phase: a paced run still sleeps between steps.
+        let may_spin = match self.wait {
+            WaitStrategy::Yield => true,
+            WaitStrategy::Hybrid => waited < HYBRID_YIELD,
+            _ => false,
+        };
+        if let (true, Some(k), Some(mates)) = (may_spin, step, &self.mates)
+            && mates.ready(k)
+        {
+            self.spins = self.spins.wrapping_add(1);
+            if self.spins.is_multiple_of(SPINS_PER_YIELD) {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
+            return Ok(());
+        }
         match self.wait {
             WaitStrategy::Spin => std::hint::spin_loop(),
             WaitStrategy::Yield => std::thread::yield_now(),
@@ -570,7 +652,7 @@ impl<T: Stamped> Inbox<T> {
     /// counted in [`Inbox::rejected`] and dropped, never returned. An expendable subscriber takes
     /// a later step too, and drops only older ones.
     pub fn next(&mut self, step: u64, timeout: Duration) -> Result<T, BusError> {
-        let start = Instant::now();
+        let mut clock = PollClock::new(self.wait);
         loop {
             if let Some(s) = self.try_next()? {
                 if s.step() == step || (self.catch_up && s.step() > step) {
@@ -579,7 +661,7 @@ impl<T: Stamped> Inbox<T> {
                 self.rejected += 1;
                 continue;
             }
-            let waited = start.elapsed();
+            let waited = clock.waited(timeout);
             if waited >= timeout {
                 return Err(BusError::Timeout {
                     topic: self.label,
@@ -587,7 +669,7 @@ impl<T: Stamped> Inbox<T> {
                     waited_ms: waited.as_millis(),
                 });
             }
-            self.pause(waited, timeout)?;
+            self.pause(waited, timeout, Some(step))?;
         }
     }
 
@@ -649,6 +731,156 @@ impl<T: Stamped> Inbox<T> {
             }
         }
         Ok(())
+    }
+}
+
+/// How many polls a spinning wait makes between two yields: a safety valve for anything off the
+/// critical path that wants the CPU, not part of the step's hand-offs.
+const SPINS_PER_YIELD: u32 = 256;
+
+/// A role's progress board: an iceoryx2 blackboard with one entry, the steps the role has done
+/// ([`Answered`]): a controller its commands, the actuator its outputs.
+///
+/// Why it exists: yielding processes that share a CPU take turns, and on this kind of machine a
+/// turn (a process switch) costs about 2 us. A role that knows nobody else on its CPU has work
+/// before the sample it waits for arrives spins instead of yielding: no turn is wasted on the
+/// others, and the sample is seen the moment it lands. The boards are how it knows, at the cost
+/// of one store per step for the writer and a load per poll for the waiter. Which boards a role
+/// reads, and how far ahead of the awaited step each must be, is [`crate::role::spin_rule`].
+#[derive(Debug, Clone)]
+pub struct Progress {
+    name: String,
+}
+
+/// A role's end of its progress board.
+pub struct ProgressWriter {
+    _writer: iceoryx2::port::writer::Writer<ipc::Service, u64>,
+    entry: iceoryx2::port::writer::EntryHandleMut<ipc::Service, u64, Answered>,
+    run_id: RunId,
+}
+
+/// The progress boards a waiting role reads: it may spin while waiting for step k once every
+/// board shows at least k + its lead steps done.
+#[derive(Default)]
+pub struct Mates {
+    boards: Vec<Board>,
+    run_id: RunId,
+}
+
+/// One progress board as a waiter reads it: its reader, its entry and the lead it must show.
+struct Board {
+    _reader: iceoryx2::port::reader::Reader<ipc::Service, u64>,
+    entry: iceoryx2::port::reader::EntryHandle<ipc::Service, u64, Answered>,
+    lead: u64,
+}
+
+/// The progress board as created by the supervisor; dropping it releases it.
+pub struct CreatedProgress {
+    _board: iceoryx2::service::port_factory::blackboard::PortFactory<ipc::Service, u64>,
+}
+
+impl Progress {
+    /// The board of `role` (written by controllers and the actuator).
+    pub fn of(role: crate::Role) -> Self {
+        Self {
+            name: format!("emsus/progress/{}", role.node_name()),
+        }
+    }
+
+    fn service_name(&self) -> Result<ServiceName, BusError> {
+        ServiceName::new(&self.name).map_err(ice(|| format!("service name `{}`", self.name)))
+    }
+
+    /// Creates the board (the supervisor, with the topics).
+    pub fn create(&self, node: &Node<ipc::Service>) -> Result<CreatedProgress, BusError> {
+        let board = node
+            .service_builder(&self.service_name()?)
+            .blackboard_creator::<u64>()
+            .add::<Answered>(0, Answered::default())
+            .max_readers(4)
+            .max_nodes(8)
+            .create()
+            .map_err(ice(|| format!("create board `{}`", self.name)))?;
+        Ok(CreatedProgress { _board: board })
+    }
+
+    fn open(
+        &self,
+        node: &Node<ipc::Service>,
+    ) -> Result<iceoryx2::service::port_factory::blackboard::PortFactory<ipc::Service, u64>, BusError>
+    {
+        node.service_builder(&self.service_name()?)
+            .blackboard_opener::<u64>()
+            .open()
+            .map_err(ice(|| format!("open board `{}`", self.name)))
+    }
+
+    /// The role's writer.
+    pub fn writer(
+        &self,
+        node: &Node<ipc::Service>,
+        run_id: RunId,
+    ) -> Result<ProgressWriter, BusError> {
+        let writer = self
+            .open(node)?
+            .writer_builder()
+            .create()
+            .map_err(ice(|| format!("writer on `{}`", self.name)))?;
+        let entry = writer
+            .entry::<Answered>(&0)
+            .map_err(ice(|| format!("entry of `{}`", self.name)))?;
+        Ok(ProgressWriter {
+            _writer: writer,
+            entry,
+            run_id,
+        })
+    }
+}
+
+impl ProgressWriter {
+    /// Records that the role has done `step`.
+    pub fn done(&self, step: u64) {
+        self.entry.update_with_copy(Answered {
+            run_id: self.run_id,
+            steps: step + 1,
+        });
+    }
+}
+
+impl Mates {
+    /// Reads the boards of `rule`'s roles, each with its lead (none: never spin).
+    pub fn of(
+        node: &Node<ipc::Service>,
+        rule: &[(crate::Role, u64)],
+        run_id: RunId,
+    ) -> Result<Self, BusError> {
+        let mut boards = Vec::new();
+        for &(role, lead) in rule {
+            let p = Progress::of(role);
+            let reader = p
+                .open(node)?
+                .reader_builder()
+                .create()
+                .map_err(ice(|| format!("reader on `{}`", p.name)))?;
+            let entry = reader
+                .entry::<Answered>(&0)
+                .map_err(ice(|| format!("entry of `{}`", p.name)))?;
+            boards.push(Board {
+                _reader: reader,
+                entry,
+                lead,
+            });
+        }
+        Ok(Self { boards, run_id })
+    }
+
+    /// Whether there are boards and each shows, for this run, `step` + its lead steps done.
+    pub fn ready(&self, step: u64) -> bool {
+        !self.boards.is_empty()
+            && self.boards.iter().all(|b| {
+                let a = *b.entry.get();
+                a.run_id == self.run_id && a.steps >= step + b.lead
+            })
     }
 }
 
@@ -738,6 +970,64 @@ mod tests {
             reserved: 0,
             current_a: step as f64,
         }
+    }
+
+    #[test]
+    fn every_strategy_keeps_its_deadline_though_polls_read_the_clock_rarely() {
+        let run_id: RunId = 0x7e58_0000_0000_0000 | u64::from(std::process::id());
+        let config = run_config(&run_prefix(run_id)).expect("config");
+        {
+            let node = node(&config, "test").expect("node");
+            let topic = topics::current_command(Corner::RearLeft);
+            let _created = topic.create(&node).expect("create");
+            let _out = topic.publisher(&node, true).expect("publisher");
+            for wait in [
+                WaitStrategy::Yield,
+                WaitStrategy::Hybrid,
+                WaitStrategy::Block,
+                WaitStrategy::Interval,
+            ] {
+                let mut inbox = topic.subscriber(&node, 4, run_id, wait).expect("sub");
+                let start = Instant::now();
+                let late = inbox.next(0, Duration::from_millis(30));
+                let took = start.elapsed();
+                assert!(matches!(late, Err(BusError::Timeout { .. })), "{wait:?}");
+                assert!(
+                    took >= Duration::from_millis(30) && took < Duration::from_millis(300),
+                    "{wait:?} gave up after {took:?}"
+                );
+                // A zero timeout polls once and gives up at once.
+                assert!(inbox.next(0, Duration::ZERO).is_err());
+            }
+        }
+        remove_domain_segment(&config);
+    }
+
+    #[test]
+    fn a_waiter_may_spin_only_once_every_board_shows_its_lead_for_this_run() {
+        let run_id: RunId = 0x7e59_0000_0000_0000 | u64::from(std::process::id());
+        let config = run_config(&run_prefix(run_id)).expect("config");
+        {
+            let node = node(&config, "test").expect("node");
+            let fl = crate::Role::Controller(Corner::FrontLeft);
+            let fr = crate::Role::Controller(Corner::FrontRight);
+            let _a = Progress::of(fl).create(&node).expect("board");
+            let _b = Progress::of(fr).create(&node).expect("board");
+            let w_fl = Progress::of(fl).writer(&node, run_id).expect("writer");
+            let w_fr = Progress::of(fr).writer(&node, run_id).expect("writer");
+            let mates = Mates::of(&node, &[(fl, 1), (fr, 1)], run_id).expect("mates");
+            assert!(!mates.ready(0), "nothing answered yet");
+            w_fl.done(0);
+            assert!(!mates.ready(0), "FR has not answered step 0");
+            w_fr.done(0);
+            assert!(mates.ready(0));
+            assert!(!mates.ready(1), "lead 1: step 1 needs its answers");
+            // A board of another run (a stale writer) never counts.
+            let other = Mates::of(&node, &[(fl, 0)], run_id + 1).expect("mates");
+            assert!(!other.ready(0));
+            assert!(!Mates::default().ready(0), "no boards: never spin");
+        }
+        remove_domain_segment(&config);
     }
 
     #[test]

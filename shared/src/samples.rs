@@ -126,6 +126,18 @@ pub struct CurrentCommand {
     pub current_a: f64,
 }
 
+/// A controller's progress on its blackboard entry (see [`crate::bus::Progress`]): how many
+/// steps of the run it has answered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.Answered.v1")]
+pub struct Answered {
+    /// Run id (0 before the controller's first answer).
+    pub run_id: RunId,
+    /// Steps answered: the last step answered + 1.
+    pub steps: u64,
+}
+
 /// One corner of [`ActuatorOutput`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]

@@ -86,6 +86,14 @@ pub fn run(
         .map(|c| topics::current_command(c).subscriber(&link.node, 4, ctx.run_id, ctx.wait))
         .into_iter()
         .collect::<Result<Vec<_>, _>>()?;
+    // Once the controllers beside it have answered, the commands still missing come from the
+    // other CPU: spin for them.
+    let mates = ctx.mates(&link.node, Role::Actuator)?;
+    for inbox in &mut commands {
+        inbox.spin_when(mates.clone());
+    }
+    // The controllers beside it spin for the next state once this step's output is out.
+    let progress = bus::Progress::of(Role::Actuator).writer(&link.node, ctx.run_id)?;
     link.ready()?;
     let controllers = Corner::ALL.map(|c| Role::Controller(c).node_name());
     let mut links = [Link::Live; 4];
@@ -136,6 +144,7 @@ pub fn run(
         let sent = command_a.map(|c| c.unwrap_or(f64::NAN));
         emsus_bus::faults::delay_stream(schedule, "actuator-output", k);
         out.send(to_sample(ctx.run_id, k, &sent, &output))?;
+        progress.done(k);
     }
     let rejected = stale + plant.rejected() + commands.iter().map(|i| i.rejected()).sum::<u64>();
     link.done(RoleReport::finished(steps, rejected))

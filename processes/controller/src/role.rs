@@ -1,7 +1,7 @@
 //! The controller role of one corner: reads its corner of `PlantState{k}` and publishes
 //! `CurrentCommand{k, corner}`.
 
-use emsus_bus::bus::{BusError, topics};
+use emsus_bus::bus::{BusError, Progress, topics};
 use emsus_bus::faults::{self, Fault};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::CurrentCommand;
@@ -26,6 +26,9 @@ pub fn run(
     let mut plant =
         topics::plant_state().expendable_subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
     let plant_node = Role::Plant.node_name();
+    let progress = Progress::of(Role::Controller(corner)).writer(&link.node, ctx.run_id)?;
+    // Beside the actuator, it may spin for the next state: see `spin_rule`.
+    plant.spin_when(ctx.mates(&link.node, Role::Controller(corner))?);
     link.ready()?;
     let mut last: Option<u64> = None;
     let mut answered = 0;
@@ -65,6 +68,7 @@ pub fn run(
             reserved: 0,
             current_a,
         })?;
+        progress.done(step);
         last = Some(step);
         answered += 1;
         k = step + 1;

@@ -45,6 +45,8 @@ pub fn run(
         ctx.wait,
     )?;
     let mut forces = topics::actuator_output().subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
+    // Once the controllers beside it have answered, nothing on this CPU needs it: spin.
+    forces.spin_when(ctx.mates(&link.node, Role::Plant)?);
     // Speaks for the actuator once its process is gone, so that everyone else goes on.
     let stand_in = topics::actuator_output().publisher(&link.node, ctx.wait.may_block())?;
     let actuator = Role::Actuator.node_name();

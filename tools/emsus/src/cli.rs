@@ -147,9 +147,11 @@ pub struct RunArgs {
     /// Run every part in this process, in one thread, instead of one process per role.
     #[arg(long)]
     pub in_process: bool,
-    /// How roles wait for samples: block, spin, yield or hybrid (yield, then block).
-    #[arg(long, default_value = "hybrid", value_parser = parse_wait)]
-    pub wait: WaitStrategy,
+    /// How roles wait for samples: block, spin, yield or hybrid (yield, then block). Default:
+    /// yield as fast as possible (the fastest, measured), hybrid with --realtime (it sleeps
+    /// between the paced steps).
+    #[arg(long, value_parser = parse_wait)]
+    pub wait: Option<WaitStrategy>,
     /// Pace the steps to the wall clock and count missed deadlines.
     #[arg(long)]
     pub realtime: bool,
@@ -484,13 +486,14 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
         let steps = Simulation::new(s, road, kind).run(&mut on_row);
         (steps, start.elapsed().as_secs_f64(), None)
     } else {
-        tracing::info!(dir = %dir.display(), wait = a.wait.name(), "multi-process run");
+        let wait = a.wait.unwrap_or(supervisor::default_wait(a.realtime));
+        tracing::info!(dir = %dir.display(), wait = wait.name(), "multi-process run");
         let interrupt = supervisor::interrupt_flag()?;
         let ready_s = a
             .ready_timeout_s
             .unwrap_or(if a.external.is_empty() { 10.0 } else { 300.0 });
         let opts = supervisor::Options {
-            wait: a.wait,
+            wait,
             realtime: a.realtime,
             external: a.external.clone(),
             ready_timeout: Duration::from_secs_f64(ready_s.max(0.1)),
@@ -1053,14 +1056,14 @@ fn cmd_bench(
         }
         with_logger = Some(bench_multi(
             s,
-            WaitStrategy::Hybrid,
+            supervisor::default_wait(false),
             true,
             3,
             kind,
             &interrupt,
         )?);
     }
-    let default_wait = WaitStrategy::Hybrid.name();
+    let default_wait = supervisor::default_wait(false).name();
     let multi = by_wait.get(default_wait).map(|m| m.steps_per_s);
     let b = Bench {
         scenario: s.name.clone(),

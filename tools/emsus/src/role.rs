@@ -35,6 +35,11 @@ pub struct RoleArgs {
     /// Pin the process to this CPU.
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// The other critical-path roles pinned to this role's CPU (comma-separated, e.g.
+    /// `controller:FL,controller:FR`): the role spins instead of yielding while it knows none of
+    /// them has work before its sample comes.
+    #[arg(long, value_delimiter = ',', value_parser = parse_role)]
+    pub mates: Vec<Role>,
     /// Longest wait for one sample while stepping (ms).
     #[arg(long, default_value_t = 10_000)]
     pub sample_timeout_ms: u64,
@@ -54,6 +59,10 @@ pub struct RoleArgs {
     /// recording first). Not given to roles started by hand.
     #[arg(long)]
     pub supervisor_pid: Option<i32>,
+}
+
+fn parse_role(s: &str) -> Result<Role, String> {
+    s.parse()
 }
 
 /// Makes the kernel end this role when its supervisor dies, even by SIGKILL: SIGKILL, or SIGTERM
@@ -109,10 +118,11 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         sample_timeout: Duration::from_millis(a.sample_timeout_ms),
         control_timeout: Duration::from_millis(a.control_timeout_ms),
         stall: Duration::from_micros(a.stall_us.max(1)),
+        mates: a.mates.clone(),
     };
     let (steps, dt) = (s.steps(), s.dt_s);
     let schedule = emsus_bus::faults::schedule(s);
-    tracing::info!(steps, wait = a.wait.name(), "starting");
+    tracing::info!(steps, wait = a.wait.name(), cpu = ?a.cpu, mates = ?a.mates, "starting");
     let report = match role {
         Role::Road => emsus_road::role::run(&ctx, &input::road(&loaded)?, &schedule, steps, dt)?,
         Role::Plant => emsus_plant::role::run(&ctx, &s.vehicle, &schedule, steps, dt)?,

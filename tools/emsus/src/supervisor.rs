@@ -97,6 +97,34 @@ pub fn cpu_layout(pin: bool) -> BTreeMap<Role, usize> {
     layout
 }
 
+/// The other critical-path roles pinned to the same CPU as `role` (see
+/// [`emsus_bus::role::spin_rule`]). The road, off the critical path and asleep between polls,
+/// is not one: the scheduler lets it in when it wakes.
+pub fn mates(layout: &BTreeMap<Role, usize>, role: Role) -> Vec<Role> {
+    let Some(cpu) = layout.get(&role) else {
+        return Vec::new();
+    };
+    layout
+        .iter()
+        .filter(|&(r, c)| c == cpu && *r != role && *r != Role::Road)
+        .map(|(r, _)| *r)
+        .collect()
+}
+
+/// The wait strategy of a run without `--wait`: yield as fast as possible, hybrid when paced.
+///
+/// Measured with `emsus bench` on two cores: yield is the fastest (about 55 000 steps/s against
+/// 50 000 for hybrid, whose publishers also notify an event service after every send, for
+/// subscribers that may be asleep). A paced run waits most of each step for the wall clock, so
+/// there the roles should sleep, not poll: hybrid yields for 200 us, then blocks.
+pub fn default_wait(realtime: bool) -> WaitStrategy {
+    if realtime {
+        WaitStrategy::Hybrid
+    } else {
+        WaitStrategy::Yield
+    }
+}
+
 /// What a multi-process run reports besides its rows.
 #[derive(Debug, Clone, Serialize)]
 pub struct BusReport {
@@ -347,8 +375,14 @@ fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Options) -> Vec<
             args.push("--viewer".to_string());
         }
     }
-    if let Some(cpu) = cpu_layout(opts.pin).get(&role) {
+    let layout = cpu_layout(opts.pin);
+    if let Some(cpu) = layout.get(&role) {
         args.extend(["--cpu".to_string(), cpu.to_string()]);
+    }
+    let beside = mates(&layout, role);
+    if role != Role::Road && !beside.is_empty() {
+        let names: Vec<String> = beside.iter().map(|r| r.to_string()).collect();
+        args.extend(["--mates".to_string(), names.join(",")]);
     }
     args
 }
@@ -534,9 +568,13 @@ impl Services {
             Box::new(topics::actuator_output().create(&node)?),
             Box::new(topics::status().create(&node)?),
             Box::new(topics::control().create(&node)?),
+            Box::new(bus::Progress::of(Role::Actuator).create(&node)?),
         ];
         for c in Corner::ALL {
             held.push(Box::new(topics::current_command(c).create(&node)?));
+            held.push(Box::new(
+                bus::Progress::of(Role::Controller(c)).create(&node)?,
+            ));
         }
         // Off the critical path: the supervisor drains its buffers on an interval.
         let states = topics::plant_state().subscriber(
@@ -1043,5 +1081,35 @@ impl Progress {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mates_are_the_other_critical_roles_on_the_same_cpu() {
+        let fl = Role::Controller(Corner::FrontLeft);
+        let fr = Role::Controller(Corner::FrontRight);
+        let rl = Role::Controller(Corner::RearLeft);
+        let rr = Role::Controller(Corner::RearRight);
+        let layout: BTreeMap<Role, usize> = [
+            (Role::Plant, 0),
+            (fl, 0),
+            (fr, 0),
+            (Role::Actuator, 1),
+            (rl, 1),
+            (rr, 1),
+            (Role::Road, 1),
+        ]
+        .into_iter()
+        .collect();
+        assert_eq!(mates(&layout, Role::Plant), vec![fl, fr]);
+        // The road shares the CPU but is off the critical path.
+        assert_eq!(mates(&layout, Role::Actuator), vec![rl, rr]);
+        assert_eq!(mates(&layout, rl), vec![rr, Role::Actuator]);
+        assert!(mates(&layout, Role::Logger).is_empty());
+        assert!(mates(&BTreeMap::new(), Role::Plant).is_empty());
     }
 }
