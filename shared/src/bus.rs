@@ -183,6 +183,11 @@ pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
     }
 }
 
+/// The iceoryx2 name of a service of the run.
+fn service_name(name: &str) -> Result<ServiceName, BusError> {
+    ServiceName::new(name).map_err(ice(|| format!("service name `{name}`")))
+}
+
 /// A typed topic: name and settings of a publish-subscribe service and its event service.
 #[derive(Debug, Clone)]
 pub struct Topic<T> {
@@ -218,7 +223,7 @@ impl<T: Stamped> Topic<T> {
     }
 
     fn service_name(&self) -> Result<ServiceName, BusError> {
-        ServiceName::new(&self.name).map_err(ice(|| format!("service name `{}`", self.name)))
+        service_name(&self.name)
     }
 
     /// Creates the service and its event service (the supervisor does this once per run).
@@ -788,7 +793,7 @@ impl Progress {
     }
 
     fn service_name(&self) -> Result<ServiceName, BusError> {
-        ServiceName::new(&self.name).map_err(ice(|| format!("service name `{}`", self.name)))
+        service_name(&self.name)
     }
 
     /// Creates the board (the supervisor, with the topics).
