@@ -72,7 +72,9 @@ impl Options {
 /// Measured on two cores (`emsus bench`): yielding processes that share a core take turns, and
 /// the pipeline runs best with the plant and two controllers on one core and the actuator and the
 /// other two on the other: about 40 000 steps/s against 35 000 unpinned. A round robin over
-/// plant, actuator, FL, RL, FR, RR gives exactly that; the road, off the critical path, goes last.
+/// plant, actuator, FL, RL, FR, RR gives exactly that; the road and the logger, off the critical
+/// path, go on the last CPU (on two cores the actuator's): with the logger recording, 43 300
+/// steps/s there against 41 100 to 42 600 unpinned and 41 200 to 42 900 beside the plant.
 pub fn cpu_layout(pin: bool) -> BTreeMap<Role, usize> {
     let cpus = std::thread::available_parallelism()
         .map(|n| n.get())
@@ -94,19 +96,20 @@ pub fn cpu_layout(pin: bool) -> BTreeMap<Role, usize> {
         .map(|(i, r)| (*r, i % cpus))
         .collect();
     layout.insert(Role::Road, cpus - 1);
+    layout.insert(Role::Logger, cpus - 1);
     layout
 }
 
 /// The other critical-path roles pinned to the same CPU as `role` (see
-/// [`emsus_bus::role::spin_rule`]). The road, off the critical path and asleep between polls,
-/// is not one: the scheduler lets it in when it wakes.
+/// [`emsus_bus::role::spin_rule`]). The road and the logger, off the critical path and asleep
+/// between polls, are not: the scheduler lets them in when they wake.
 pub fn mates(layout: &BTreeMap<Role, usize>, role: Role) -> Vec<Role> {
     let Some(cpu) = layout.get(&role) else {
         return Vec::new();
     };
     layout
         .iter()
-        .filter(|&(r, c)| c == cpu && *r != role && *r != Role::Road)
+        .filter(|&(r, c)| c == cpu && *r != role && !matches!(r, Role::Road | Role::Logger))
         .map(|(r, _)| *r)
         .collect()
 }
@@ -1110,6 +1113,9 @@ mod tests {
         assert_eq!(mates(&layout, Role::Actuator), vec![rl, rr]);
         assert_eq!(mates(&layout, rl), vec![rr, Role::Actuator]);
         assert!(mates(&layout, Role::Logger).is_empty());
+        let mut with_logger = layout.clone();
+        with_logger.insert(Role::Logger, 1);
+        assert_eq!(mates(&with_logger, Role::Actuator), vec![rl, rr]);
         assert!(mates(&BTreeMap::new(), Role::Plant).is_empty());
     }
 }
