@@ -58,6 +58,14 @@ fn multi_process_runs_are_byte_identical_to_in_process_runs() {
         assert_eq!(m["steps"], i["steps"]);
         let bus = &m["bus"];
         assert_eq!(bus["rows"], 5001);
+        // The plant times its own stepping: inside the supervisor's span, from the start command
+        // to the last row it collected.
+        let plant = bus["plant_stepping_s"].as_f64().expect("plant_stepping_s");
+        let span = bus["stepping_s"].as_f64().expect("stepping_s");
+        assert!(
+            plant > 0.0 && plant <= span,
+            "plant {plant} s, supervisor {span} s"
+        );
         for (role, n) in bus["rejected_samples"].as_object().expect("rejected") {
             assert_eq!(n, 0, "{role} rejected samples");
         }

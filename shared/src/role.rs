@@ -214,6 +214,8 @@ pub struct RoleReport {
     pub dropped: u64,
     /// Steps handled (the logger: frames recorded).
     pub handled: u64,
+    /// From the start to the last step, by the role's own clock (ns; the plant).
+    pub stepping_ns: u64,
 }
 
 impl RoleReport {
@@ -241,6 +243,7 @@ impl RoleLink {
             latency_max_ns: r.latency_max_ns,
             dropped: r.dropped,
             handled: r.handled,
+            stepping_ns: r.stepping_ns,
         })
     }
 

@@ -179,7 +179,7 @@ pub struct ActuatorOutput {
 /// What a role reports to the supervisor.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.RoleStatus.v2")]
+#[type_name("emsus.RoleStatus.v3")]
 pub struct RoleStatus {
     /// Run id.
     pub run_id: RunId,
@@ -201,6 +201,8 @@ pub struct RoleStatus {
     pub dropped: u64,
     /// Steps the role handled (the logger: frames it recorded).
     pub handled: u64,
+    /// From the start to the role's last step, by its own clock (ns; the plant).
+    pub stepping_ns: u64,
 }
 
 /// States in [`RoleStatus::state`].

@@ -59,6 +59,7 @@ pub fn run(
     );
     let mut pacer = Pacer::new(start.realtime_start_ns, dt_s);
     let mut at_rest = None;
+    let stepping = Instant::now();
     for k in 0..=steps {
         let r = road.next(k, ctx.sample_timeout)?;
         // At rest on the road under the wheels at t = 0, as the in-process runner starts.
@@ -94,6 +95,7 @@ pub fn run(
         }
     }
     let mut report = pacer.report();
+    report.stepping_ns = stepping.elapsed().as_nanos() as u64;
     report.step = steps;
     report.rejected = road.rejected() + forces.rejected();
     report.dropped = out.skipped();

@@ -927,9 +927,12 @@ struct Bench {
     in_process_steps_per_s: f64,
     in_process_steps_per_s_median: f64,
     setup_s: f64,
-    /// Multi-process, default wait strategy, no logger.
+    /// Multi-process, default wait strategy, no logger (timed by the supervisor).
     #[serde(skip_serializing_if = "Option::is_none")]
     multi_process_steps_per_s: Option<f64>,
+    /// The same runs timed by the plant (without the supervisor's 5 ms collection interval).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    multi_process_plant_steps_per_s: Option<f64>,
     /// Multi-process steps/s per wait strategy (spin is measured over fewer steps: it starves).
     multi_process_by_wait: BTreeMap<&'static str, MultiBench>,
     /// Time per hop on the critical path (plant -> controller -> actuator -> plant), derived:
@@ -947,7 +950,11 @@ struct Bench {
 #[derive(Serialize)]
 struct MultiBench {
     steps: u64,
+    /// Timed by the supervisor, from its start command to the last row it collected (it
+    /// collects every 5 ms).
     steps_per_s: f64,
+    /// Timed by the plant, from its first step to its last.
+    plant_steps_per_s: f64,
     startup_s: f64,
     /// With the logger: size of recording.rrd per simulated minute (bytes).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -998,6 +1005,7 @@ fn bench_multi(
         samples.push(MultiBench {
             steps: n,
             steps_per_s: n as f64 / r.stepping_s.max(1e-9),
+            plant_steps_per_s: n as f64 / r.plant_stepping_s.max(1e-9),
             startup_s: r.startup_s,
             recording_bytes_per_sim_minute: recording
                 .map(|x| x.bytes as f64 / sc.duration_s.max(1e-9) * 60.0),
@@ -1074,6 +1082,7 @@ fn cmd_bench(
         in_process_steps_per_s_median: in_process,
         setup_s,
         multi_process_steps_per_s: multi,
+        multi_process_plant_steps_per_s: by_wait.get(default_wait).map(|m| m.plant_steps_per_s),
         hop_latency_us: multi.map(|m| (1.0 / m - 1.0 / in_process) / 3.0 * 1e6),
         multi_process_by_wait: by_wait,
         logger_ratio: with_logger
@@ -1097,9 +1106,11 @@ fn cmd_bench(
         );
         for (wait, m) in &b.multi_process_by_wait {
             println!(
-                "multi-process, wait {wait:<6}: {:>9.0} steps/s over {} steps, start-up {:.0} ms",
+                "multi-process, wait {wait:<6}: {:>9.0} steps/s over {} steps ({:.0} by the \
+                 plant's clock), start-up {:.0} ms",
                 m.steps_per_s,
                 m.steps,
+                m.plant_steps_per_s,
                 m.startup_s * 1e3
             );
         }

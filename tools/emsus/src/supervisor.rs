@@ -141,8 +141,12 @@ pub struct BusReport {
     pub startup_s: f64,
     /// Rows collected.
     pub rows: u64,
-    /// From the start command to the last row (s).
+    /// From the start command to the last row (s). The supervisor collects every 5 ms, so this
+    /// is as fine as that.
     pub stepping_s: f64,
+    /// From the plant's first step to its last, by its own clock (s): the stepping without the
+    /// supervisor's collection interval.
+    pub plant_stepping_s: f64,
     /// Samples rejected for a wrong run id or step, per role (the supervisor included).
     pub rejected_samples: BTreeMap<String, u64>,
     /// Real-time figures, with `--realtime`.
@@ -438,6 +442,7 @@ pub fn run(
         startup_s: 0.0,
         rows: 0,
         stepping_s: 0.0,
+        plant_stepping_s: 0.0,
         rejected_samples: BTreeMap::new(),
         realtime: None,
         interrupted: false,
@@ -936,6 +941,7 @@ fn supervise(
         report.rejected_samples.insert(role.to_string(), s.rejected);
         if *role == Role::Plant {
             report.skipped_for_stalled = s.dropped;
+            report.plant_stepping_s = s.stepping_ns as f64 * 1e-9;
         }
         if *role == Role::Plant && opts.realtime {
             report.realtime = Some(RealtimeReport {
