@@ -21,7 +21,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::Corner;
-use crate::samples::Answered;
+use crate::samples::StepsDone;
 
 /// Run identifier stamped into every sample.
 pub type RunId = u64;
@@ -744,7 +744,7 @@ impl<T: Stamped> Inbox<T> {
 const SPINS_PER_YIELD: u32 = 256;
 
 /// A role's progress board: an iceoryx2 blackboard with one entry, the steps the role has done
-/// ([`Answered`]): a controller its commands, the actuator its outputs.
+/// ([`StepsDone`]): a controller its commands, the actuator its outputs.
 ///
 /// Why it exists: yielding processes that share a CPU take turns, and on this kind of machine a
 /// turn (a process switch) costs about 2 us. A role that knows nobody else on its CPU has work
@@ -760,7 +760,7 @@ pub struct Progress {
 /// A role's end of its progress board.
 pub struct ProgressWriter {
     _writer: iceoryx2::port::writer::Writer<ipc::Service, u64>,
-    entry: iceoryx2::port::writer::EntryHandleMut<ipc::Service, u64, Answered>,
+    entry: iceoryx2::port::writer::EntryHandleMut<ipc::Service, u64, StepsDone>,
     run_id: RunId,
 }
 
@@ -775,7 +775,7 @@ pub struct Mates {
 /// One progress board as a waiter reads it: its reader, its entry and the lead it must show.
 struct Board {
     _reader: iceoryx2::port::reader::Reader<ipc::Service, u64>,
-    entry: iceoryx2::port::reader::EntryHandle<ipc::Service, u64, Answered>,
+    entry: iceoryx2::port::reader::EntryHandle<ipc::Service, u64, StepsDone>,
     lead: u64,
 }
 
@@ -801,7 +801,7 @@ impl Progress {
         let board = node
             .service_builder(&self.service_name()?)
             .blackboard_creator::<u64>()
-            .add::<Answered>(0, Answered::default())
+            .add::<StepsDone>(0, StepsDone::default())
             .max_readers(4)
             .max_nodes(8)
             .create()
@@ -832,7 +832,7 @@ impl Progress {
             .create()
             .map_err(ice(|| format!("writer on `{}`", self.name)))?;
         let entry = writer
-            .entry::<Answered>(&0)
+            .entry::<StepsDone>(&0)
             .map_err(ice(|| format!("entry of `{}`", self.name)))?;
         Ok(ProgressWriter {
             _writer: writer,
@@ -845,7 +845,7 @@ impl Progress {
 impl ProgressWriter {
     /// Records that the role has done `step`.
     pub fn done(&self, step: u64) {
-        self.entry.update_with_copy(Answered {
+        self.entry.update_with_copy(StepsDone {
             run_id: self.run_id,
             steps: step + 1,
         });
@@ -868,7 +868,7 @@ impl Mates {
                 .create()
                 .map_err(ice(|| format!("reader on `{}`", p.name)))?;
             let entry = reader
-                .entry::<Answered>(&0)
+                .entry::<StepsDone>(&0)
                 .map_err(ice(|| format!("entry of `{}`", p.name)))?;
             boards.push(Board {
                 _reader: reader,

@@ -126,15 +126,15 @@ pub struct CurrentCommand {
     pub current_a: f64,
 }
 
-/// A controller's progress on its blackboard entry (see [`crate::bus::Progress`]): how many
-/// steps of the run it has answered.
+/// A role's progress on its blackboard entry (see [`crate::bus::Progress`]): how many steps of
+/// the run it has done (a controller answered, the actuator put out).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.Answered.v1")]
-pub struct Answered {
-    /// Run id (0 before the controller's first answer).
+#[type_name("emsus.StepsDone.v1")]
+pub struct StepsDone {
+    /// Run id (0 before the role's first step).
     pub run_id: RunId,
-    /// Steps answered: the last step answered + 1.
+    /// Steps done: the last step done + 1.
     pub steps: u64,
 }
 
