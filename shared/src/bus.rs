@@ -21,7 +21,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::Corner;
+use crate::faults::{Fault, Kind, Target};
 use crate::samples::StepsDone;
+use crate::scenario::stream;
 
 /// Run identifier stamped into every sample.
 pub type RunId = u64;
@@ -335,6 +337,7 @@ impl<T: Stamped> Topic<T> {
             notifier,
             label: self.label,
             stalls,
+            delays: Vec::new(),
         })
     }
 
@@ -402,7 +405,7 @@ impl<T: Stamped> Topic<T> {
             label: self.label,
             rejected: 0,
             catch_up: false,
-            mates: None,
+            mates: Rc::default(),
             spins: 0,
         })
     }
@@ -470,9 +473,22 @@ pub struct Outbox<T: Stamped> {
     notifier: Option<iceoryx2::port::notifier::Notifier<ipc::Service>>,
     label: &'static str,
     stalls: Option<Stalls>,
+    /// The run's `delay` faults on this stream (see [`Outbox::delayed_by`]).
+    delays: Vec<Fault>,
 }
 
 impl<T: Stamped> Outbox<T> {
+    /// Applies the `delay` faults of `schedule` on this topic's stream: [`Outbox::send`] holds a
+    /// sample back for as long as one is active at its step (the role sleeps: that is the fault).
+    pub fn delayed_by(mut self, schedule: &[Fault]) -> Self {
+        self.delays = schedule
+            .iter()
+            .filter(|f| f.target == Target::Stream(self.label) && matches!(f.kind, Kind::Delay(_)))
+            .cloned()
+            .collect();
+        self
+    }
+
     /// Reads which subscribers of the topic are expendable (call it once every role is ready);
     /// returns how many. Always 0 for a publisher that is not sparing.
     pub fn find_expendable(&self) -> usize {
@@ -500,8 +516,12 @@ impl<T: Stamped> Outbox<T> {
             .map_or(0, |s| s.skipped.load(Ordering::Relaxed))
     }
 
-    /// Sends one sample (copied into shared memory) and wakes blocked subscribers.
+    /// Sends one sample (copied into shared memory) and wakes blocked subscribers, after any
+    /// active delay fault of its stream.
     pub fn send(&self, sample: T) -> Result<(), BusError> {
+        if let Some(d) = crate::faults::stream_delay(&self.delays, self.label, sample.step()) {
+            std::thread::sleep(d);
+        }
         self.publisher
             .send_copy(sample)
             .map_err(ice(|| format!("send on `{}`", self.label)))?;
@@ -568,18 +588,19 @@ pub struct Inbox<T: Stamped> {
     rejected: u64,
     /// Take the first sample of the step asked for or later (an expendable subscriber).
     catch_up: bool,
-    /// The boards that tell when nobody else on this role's CPU needs it: while they do,
-    /// yielding and blocking strategies spin instead (see [`Progress`]).
-    mates: Option<Rc<Mates>>,
+    /// The boards that tell when nobody else on this role's CPU needs it: while they do, the
+    /// yield strategy and hybrid's yielding phase spin instead (see [`Progress`]). No boards:
+    /// never.
+    mates: Rc<Mates>,
     /// Polls while spinning, for the occasional yield.
     spins: u32,
 }
 
 impl<T: Stamped> Inbox<T> {
-    /// Spins instead of yielding or blocking while waiting for a step `mates` are ready for
+    /// Spins instead of yielding while waiting for a step `mates` are ready for
     /// ([`Mates::ready`]).
     pub fn spin_when(&mut self, mates: Rc<Mates>) {
-        self.mates = Some(mates);
+        self.mates = mates;
     }
 
     /// Samples rejected so far for a wrong run id or step, or a value that is not finite.
@@ -631,9 +652,7 @@ impl<T: Stamped> Inbox<T> {
             WaitStrategy::Hybrid => waited < HYBRID_YIELD,
             _ => false,
         };
-        if let (true, Some(k), Some(mates)) = (may_spin, step, &self.mates)
-            && mates.ready(k)
-        {
+        if may_spin && step.is_some_and(|k| self.mates.ready(k)) {
             self.spins = self.spins.wrapping_add(1);
             if self.spins.is_multiple_of(SPINS_PER_YIELD) {
                 std::thread::yield_now();
@@ -904,14 +923,14 @@ pub mod topics {
 
     /// Road samples, road -> plant (and collectors).
     pub fn road() -> Topic<RoadSample> {
-        Topic::new("emsus/road".into(), "road", COLLECTOR_BUFFER, 1, 4)
+        Topic::new("emsus/road".into(), stream::ROAD, COLLECTOR_BUFFER, 1, 4)
     }
 
     /// Plant state, plant -> controllers, actuator, collectors.
     pub fn plant_state() -> Topic<PlantState> {
         Topic::new(
             "emsus/plant-state".into(),
-            "plant-state",
+            stream::PLANT_STATE,
             COLLECTOR_BUFFER,
             1,
             10,
@@ -922,7 +941,7 @@ pub mod topics {
     pub fn current_command(corner: Corner) -> Topic<CurrentCommand> {
         Topic::new(
             format!("emsus/current-command/{}", corner.name()),
-            "current-command",
+            stream::CURRENT_COMMAND,
             COLLECTOR_BUFFER,
             1,
             4,
@@ -934,7 +953,7 @@ pub mod topics {
     pub fn actuator_output() -> Topic<ActuatorOutput> {
         Topic::new(
             "emsus/actuator-output".into(),
-            "actuator-output",
+            stream::ACTUATOR_OUTPUT,
             COLLECTOR_BUFFER,
             2,
             4,

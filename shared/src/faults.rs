@@ -4,7 +4,7 @@
 //! A fault at `at_s` is active from the first step k with t_k >= at_s up to, not including, the
 //! first step with t_k >= until_s (to the end of the run without `until_s`).
 
-use crate::scenario::{FaultSpec, Scenario};
+use crate::scenario::{FaultSpec, Scenario, stream};
 use crate::{Corner, Role};
 
 /// What a fault hits.
@@ -222,13 +222,6 @@ fn uniform(key: u64) -> f64 {
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// Sleeps for an active `delay` fault of `stream` at step `k`.
-pub fn delay_stream(schedule: &[Fault], stream: &str, k: u64) {
-    if let Some(d) = stream_delay(schedule, stream, k) {
-        std::thread::sleep(d);
-    }
-}
-
 /// What became of one scheduled fault, in steps (t = step dt).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FaultRecord {
@@ -258,7 +251,7 @@ pub struct FaultRecord {
 fn shows_as(f: &Fault, health_now: &[u32; 4]) -> Option<(usize, u32)> {
     match (f.target, f.kind) {
         // A lost command, at whichever corner loses one first.
-        (Target::Stream("current-command"), Kind::Drop(_)) => health_now
+        (Target::Stream(stream::CURRENT_COMMAND), Kind::Drop(_)) => health_now
             .iter()
             .position(|&h| h == health::COMMAND_MISSING)
             .map(|i| (i, health::COMMAND_MISSING)),

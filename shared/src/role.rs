@@ -172,7 +172,7 @@ pub struct RoleLink {
 
 impl RoleContext {
     /// Reads the progress boards of [`spin_rule`] for `role` and its mates.
-    pub fn mates(
+    pub fn mate_boards(
         &self,
         node: &Node<ipc::Service>,
         role: Role,

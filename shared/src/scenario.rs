@@ -797,12 +797,30 @@ pub struct FaultSpec {
 
 /// Processes a `process:` fault may name.
 pub const PROCESS_NAMES: [&str; 5] = ["road", "plant", "actuator", "controller", "logger"];
+/// The data streams of a run by the names faults use (`stream:NAME`); each is also the label of
+/// its topic in [`crate::bus::topics`].
+pub mod stream {
+    /// Road samples, road -> plant.
+    pub const ROAD: &str = "road";
+    /// Plant states, plant -> controllers and actuator.
+    pub const PLANT_STATE: &str = "plant-state";
+    /// Current commands, controller -> actuator.
+    pub const CURRENT_COMMAND: &str = "current-command";
+    /// Actuator outputs, actuator -> plant.
+    pub const ACTUATOR_OUTPUT: &str = "actuator-output";
+}
+
 /// Streams a `stream:` fault may name.
-pub const STREAM_NAMES: [&str; 4] = ["road", "plant-state", "current-command", "actuator-output"];
+pub const STREAM_NAMES: [&str; 4] = [
+    stream::ROAD,
+    stream::PLANT_STATE,
+    stream::CURRENT_COMMAND,
+    stream::ACTUATOR_OUTPUT,
+];
 /// Streams a `drop` may hit: a lost command is a passive step at its corner, a lost state is a
 /// step on the controller's last measurement. The others carry the lock-step itself (the road,
 /// the force), so losing one of their samples has no meaning the physics could show.
-pub const DROPPABLE_STREAMS: [&str; 2] = ["plant-state", "current-command"];
+pub const DROPPABLE_STREAMS: [&str; 2] = [stream::PLANT_STATE, stream::CURRENT_COMMAND];
 
 impl FaultSpec {
     /// The fault kinds that fit a target, or an explanation of why the target is unknown.

@@ -30,7 +30,7 @@ pub mod role;
 use emsus_bus::bus::RunId;
 use emsus_bus::faults::{Fault, Kind, Target, health};
 use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
-use emsus_bus::scenario::{ActuatorParams, CoilModel};
+use emsus_bus::scenario::{ActuatorParams, CoilModel, stream};
 
 /// Stroke and stroke velocity of each corner (m, m/s): the suspension deflection and its rate.
 pub fn stroke(state: &PlantState) -> ([f64; 4], [f64; 4]) {
@@ -173,7 +173,7 @@ impl Actuator {
             .iter()
             .filter(|f| {
                 matches!(f.target, Target::Actuator(_))
-                    || f.target == Target::Stream("current-command")
+                    || f.target == Target::Stream(stream::CURRENT_COMMAND)
             })
             .cloned()
             .collect();
@@ -212,7 +212,7 @@ impl Actuator {
         let mut checked = command_a.map(|c| self.checked_command(c));
         for (i, c) in checked.iter_mut().enumerate() {
             let corner = emsus_bus::Corner::ALL[i];
-            if emsus_bus::faults::dropped(&self.faults, "current-command", k, corner) {
+            if emsus_bus::faults::dropped(&self.faults, stream::CURRENT_COMMAND, k, corner) {
                 *c = self.checked_command(None);
             }
         }

@@ -80,7 +80,9 @@ pub fn run(
     dt_s: f64,
 ) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Actuator)?;
-    let out = topics::actuator_output().publisher(&link.node, ctx.wait.may_block())?;
+    let out = topics::actuator_output()
+        .publisher(&link.node, ctx.wait.may_block())?
+        .delayed_by(schedule);
     let mut plant = topics::plant_state().subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
     let mut commands = Corner::ALL
         .map(|c| topics::current_command(c).subscriber(&link.node, 4, ctx.run_id, ctx.wait))
@@ -88,7 +90,7 @@ pub fn run(
         .collect::<Result<Vec<_>, _>>()?;
     // Once the controllers beside it have answered, the commands still missing come from the
     // other CPU: spin for them.
-    let mates = ctx.mates(&link.node, Role::Actuator)?;
+    let mates = ctx.mate_boards(&link.node, Role::Actuator)?;
     for inbox in &mut commands {
         inbox.spin_when(mates.clone());
     }
@@ -142,7 +144,6 @@ pub fn run(
         let output = actuator.step_at(k, &command_a, &s, &v, dt_s);
         // A missing command is recorded as NaN: none came.
         let sent = command_a.map(|c| c.unwrap_or(f64::NAN));
-        emsus_bus::faults::delay_stream(schedule, "actuator-output", k);
         out.send(to_sample(ctx.run_id, k, &sent, &output))?;
         progress.done(k);
     }

@@ -5,6 +5,7 @@ use emsus_bus::bus::{BusError, Progress, topics};
 use emsus_bus::faults::{self, Fault};
 use emsus_bus::role::{RoleContext, RoleReport};
 use emsus_bus::samples::CurrentCommand;
+use emsus_bus::scenario::stream;
 use emsus_bus::{Corner, Role};
 
 use crate::{Controller, measurement};
@@ -20,7 +21,9 @@ pub fn run(
     dt_s: f64,
 ) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Controller(corner))?;
-    let out = topics::current_command(corner).publisher(&link.node, ctx.wait.may_block())?;
+    let out = topics::current_command(corner)
+        .publisher(&link.node, ctx.wait.may_block())?
+        .delayed_by(schedule);
     // Expendable: if this process stalls, the plant goes on without it and it catches up on the
     // newest state when it is back, never answering a step the bus has left behind.
     let mut plant =
@@ -28,7 +31,7 @@ pub fn run(
     let plant_node = Role::Plant.node_name();
     let progress = Progress::of(Role::Controller(corner)).writer(&link.node, ctx.run_id)?;
     // Beside the actuator, it may spin for the next state: see `spin_rule`.
-    plant.spin_when(ctx.mates(&link.node, Role::Controller(corner))?);
+    plant.spin_when(ctx.mate_boards(&link.node, Role::Controller(corner))?);
     link.ready()?;
     let mut last: Option<u64> = None;
     let mut answered = 0;
@@ -54,13 +57,12 @@ pub fn run(
         let fresh = measurement(&state.corners[corner.index()]);
         let m = faults::held(
             schedule,
-            ("plant-state", step, corner),
+            (stream::PLANT_STATE, step, corner),
             fresh,
             &mut measured,
         );
         let current_a = controller.next_current(&m, dt_s * gap);
         let current_a = faults::controller_output(schedule, corner, step, current_a, limit_a);
-        faults::delay_stream(schedule, "current-command", step);
         out.send(CurrentCommand {
             run_id: ctx.run_id,
             step,

@@ -36,8 +36,9 @@ pub fn run(
 ) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Plant)?;
     // A stalled controller must not hold the plant back: its corner is passive meanwhile.
-    let out =
-        topics::plant_state().sparing_publisher(&link.node, ctx.wait.may_block(), ctx.stall)?;
+    let out = topics::plant_state()
+        .sparing_publisher(&link.node, ctx.wait.may_block(), ctx.stall)?
+        .delayed_by(schedule);
     let mut road = topics::road().subscriber(
         &link.node,
         topics::ROAD_WINDOW as usize + 2,
@@ -46,7 +47,7 @@ pub fn run(
     )?;
     let mut forces = topics::actuator_output().subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
     // Once the controllers beside it have answered, nothing on this CPU needs it: spin.
-    forces.spin_when(ctx.mates(&link.node, Role::Plant)?);
+    forces.spin_when(ctx.mate_boards(&link.node, Role::Plant)?);
     // Speaks for the actuator once its process is gone, so that everyone else goes on.
     let stand_in = topics::actuator_output().publisher(&link.node, ctx.wait.may_block())?;
     let actuator = Role::Actuator.node_name();
@@ -65,7 +66,6 @@ pub fn run(
         // At rest on the road under the wheels at t = 0, as the in-process runner starts.
         let plant = at_rest.get_or_insert_with(|| Plant::on_road(params, &r.start_m));
         let sent = pacer.wait_for_step(k);
-        emsus_bus::faults::delay_stream(schedule, "plant-state", k);
         out.send(
             plant
                 .outputs(&r.start_m)

@@ -19,7 +19,9 @@ pub fn run(
     dt_s: f64,
 ) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Road)?;
-    let out = topics::road().publisher(&link.node, ctx.wait.may_block())?;
+    let out = topics::road()
+        .publisher(&link.node, ctx.wait.may_block())?
+        .delayed_by(schedule);
     let window = topics::ROAD_WINDOW;
     // The road is off the critical path: it polls the run's progress on an interval.
     let mut progress = topics::actuator_output().subscriber(
@@ -34,7 +36,6 @@ pub fn run(
             progress.next(k - window, ctx.sample_timeout)?;
         }
         let w = road.window(k, dt_s);
-        emsus_bus::faults::delay_stream(schedule, "road", k);
         out.send(RoadSample {
             run_id: ctx.run_id,
             step: k,

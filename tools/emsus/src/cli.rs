@@ -250,7 +250,8 @@ pub fn parse_wait(s: &str) -> Result<WaitStrategy, String> {
     })
 }
 
-fn parse_role(s: &str) -> Result<Role, String> {
+/// A stepping role: `--external` and `emsus role --mates` values.
+pub fn parse_role(s: &str) -> Result<Role, String> {
     match s.parse::<Role>()? {
         Role::Logger => Err("the logger is not a stepping role".to_string()),
         r => Ok(r),
@@ -411,8 +412,7 @@ fn cmd_run(a: &RunArgs) -> anyhow::Result<()> {
     if !not_applied.is_empty() {
         eprintln!(
             "warning: faults {not_applied:?} are validated but this version does not apply their \
-             kind yet, or not in process (process and stream faults need the bus; stream drop \
-             and delays of events are not applied yet)"
+             kind yet, or not in process (process faults and stream delays need the bus)"
         );
     }
     let mut watcher = emsus_bus::faults::Watcher::new(&schedule);

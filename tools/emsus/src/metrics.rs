@@ -45,11 +45,10 @@ pub struct MetricsAccumulator {
     wk: WkFilter,
     wk_sum2: f64,
     wk_sum4: f64,
-    /// Per corner: energy drawn, regenerated, copper loss, mechanical work (J).
-    energy: [[f64; 4]; 4],
+    /// Per corner, so far.
+    energy: [CornerEnergy; 4],
 }
 
-/// The metrics of one run. RMS and peaks are over the rows t_k = k dt, k = 0 ..= steps.
 /// One actuator's energy over a run (J).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct CornerEnergy {
@@ -64,6 +63,7 @@ pub struct CornerEnergy {
     pub mechanical_work_j: f64,
 }
 
+/// The metrics of one run. RMS and peaks are over the rows t_k = k dt, k = 0 ..= steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// RMS heave (centroid) acceleration (m/s^2).
@@ -130,7 +130,7 @@ impl MetricsAccumulator {
             wk: WkFilter::new(dt_s),
             wk_sum2: 0.0,
             wk_sum4: 0.0,
-            energy: [[0.0; 4]; 4],
+            energy: [CornerEnergy::default(); 4],
         }
     }
 
@@ -157,13 +157,13 @@ impl MetricsAccumulator {
             // has no step after it.
             if row.held_over_step {
                 let e = a.power_w * self.dt_s;
-                let [drawn, regenerated, copper, work] = &mut self.energy[i];
-                *copper += a.copper_w * self.dt_s;
-                *work += a.mechanical_w * self.dt_s;
+                let c = &mut self.energy[i];
+                c.copper_loss_j += a.copper_w * self.dt_s;
+                c.mechanical_work_j += a.mechanical_w * self.dt_s;
                 if e >= 0.0 {
-                    *drawn += e;
+                    c.drawn_j += e;
                 } else {
-                    *regenerated -= e;
+                    c.regenerated_j -= e;
                 }
             }
         }
@@ -199,18 +199,11 @@ impl MetricsAccumulator {
                     self.saturated_rows[i] as f64 / n as f64
                 }
             }),
-            energy_drawn_j: self.energy.iter().map(|e| e[0]).sum(),
-            energy_regenerated_j: self.energy.iter().map(|e| e[1]).sum(),
-            copper_loss_j: self.energy.iter().map(|e| e[2]).sum(),
-            mechanical_work_j: self.energy.iter().map(|e| e[3]).sum(),
-            energy_by_corner: self
-                .energy
-                .map(|[drawn, regenerated, copper, work]| CornerEnergy {
-                    drawn_j: drawn,
-                    regenerated_j: regenerated,
-                    copper_loss_j: copper,
-                    mechanical_work_j: work,
-                }),
+            energy_drawn_j: self.energy.iter().map(|e| e.drawn_j).sum(),
+            energy_regenerated_j: self.energy.iter().map(|e| e.regenerated_j).sum(),
+            copper_loss_j: self.energy.iter().map(|e| e.copper_loss_j).sum(),
+            mechanical_work_j: self.energy.iter().map(|e| e.mechanical_work_j).sum(),
+            energy_by_corner: self.energy,
             lift_off_s: std::array::from_fn(|i| self.lifted_rows[i] as f64 * self.dt_s),
         }
     }

@@ -95,6 +95,13 @@ pub fn csv_header() -> String {
     cols.join(",")
 }
 
+/// Appends `,x` for each value.
+fn put(line: &mut String, xs: &[f64]) {
+    for x in xs {
+        let _ = write!(line, ",{x}");
+    }
+}
+
 /// One CSV line for a row (shortest round-trip formatting, so the file is exact and stable).
 pub fn csv_line(row: &StepRow, line: &mut String) {
     line.clear();
@@ -104,27 +111,26 @@ pub fn csv_line(row: &StepRow, line: &mut String) {
         "{},{},{},{}",
         row.t_s, o.heave_acc_m_per_s2, o.pitch_acc_rad_per_s2, o.roll_acc_rad_per_s2
     );
-    let mut put = |xs: [f64; 4]| {
-        for x in xs {
-            let _ = write!(line, ",{x}");
-        }
-    };
-    put(o.corners.map(|c| c.deflection_m));
-    put(o.corners.map(|c| c.tyre_load_n));
-    put(row.actuator.map(|a| a.current_a));
-    put(row.command_a);
-    put(row.actuator.map(|a| a.force_n));
-    put(row.road_m);
-    let _ = write!(line, ",{},{},{}", o.heave_m, o.pitch_rad, o.roll_rad);
-    let mut put = |xs: [f64; 4]| {
-        for x in xs {
-            let _ = write!(line, ",{x}");
-        }
-    };
-    put(row.actuator.map(|a| a.voltage_v));
-    put(row.actuator.map(|a| a.power_w));
-    put(row.actuator.map(|a| a.copper_w));
-    put(row.actuator.map(|a| a.mechanical_w));
+    let a = &row.actuator;
+    for xs in [
+        o.corners.map(|c| c.deflection_m),
+        o.corners.map(|c| c.tyre_load_n),
+        a.map(|a| a.current_a),
+        row.command_a,
+        a.map(|a| a.force_n),
+        row.road_m,
+    ] {
+        put(line, &xs);
+    }
+    put(line, &[o.heave_m, o.pitch_rad, o.roll_rad]);
+    for xs in [
+        a.map(|a| a.voltage_v),
+        a.map(|a| a.power_w),
+        a.map(|a| a.copper_w),
+        a.map(|a| a.mechanical_w),
+    ] {
+        put(line, &xs);
+    }
     line.push('\n');
 }
 

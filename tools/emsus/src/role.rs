@@ -38,7 +38,7 @@ pub struct RoleArgs {
     /// The other critical-path roles pinned to this role's CPU (comma-separated, e.g.
     /// `controller:FL,controller:FR`): the role spins instead of yielding while it knows none of
     /// them has work before its sample comes.
-    #[arg(long, value_delimiter = ',', value_parser = parse_role)]
+    #[arg(long, value_delimiter = ',', value_parser = crate::cli::parse_role)]
     pub mates: Vec<Role>,
     /// Longest wait for one sample while stepping (ms).
     #[arg(long, default_value_t = 10_000)]
@@ -59,10 +59,6 @@ pub struct RoleArgs {
     /// recording first). Not given to roles started by hand.
     #[arg(long)]
     pub supervisor_pid: Option<i32>,
-}
-
-fn parse_role(s: &str) -> Result<Role, String> {
-    s.parse()
 }
 
 /// Makes the kernel end this role when its supervisor dies, even by SIGKILL: SIGKILL, or SIGTERM

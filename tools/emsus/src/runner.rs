@@ -128,7 +128,7 @@ impl<'a> Simulation<'a> {
                 let corner = emsus_bus::Corner::ALL[i];
                 let m = emsus_bus::faults::held(
                     &self.faults,
-                    ("plant-state", k, corner),
+                    (emsus_bus::scenario::stream::PLANT_STATE, k, corner),
                     fresh,
                     &mut measured[i],
                 );

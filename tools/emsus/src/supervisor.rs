@@ -104,12 +104,13 @@ pub fn cpu_layout(pin: bool) -> BTreeMap<Role, usize> {
 /// [`emsus_bus::role::spin_rule`]). The road and the logger, off the critical path and asleep
 /// between polls, are not: the scheduler lets them in when they wake.
 pub fn mates(layout: &BTreeMap<Role, usize>, role: Role) -> Vec<Role> {
-    let Some(cpu) = layout.get(&role) else {
+    let critical = |r: &Role| !matches!(r, Role::Road | Role::Logger);
+    let Some(cpu) = layout.get(&role).filter(|_| critical(&role)) else {
         return Vec::new();
     };
     layout
         .iter()
-        .filter(|&(r, c)| c == cpu && *r != role && !matches!(r, Role::Road | Role::Logger))
+        .filter(|&(r, c)| c == cpu && *r != role && critical(r))
         .map(|(r, _)| *r)
         .collect()
 }
@@ -387,7 +388,7 @@ fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Options) -> Vec<
         args.extend(["--cpu".to_string(), cpu.to_string()]);
     }
     let beside = mates(&layout, role);
-    if role != Role::Road && !beside.is_empty() {
+    if !beside.is_empty() {
         let names: Vec<String> = beside.iter().map(|r| r.to_string()).collect();
         args.extend(["--mates".to_string(), names.join(",")]);
     }
@@ -1119,6 +1120,10 @@ mod tests {
         assert_eq!(mates(&layout, Role::Actuator), vec![rl, rr]);
         assert_eq!(mates(&layout, rl), vec![rr, Role::Actuator]);
         assert!(mates(&layout, Role::Logger).is_empty());
+        assert!(
+            mates(&layout, Role::Road).is_empty(),
+            "off the critical path"
+        );
         let mut with_logger = layout.clone();
         with_logger.insert(Role::Logger, 1);
         assert_eq!(mates(&with_logger, Role::Actuator), vec![rl, rr]);
