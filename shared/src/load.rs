@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
-use crate::scenario::{Problem, RoadKind, Scenario};
+use crate::problems::Problem;
+use crate::scenario::{RoadKind, Scenario};
 
 /// One located problem of a scenario.
 #[derive(Debug, Clone, PartialEq, Eq)]

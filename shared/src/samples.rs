@@ -1,5 +1,5 @@
-//! Samples exchanged between the parts of a run. They are plain data in corner order; the bus
-//! issue gives them their fixed `#[repr(C)]` layout on shared memory.
+//! Samples exchanged between the parts of a run: plain data in corner order with a fixed
+//! `#[repr(C)]` layout on shared memory. The bottom of the crate: it depends on nothing else in it.
 
 /// The road heights under the four wheels (FL, FR, RL, RR) for one step [t_k, t_k+1) (m):
 /// the step protocol's `RoadSample{k}`.
@@ -18,7 +18,23 @@ pub struct RoadWindow {
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::bus::{RunId, Stamped};
+use std::fmt::Debug;
+
+/// Run identifier stamped into every sample.
+pub type RunId = u64;
+
+/// A sample that carries its run and step.
+pub trait Stamped: Copy + Debug + ZeroCopySend + 'static {
+    /// Run id.
+    fn run_id(&self) -> RunId;
+    /// Step index.
+    fn step(&self) -> u64;
+    /// Every physical value is finite (a sample that is not is rejected like one of another
+    /// run). Commands are exempt: the actuator checks them itself, as a driver would.
+    fn finite(&self) -> bool {
+        true
+    }
+}
 
 macro_rules! stamped {
     ($($t:ty),*) => {$(
@@ -159,7 +175,7 @@ pub struct ActuatorCorner {
     pub mechanical_w: f64,
     /// 1 when the command was at the current limit.
     pub saturated: u32,
-    /// Health code, one of `crate::faults::health` (0 healthy).
+    /// Health code, of a [`crate::Health`] (0 healthy).
     pub health: u32,
 }
 

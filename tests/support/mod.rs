@@ -320,3 +320,4 @@ pub fn stepping(args: &[&str], dir: &Path) -> (Spawned, String) {
         + 1];
     (run, format!("emsus_{run_id}_"))
 }
+pub mod faults;

@@ -1,6 +1,6 @@
-//! The electromagnetic actuator, first version: a force map F(I, stroke) through the paper's points
-//! and a first-order closed current loop, for all four corners. The electromagnetics issue deepens
-//! this behind the same [`Actuator`] interface (coil dynamics, field model, faults).
+//! The electromagnetic actuator of all four corners: a force map F(I, stroke) through the paper's
+//! points with a first-order closed current loop (the default current source) or the coil as an
+//! RL circuit, the field ripple, and the hardware faults.
 //!
 //! - Force at zero stroke: k_f I with k_f = 122.2 N/A, |I| <= 1.8 A (paper: 1 A -> 122.2 N,
 //!   1.8 A -> 220 N).
@@ -23,63 +23,18 @@
 //!
 //! Pure model: no bus, no clock.
 
+mod faulty;
+pub mod links;
 pub mod magnet;
 pub mod orthogonal;
 pub mod role;
+mod task;
 
-use emsus_bus::bus::RunId;
-use emsus_bus::faults::{Fault, Kind, Target, health};
-use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
-use emsus_bus::scenario::{ActuatorParams, CoilModel, stream};
+pub use task::{ActuatorTask, from_sample, stroke, to_sample};
 
-/// Stroke and stroke velocity of each corner (m, m/s): the suspension deflection and its rate.
-pub fn stroke(state: &PlantState) -> ([f64; 4], [f64; 4]) {
-    (
-        state.corners.map(|c| c.deflection_m),
-        state.corners.map(|c| c.deflection_m_per_s),
-    )
-}
-
-/// The `ActuatorOutput{k}` sample of a step.
-pub fn to_sample(
-    run_id: RunId,
-    step: u64,
-    command_a: &[f64; 4],
-    out: &[CornerOutput; 4],
-) -> ActuatorOutput {
-    ActuatorOutput {
-        run_id,
-        step,
-        corners: std::array::from_fn(|i| ActuatorCorner {
-            command_a: command_a[i],
-            force_n: out[i].force_n,
-            current_a: out[i].current_a,
-            voltage_v: out[i].voltage_v,
-            power_w: out[i].power_w,
-            copper_w: out[i].copper_w,
-            mechanical_w: out[i].mechanical_w,
-            saturated: u32::from(out[i].saturated),
-            health: out[i].health,
-        }),
-    }
-}
-
-/// Commands and outputs back from a sample.
-pub fn from_sample(s: &ActuatorOutput) -> ([f64; 4], [CornerOutput; 4]) {
-    (
-        s.corners.map(|c| c.command_a),
-        s.corners.map(|c| CornerOutput {
-            force_n: c.force_n,
-            current_a: c.current_a,
-            voltage_v: c.voltage_v,
-            power_w: c.power_w,
-            copper_w: c.copper_w,
-            mechanical_w: c.mechanical_w,
-            saturated: c.saturated != 0,
-            health: c.health,
-        }),
-    )
-}
+use emsus_bus::Health;
+use emsus_bus::faults::Fault;
+use emsus_bus::scenario::{ActuatorParams, CoilModel};
 
 /// What one corner's actuator did over a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -99,8 +54,8 @@ pub struct CornerOutput {
     pub mechanical_w: f64,
     /// True when the command was at the current limit.
     pub saturated: bool,
-    /// A code of [`emsus_bus::faults::health`].
-    pub health: u32,
+    /// The corner's health.
+    pub health: Health,
 }
 
 /// Four corners of actuators with the same parameters.
@@ -167,155 +122,15 @@ impl Actuator {
         }
     }
 
-    /// The same actuators with the actuator faults of `schedule` (others are ignored).
-    pub fn with_faults(mut self, schedule: &[Fault]) -> Self {
-        self.faults = schedule
-            .iter()
-            .filter(|f| {
-                matches!(f.target, Target::Actuator(_))
-                    || f.target == Target::Stream(stream::CURRENT_COMMAND)
-            })
-            .cloned()
-            .collect();
-        self
-    }
-
-    /// The hardware fault of corner `i` at step `k`, if any (the first scheduled wins).
-    fn fault_at(&self, i: usize, k: u64) -> Option<Kind> {
-        self.faults
-            .iter()
-            .find(|f| f.target == Target::Actuator(emsus_bus::Corner::ALL[i]) && f.active(k))
-            .map(|f| f.kind)
-    }
-
     /// A command as the driver takes it: `None` (missing), not finite or beyond the limit gives
     /// zero current and the health code saying why.
-    pub fn checked_command(&self, command: Option<f64>) -> (f64, u32) {
+    pub fn checked_command(&self, command: Option<f64>) -> (f64, Health) {
         match command {
-            None => (0.0, health::COMMAND_MISSING),
+            None => (0.0, Health::CommandMissing),
             Some(c) if !c.is_finite() || c.abs() > self.max_current_a => {
-                (0.0, health::COMMAND_INVALID)
+                (0.0, Health::CommandInvalid)
             }
-            Some(c) => (c, health::HEALTHY),
-        }
-    }
-
-    /// Step `k` with the scheduled faults and checked commands: as [`Actuator::step`] otherwise.
-    pub fn step_at(
-        &mut self,
-        k: u64,
-        command_a: &[Option<f64>; 4],
-        stroke_m: &[f64; 4],
-        stroke_m_per_s: &[f64; 4],
-        dt_s: f64,
-    ) -> [CornerOutput; 4] {
-        let mut checked = command_a.map(|c| self.checked_command(c));
-        for (i, c) in checked.iter_mut().enumerate() {
-            let corner = emsus_bus::Corner::ALL[i];
-            if emsus_bus::faults::dropped(&self.faults, stream::CURRENT_COMMAND, k, corner) {
-                *c = self.checked_command(None);
-            }
-        }
-        let commands = checked.map(|(c, _)| c);
-        let mut out = self.step(&commands, stroke_m, stroke_m_per_s, dt_s);
-        for (i, o) in out.iter_mut().enumerate() {
-            o.health = checked[i].1;
-            match self.fault_at(i, k) {
-                Some(kind) => self.apply_fault(i, kind, o, stroke_m[i], stroke_m_per_s[i], dt_s),
-                None => self.stuck_a[i] = None,
-            }
-        }
-        out
-    }
-
-    /// Replaces corner `i`'s healthy output of this step by what the faulty hardware does.
-    fn apply_fault(
-        &mut self,
-        i: usize,
-        kind: Kind,
-        o: &mut CornerOutput,
-        stroke_m: f64,
-        v: f64,
-        dt_s: f64,
-    ) {
-        let kf = self.force_constant_n_per_a;
-        let r = self.coil_resistance_ohm;
-        match kind {
-            Kind::OpenCircuit => {
-                self.current_a[i] = 0.0;
-                self.integral_v[i] = 0.0;
-                *o = CornerOutput {
-                    force_n: 0.0,
-                    current_a: 0.0,
-                    // The open terminals show the back-EMF.
-                    voltage_v: kf * v,
-                    power_w: 0.0,
-                    copper_w: 0.0,
-                    mechanical_w: 0.0,
-                    saturated: false,
-                    health: health::OPEN_CIRCUIT,
-                };
-            }
-            Kind::ShortCircuit if self.coil == CoilModel::Rl => {
-                // The terminals shorted: V = 0, redone from the state before the step.
-                self.current_a[i] = self.before_step[i];
-                *o = CornerOutput {
-                    health: health::SHORT_CIRCUIT,
-                    ..self.rl_step(i, None, stroke_m, v, dt_s)
-                };
-            }
-            Kind::ShortCircuit => {
-                // The healthy step above already moved the state: redo it from the state before,
-                // with the back-EMF current as the loop's target and no limit.
-                let tau = self.current_time_constant_s;
-                let decay = if tau > 0.0 { (-dt_s / tau).exp() } else { 0.0 };
-                let mean = if tau > 0.0 {
-                    tau / dt_s * (1.0 - decay)
-                } else {
-                    0.0
-                };
-                let target = if r > 0.0 { -kf * v / r } else { 0.0 };
-                let start = self.before_step[i];
-                self.current_a[i] = target + (start - target) * decay;
-                let current_a = target + (start - target) * mean;
-                let force_n = self.force_n(current_a, stroke_m);
-                *o = CornerOutput {
-                    force_n,
-                    current_a,
-                    voltage_v: 0.0,
-                    power_w: 0.0,
-                    copper_w: r * current_a * current_a,
-                    mechanical_w: force_n * v,
-                    saturated: false,
-                    health: health::SHORT_CIRCUIT,
-                };
-            }
-            Kind::StuckCurrent(value) => {
-                let held = *self.stuck_a[i].get_or_insert(value.unwrap_or(self.before_step[i]));
-                self.current_a[i] = held;
-                let force_n = self.force_n(held, stroke_m);
-                self.integral_v[i] = 0.0;
-                *o = CornerOutput {
-                    force_n,
-                    current_a: held,
-                    voltage_v: r * held + kf * v,
-                    power_w: r * held * held + force_n * v,
-                    copper_w: r * held * held,
-                    mechanical_w: force_n * v,
-                    saturated: false,
-                    health: health::STUCK_CURRENT,
-                };
-            }
-            Kind::Derate(factor) => {
-                o.force_n *= factor;
-                if self.coil == CoilModel::CurrentSource {
-                    o.mechanical_w = o.force_n * v;
-                    o.power_w = o.copper_w + o.mechanical_w;
-                }
-                o.health = health::DERATED;
-            }
-            // Not actuator kinds (validation keeps them off actuator targets).
-            _ => {}
+            Some(c) => (c, Health::Healthy),
         }
     }
 
@@ -455,7 +270,7 @@ impl Actuator {
                         copper_w,
                         mechanical_w,
                         saturated,
-                        health: health::HEALTHY,
+                        health: Health::Healthy,
                     }
                 }
                 CoilModel::Rl => CornerOutput {
@@ -503,6 +318,7 @@ impl Ripple {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use emsus_bus::faults::{Kind, Target};
 
     #[test]
     fn force_map_passes_the_papers_points() {
@@ -536,6 +352,7 @@ mod tests {
         Fault {
             index: 0,
             target_name: "actuator:FL".into(),
+            kind_name: "test",
             target: Target::Actuator(emsus_bus::Corner::FrontLeft),
             kind,
             start_step,
@@ -557,10 +374,10 @@ mod tests {
         let p = ActuatorParams::default();
         let mut a = Actuator::new(&p).with_faults(&[fault(Kind::OpenCircuit, 5)]);
         let before = a.step_at(4, &[Some(1.0); 4], &[0.0; 4], &[0.1; 4], 0.001);
-        assert!(before[0].force_n > 0.0 && before[0].health == health::HEALTHY);
+        assert!(before[0].force_n > 0.0 && before[0].health == Health::Healthy);
         let out = a.step_at(5, &[Some(1.0); 4], &[0.0; 4], &[0.1; 4], 0.001);
         assert_eq!((out[0].force_n, out[0].current_a), (0.0, 0.0));
-        assert_eq!(out[0].health, health::OPEN_CIRCUIT);
+        assert_eq!(out[0].health, Health::OpenCircuit);
         assert!(out[1].force_n > 0.0, "the other corners are untouched");
     }
 
@@ -573,7 +390,7 @@ mod tests {
         let c = p.force_constant_n_per_a.powi(2) / p.coil_resistance_ohm;
         // Steady state after ten loop time constants; attenuation is zero at zero stroke.
         assert!(((out[0].force_n + c * v) / (c * v)).abs() < 1e-6, "{out:?}");
-        assert_eq!(out[0].health, health::SHORT_CIRCUIT);
+        assert_eq!(out[0].health, Health::ShortCircuit);
         assert_eq!(out[0].power_w, 0.0, "nothing drawn from the supply");
         let back = ten_steps(&mut a, -v);
         assert!(back[0].force_n > 0.0, "it opposes the motion either way");
@@ -608,10 +425,10 @@ mod tests {
         assert_eq!(
             codes,
             [
-                health::COMMAND_INVALID,
-                health::COMMAND_INVALID,
-                health::COMMAND_MISSING,
-                health::COMMAND_INVALID
+                Health::CommandInvalid,
+                Health::CommandInvalid,
+                Health::CommandMissing,
+                Health::CommandInvalid
             ]
         );
     }

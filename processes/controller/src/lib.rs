@@ -2,7 +2,7 @@
 //! Each turns what a sensor at its corner measures into a current command (A), clamped to the
 //! actuator's range.
 //!
-//! Choices the paper leaves open (PAPER.md, Section 5.2), all settable in `[controller]`:
+//! Choices the paper leaves open (its Section 5.2), all settable in `[controller]`:
 //! - Set point 0 for the body acceleration; each corner's controller sees the body acceleration at
 //!   its own corner (a strut-top accelerometer), not the centroid's, since it runs on its own.
 //! - e = 0 - a_corner, so a positive error commands a positive current, which pushes the body up.
@@ -19,6 +19,9 @@
 
 pub mod fuzzy;
 pub mod role;
+mod task;
+
+pub use task::ControllerTask;
 
 use emsus_bus::samples::PlantCorner;
 use emsus_bus::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};

@@ -1,79 +1,61 @@
-//! The controller role of one corner: reads its corner of `PlantState{k}` and publishes
-//! `CurrentCommand{k, corner}`.
+//! The controller role of one corner: moves `PlantState{k}` from the bus to its
+//! [`ControllerTask`] and the `CurrentCommand{k}` it returns back (see `emsus_bus::protocol`).
 
-use emsus_bus::bus::{BusError, Progress, topics};
-use emsus_bus::faults::{self, Fault};
-use emsus_bus::role::{RoleContext, RoleReport};
-use emsus_bus::samples::CurrentCommand;
-use emsus_bus::scenario::stream;
-use emsus_bus::{Corner, Role};
+use emsus_bus::Role;
+use emsus_bus::bus::{BusError, Progress};
+use emsus_bus::faults::{Delayed, Fault};
+use emsus_bus::link::{RoleContext, RoleReport};
+use emsus_bus::topics;
 
-use crate::{Controller, measurement};
+use crate::ControllerTask;
 
-/// Runs the controller of `corner` for `steps` steps of `dt_s`, with the controller faults of
-/// `schedule` on its output (`limit_a`: the actuator's current limit).
+/// Runs `task` for `steps` steps, with the delay faults of `schedule` on its commands.
 pub fn run(
     ctx: &RoleContext,
-    corner: Corner,
-    mut controller: Controller,
-    (schedule, limit_a): (&[Fault], f64),
+    mut task: ControllerTask,
+    schedule: &[Fault],
     steps: u64,
-    dt_s: f64,
 ) -> Result<RoleReport, BusError> {
-    let mut link = ctx.link(Role::Controller(corner))?;
-    let out = topics::current_command(corner)
-        .publisher(&link.node, ctx.wait.may_block())?
-        .delayed_by(schedule);
+    let role = Role::Controller(task.corner());
+    let mut link = ctx.link(role)?;
+    let out = Delayed::new(
+        topics::current_command(task.corner()).publisher(&link.node, ctx.wait.may_block())?,
+        schedule,
+    );
     // Expendable: if this process stalls, the plant goes on without it and it catches up on the
     // newest state when it is back, never answering a step the bus has left behind.
-    let mut plant =
-        topics::plant_state().expendable_subscriber(&link.node, 4, ctx.run_id, ctx.wait)?;
+    let mut plant = topics::plant_state().expendable_subscriber(
+        &link.node,
+        topics::STEP_BUFFER,
+        ctx.run_id,
+        ctx.wait,
+    )?;
     let plant_node = Role::Plant.node_name();
-    let progress = Progress::of(Role::Controller(corner)).writer(&link.node, ctx.run_id)?;
+    let progress = Progress::of(role).writer(&link.node, ctx.run_id)?;
     // Beside the actuator, it may spin for the next state: see `spin_rule`.
-    plant.spin_when(ctx.mate_boards(&link.node, Role::Controller(corner))?);
+    plant.spin_when(ctx.mate_boards(&link.node, role)?);
     link.ready()?;
-    let mut last: Option<u64> = None;
-    let mut answered = 0;
-    let mut measured = None;
-    let mut k = 0;
+    let (mut last, mut answered, mut k) = (None, 0, 0);
     while k <= steps {
         // The plant may finish while this controller is away (its last states skipped): then
         // there is nothing left to answer.
-        let got = plant.next_while_alive(k, ctx.sample_timeout, &ctx.config, &plant_node)?;
-        let Some(state) = got else {
+        let Some(state) =
+            plant.next_while_alive(k, ctx.sample_timeout, &ctx.config, &plant_node)?
+        else {
             tracing::warn!(
                 step = k,
                 "the plant finished while this controller was away"
             );
             break;
         };
-        let step = state.step;
-        if step > k {
-            tracing::warn!(from = k, to = step, "caught up after a stall");
+        if state.step > k {
+            tracing::warn!(from = k, to = state.step, "caught up after a stall");
         }
-        // After a stall the controller's memory spans the whole gap.
-        let gap = last.map_or(1, |l| step - l) as f64;
-        let fresh = measurement(&state.corners[corner.index()]);
-        let m = faults::held(
-            schedule,
-            (stream::PLANT_STATE, step, corner),
-            fresh,
-            &mut measured,
-        );
-        let current_a = controller.next_current(&m, dt_s * gap);
-        let current_a = faults::controller_output(schedule, corner, step, current_a, limit_a);
-        out.send(CurrentCommand {
-            run_id: ctx.run_id,
-            step,
-            corner: corner.index() as u32,
-            reserved: 0,
-            current_a,
-        })?;
-        progress.done(step);
-        last = Some(step);
+        out.send(task.step(&state))?;
+        progress.done(state.step);
+        last = Some(state.step);
         answered += 1;
-        k = step + 1;
+        k = state.step + 1;
     }
     link.done(RoleReport {
         handled: answered,

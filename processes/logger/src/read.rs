@@ -15,6 +15,8 @@ pub struct Recording {
     pub scalars: BTreeMap<String, Vec<(i64, Vec<f64>)>>,
     /// Text events: entity path to (step, text), sorted by step.
     pub events: BTreeMap<String, Vec<(i64, String)>>,
+    /// The same events with their level (`INFO`, `WARN`): entity path to (step, text, level).
+    pub event_levels: BTreeMap<String, Vec<(i64, String, String)>>,
     /// Recording properties (`/__properties/emsus`): name to text.
     pub properties: BTreeMap<String, String>,
     /// The file ended inside a message (it was not closed).
@@ -104,6 +106,9 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
     for v in out.events.values_mut() {
         v.sort_by_key(|(k, _)| *k);
     }
+    for v in out.event_levels.values_mut() {
+        v.sort_by_key(|(k, _, _)| *k);
+    }
     Ok(out)
 }
 
@@ -144,6 +149,18 @@ fn add_chunk(chunk: &Chunk, out: &mut Recording) {
         .map(|s| s.first().map(ToString::to_string).unwrap_or_default())
         .collect();
     if !texts.is_empty() {
+        let level = rerun::TextLog::descriptor_level().component;
+        let levels: Vec<String> = chunk
+            .iter_slices::<String>(level)
+            .map(|s| s.first().map(ToString::to_string).unwrap_or_default())
+            .collect();
+        out.event_levels.entry(entity.clone()).or_default().extend(
+            steps
+                .iter()
+                .zip(&texts)
+                .zip(levels.into_iter().chain(std::iter::repeat(String::new())))
+                .map(|((k, t), l)| (*k, t.clone(), l)),
+        );
         out.events
             .entry(entity)
             .or_default()

@@ -51,14 +51,7 @@ pub struct RunInfo {
     pub dt_s: f64,
 }
 
-/// Severity of an event in the text log.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Level {
-    /// Normal progress (start, end, role states).
-    Info,
-    /// Something the user should look at (a fault, a role that died).
-    Warn,
-}
+pub use emsus_bus::events::Level;
 
 /// The columns of one run not yet sent.
 struct Pending {
@@ -226,7 +219,7 @@ impl Recorder {
         let p = &mut self.runs[run];
         p.steps.push(frame.step as i64);
         p.times.push(frame.t_s);
-        for (column, v) in p.values.iter_mut().zip(frame.values()) {
+        for (column, v) in p.values.iter_mut().zip(frame.values) {
             column.push(v);
         }
         p.rows += 1;

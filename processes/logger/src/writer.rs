@@ -130,6 +130,22 @@ impl Writer {
         self.tx.send(item).map_err(|_| WriterGone)
     }
 
+    /// Hands over event `e` of run `run` of a run of `dt_s` steps, at the level of its kind.
+    pub fn log(
+        &mut self,
+        run: usize,
+        e: &emsus_bus::events::Event,
+        dt_s: f64,
+    ) -> Result<(), WriterGone> {
+        self.event(Item::Event {
+            run,
+            step: e.step,
+            t_s: e.step as f64 * dt_s,
+            level: e.level(),
+            text: e.text.clone(),
+        })
+    }
+
     /// Frames dropped by [`Writer::frame`] with `may_drop`.
     pub fn dropped(&self) -> u64 {
         self.dropped

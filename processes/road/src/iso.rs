@@ -16,8 +16,8 @@
 
 use emsus_bus::scenario::Tracks;
 
-use crate::rng::SplitMix64;
 use crate::track_correlation;
+use emsus_bus::rng::SplitMix64;
 
 /// Reference spatial frequency n0 (cycle/m).
 pub const N0_CYCLES_PER_M: f64 = 0.1;

@@ -13,12 +13,12 @@ use emsus_bus::{Corner, RoadWindow};
 
 mod iso;
 mod profile;
-mod rng;
+
 pub mod role;
 
+pub use emsus_bus::rng::SplitMix64;
 pub use iso::{IsoRoad, iso_band_variance_m2};
 pub use profile::{Profile, ProfileError};
-pub use rng::SplitMix64;
 
 /// Why a road could not be built for a scenario.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -195,6 +195,33 @@ impl Road {
             start_m: self.heights_m(t),
             mid_m: self.heights_m(t + dt_s / 2.0),
             end_m: self.heights_m(t + dt_s),
+        }
+    }
+}
+
+/// The road role's step (see `emsus_bus::protocol`): the road under the wheels for each step.
+#[derive(Debug, Clone)]
+pub struct RoadTask<'a> {
+    road: &'a Road,
+    dt_s: f64,
+    run_id: emsus_bus::bus::RunId,
+}
+
+impl<'a> RoadTask<'a> {
+    /// `road` on a grid of `dt_s`, stamping `run_id`.
+    pub fn new(road: &'a Road, dt_s: f64, run_id: emsus_bus::bus::RunId) -> Self {
+        Self { road, dt_s, run_id }
+    }
+
+    /// `RoadSample{k}`: the heights at t_k, t_k + dt/2 and t_k + dt.
+    pub fn step(&mut self, k: u64) -> emsus_bus::samples::RoadSample {
+        let w = self.road.window(k, self.dt_s);
+        emsus_bus::samples::RoadSample {
+            run_id: self.run_id,
+            step: k,
+            start_m: w.start_m,
+            mid_m: w.mid_m,
+            end_m: w.end_m,
         }
     }
 }

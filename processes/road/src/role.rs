@@ -1,27 +1,28 @@
-//! The road role: publishes `RoadSample{k}` for every step, at most `ROAD_WINDOW` steps ahead of
-//! the plant (it watches the run's progress, so no publisher ever waits on a full buffer).
-//! Progress is read from `ActuatorOutput{k}`: the plant needs road sample k + 1 only after it, and
-//! the plant state, on the critical path, then has one subscriber fewer to deliver to.
+//! The road role: moves the `RoadSample{k}` of its [`RoadTask`] onto the bus for every step, at
+//! most `ROAD_WINDOW` steps ahead of the plant (it watches the run's progress, so no publisher
+//! ever waits on a full buffer). Progress is read from `ActuatorOutput{k}`: the plant needs road
+//! sample k + 1 only after it, and the plant state, on the critical path, then has one subscriber
+//! fewer to deliver to.
 
-use emsus_bus::Role;
-use emsus_bus::bus::{BusError, WaitStrategy, topics};
-use emsus_bus::role::{RoleContext, RoleReport};
-use emsus_bus::samples::RoadSample;
+use emsus_bus::bus::{BusError, WaitStrategy};
+use emsus_bus::faults::{Delayed, Fault};
+use emsus_bus::link::{RoleContext, RoleReport};
+use emsus_bus::{Role, topics};
 
-use crate::Road;
+use crate::RoadTask;
 
-/// Runs the road role for `steps` steps of `dt_s`.
+/// Runs `task` for `steps` steps, with the delay faults of `schedule` on its samples.
 pub fn run(
     ctx: &RoleContext,
-    road: &Road,
-    schedule: &[emsus_bus::faults::Fault],
+    mut task: RoadTask<'_>,
+    schedule: &[Fault],
     steps: u64,
-    dt_s: f64,
 ) -> Result<RoleReport, BusError> {
     let mut link = ctx.link(Role::Road)?;
-    let out = topics::road()
-        .publisher(&link.node, ctx.wait.may_block())?
-        .delayed_by(schedule);
+    let out = Delayed::new(
+        topics::road().publisher(&link.node, ctx.wait.may_block())?,
+        schedule,
+    );
     let window = topics::ROAD_WINDOW;
     // The road is off the critical path: it polls the run's progress on an interval.
     let mut progress = topics::actuator_output().subscriber(
@@ -35,14 +36,7 @@ pub fn run(
         if k >= window {
             progress.next(k - window, ctx.sample_timeout)?;
         }
-        let w = road.window(k, dt_s);
-        out.send(RoadSample {
-            run_id: ctx.run_id,
-            step: k,
-            start_m: w.start_m,
-            mid_m: w.mid_m,
-            end_m: w.end_m,
-        })?;
+        out.send(task.step(k))?;
     }
     link.done(RoleReport::finished(steps, progress.rejected()))
 }

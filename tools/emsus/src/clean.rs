@@ -84,21 +84,28 @@ pub fn run_prefixes() -> BTreeSet<String> {
 }
 
 /// What a clean-up of one prefix found.
-#[derive(Debug, Default, Clone, Copy)]
+#[derive(Debug, Default, Clone)]
 pub struct Cleaned {
     /// Dead nodes whose resources were removed.
     pub dead_nodes: usize,
     /// Nodes still alive (a running run).
     pub alive_nodes: usize,
+    /// Why the nodes could not be listed, if they could not: then nothing counts as "no node
+    /// alive", and the domain segment is left alone.
+    pub failed: Option<String>,
 }
 
 /// Removes the stale resources of every dead node of the run of `prefix`.
 pub fn clean_prefix(prefix: &str) -> Cleaned {
     let mut cleaned = Cleaned::default();
-    let Ok(config) = bus::run_config(prefix) else {
-        return cleaned;
+    let config = match bus::run_config(prefix) {
+        Ok(c) => c,
+        Err(e) => {
+            cleaned.failed = Some(e.to_string());
+            return cleaned;
+        }
     };
-    let _ = Node::<ipc::Service>::list(&config, |state| {
+    let listed = Node::<ipc::Service>::list(&config, |state| {
         match state {
             NodeState::Dead(dead) => {
                 let removed =
@@ -110,8 +117,16 @@ pub fn clean_prefix(prefix: &str) -> Cleaned {
         }
         CallbackProgression::Continue
     });
-    if cleaned.alive_nodes == 0 {
-        bus::remove_domain_segment(&config);
+    match listed {
+        // Only a complete listing that found no live node lets the segment go.
+        Ok(()) if cleaned.alive_nodes == 0 => {
+            bus::remove_domain_segment(&config);
+        }
+        Ok(()) => {}
+        Err(e) => {
+            tracing::warn!(%prefix, "cannot list the nodes of the run: {e:?}; nothing removed");
+            cleaned.failed = Some(format!("cannot list the nodes: {e:?}"));
+        }
     }
     cleaned
 }

@@ -4,8 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::runner::StepRow;
 use crate::wk::WkFilter;
+use emsus_bus::columns::StepRow;
 
 /// Running sum of squares and largest magnitude.
 #[derive(Debug, Clone, Copy, Default)]
@@ -136,7 +136,7 @@ impl MetricsAccumulator {
 
     /// Adds one row.
     pub fn add(&mut self, row: &StepRow) {
-        let o = &row.outputs;
+        let o = &row.state;
         self.rows += 1;
         self.heave.add(o.heave_acc_m_per_s2);
         self.pitch.add(o.pitch_acc_rad_per_s2);
@@ -146,13 +146,13 @@ impl MetricsAccumulator {
         self.wk_sum4 += aw.powi(4) * self.dt_s;
         for i in 0..4 {
             let c = &o.corners[i];
-            let a = &row.actuator[i];
+            let a = &row.output.corners[i];
             self.deflection[i].add(c.deflection_m);
             self.tyre[i].add(c.tyre_load_n);
             self.current[i].add(a.current_a);
             self.force[i].add(a.force_n);
-            self.saturated_rows[i] += u64::from(a.saturated);
-            self.lifted_rows[i] += u64::from(!c.in_contact);
+            self.saturated_rows[i] += u64::from(a.saturated != 0);
+            self.lifted_rows[i] += u64::from(c.in_contact == 0);
             // The actuator output of a row is held over the step that follows it; the last row
             // has no step after it.
             if row.held_over_step {

@@ -10,7 +10,7 @@ use emsus_bus::Corner;
 use serde::Serialize;
 
 use crate::metrics::Metrics;
-use crate::runner::StepRow;
+use emsus_bus::columns::{StepRow, csv_header, csv_line};
 
 /// Creates `DIR` when given, else `runs/<scenario>-<UTC time>/` (with a suffix if taken).
 pub fn run_dir(out: Option<&Path>, scenario_name: &str, what: &str) -> anyhow::Result<PathBuf> {
@@ -65,73 +65,6 @@ fn utc_stamp() -> String {
         rem % 3600 / 60,
         rem % 60
     )
-}
-
-/// Column names of `timeseries.csv`: those of `golden/passive_bump.csv` first, then the actuator
-/// and the road per corner, then the body heave (m), pitch and roll angles (rad), then the coils'
-/// voltage (V), electrical power drawn, copper loss and mechanical power (W) per corner.
-pub fn csv_header() -> String {
-    let mut cols = vec![
-        "t".to_string(),
-        "heave_acc".into(),
-        "pitch_acc".into(),
-        "roll_acc".into(),
-    ];
-    for prefix in ["defl", "tyre", "current", "command", "force", "road"] {
-        cols.extend(
-            Corner::ALL
-                .iter()
-                .map(|c| format!("{prefix}_{}", c.suffix())),
-        );
-    }
-    cols.extend(["heave".into(), "pitch".into(), "roll".into()]);
-    for prefix in ["voltage", "power", "copper", "mechanical"] {
-        cols.extend(
-            Corner::ALL
-                .iter()
-                .map(|c| format!("{prefix}_{}", c.suffix())),
-        );
-    }
-    cols.join(",")
-}
-
-/// Appends `,x` for each value.
-fn put(line: &mut String, xs: &[f64]) {
-    for x in xs {
-        let _ = write!(line, ",{x}");
-    }
-}
-
-/// One CSV line for a row (shortest round-trip formatting, so the file is exact and stable).
-pub fn csv_line(row: &StepRow, line: &mut String) {
-    line.clear();
-    let o = &row.outputs;
-    let _ = write!(
-        line,
-        "{},{},{},{}",
-        row.t_s, o.heave_acc_m_per_s2, o.pitch_acc_rad_per_s2, o.roll_acc_rad_per_s2
-    );
-    let a = &row.actuator;
-    for xs in [
-        o.corners.map(|c| c.deflection_m),
-        o.corners.map(|c| c.tyre_load_n),
-        a.map(|a| a.current_a),
-        row.command_a,
-        a.map(|a| a.force_n),
-        row.road_m,
-    ] {
-        put(line, &xs);
-    }
-    put(line, &[o.heave_m, o.pitch_rad, o.roll_rad]);
-    for xs in [
-        a.map(|a| a.voltage_v),
-        a.map(|a| a.power_w),
-        a.map(|a| a.copper_w),
-        a.map(|a| a.mechanical_w),
-    ] {
-        put(line, &xs);
-    }
-    line.push('\n');
 }
 
 /// Writes rows to `timeseries.csv` as they come.

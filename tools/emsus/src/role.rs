@@ -1,19 +1,34 @@
-//! `emsus role NAME ...`: the entry point of every role process. It reads the run's resolved
-//! scenario, builds the role's model and hands it to the role module of its crate.
+//! `emsus role NAME ...`: the entry point of every role process, and the one definition of a
+//! role's command line ([`RoleArgs`]: parsed here, written by the supervisor with
+//! [`RoleArgs::to_args`]). It reads the run's resolved scenario, builds the role's task and hands
+//! it to the role module of its crate.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context as _, bail};
 use emsus_bus::bus::{self, WaitStrategy};
-use emsus_bus::role::RoleContext;
+use emsus_bus::link::RoleContext;
 use emsus_bus::scenario::ControllerKind;
 use emsus_bus::{Corner, Role};
 
 use crate::input;
 
+/// A stepping role: `--external` and `emsus role --mates` values.
+pub fn stepping_role(s: &str) -> Result<Role, String> {
+    match s.parse::<Role>()? {
+        Role::Logger => Err("the logger is not a stepping role".to_string()),
+        r => Ok(r),
+    }
+}
+
+/// The default longest wait for one sample while stepping (ms).
+const SAMPLE_TIMEOUT_MS: u64 = 10_000;
+/// The default longest wait for the supervisor's start and finish (ms).
+const CONTROL_TIMEOUT_MS: u64 = 300_000;
+
 /// Arguments of `emsus role`, as the supervisor passes them.
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct RoleArgs {
     /// road, plant, controller, actuator or logger.
     pub name: String,
@@ -27,10 +42,10 @@ pub struct RoleArgs {
     #[arg(long)]
     pub scenario: PathBuf,
     /// The controller kind (controller role).
-    #[arg(long, value_parser = crate::cli::parse_controller)]
+    #[arg(long)]
     pub controller: Option<ControllerKind>,
     /// block, spin, yield or hybrid.
-    #[arg(long, default_value = "hybrid", value_parser = crate::cli::parse_wait)]
+    #[arg(long, default_value = "hybrid")]
     pub wait: WaitStrategy,
     /// Pin the process to this CPU.
     #[arg(long)]
@@ -38,13 +53,13 @@ pub struct RoleArgs {
     /// The other critical-path roles pinned to this role's CPU (comma-separated, e.g.
     /// `controller:FL,controller:FR`): the role spins instead of yielding while it knows none of
     /// them has work before its sample comes.
-    #[arg(long, value_delimiter = ',', value_parser = crate::cli::parse_role)]
+    #[arg(long, value_delimiter = ',', value_parser = stepping_role)]
     pub mates: Vec<Role>,
     /// Longest wait for one sample while stepping (ms).
-    #[arg(long, default_value_t = 10_000)]
+    #[arg(long, default_value_t = SAMPLE_TIMEOUT_MS)]
     pub sample_timeout_ms: u64,
     /// Longest wait for the supervisor's start and finish (ms).
-    #[arg(long, default_value_t = 300_000)]
+    #[arg(long, default_value_t = CONTROL_TIMEOUT_MS)]
     pub control_timeout_ms: u64,
     /// How long a live controller may hold the bus back before it counts as stalled (us).
     #[arg(long, default_value_t = crate::supervisor::DEFAULT_STALL.as_micros() as u64)]
@@ -59,6 +74,68 @@ pub struct RoleArgs {
     /// recording first). Not given to roles started by hand.
     #[arg(long)]
     pub supervisor_pid: Option<i32>,
+}
+
+impl RoleArgs {
+    /// The arguments of `role` of run `run_id` reading `scenario`, with every option at its
+    /// default; the supervisor sets what it chooses.
+    pub fn of(role: Role, run_id: u64, scenario: &std::path::Path) -> Self {
+        Self {
+            name: role.command().to_string(),
+            corner: match role {
+                Role::Controller(c) => Some(c),
+                _ => None,
+            },
+            run_id: format!("{run_id:016x}"),
+            scenario: scenario.to_path_buf(),
+            controller: None,
+            wait: WaitStrategy::Hybrid,
+            cpu: None,
+            mates: Vec::new(),
+            sample_timeout_ms: SAMPLE_TIMEOUT_MS,
+            control_timeout_ms: CONTROL_TIMEOUT_MS,
+            stall_us: crate::supervisor::DEFAULT_STALL.as_micros() as u64,
+            record: None,
+            viewer: false,
+            supervisor_pid: None,
+        }
+    }
+
+    /// The command line that starts this role: `role NAME` and every option, so that parsing
+    /// it gives these arguments back.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = vec!["role".to_string(), self.name.clone()];
+        let mut opt = |name: &str, value: String| args.extend([format!("--{name}"), value]);
+        if let Some(c) = self.corner {
+            opt("corner", c.name().to_string());
+        }
+        if let Some(k) = self.controller {
+            opt("controller", k.name().to_string());
+        }
+        opt("run-id", self.run_id.clone());
+        opt("scenario", self.scenario.display().to_string());
+        opt("wait", self.wait.name().to_string());
+        opt("sample-timeout-ms", self.sample_timeout_ms.to_string());
+        opt("control-timeout-ms", self.control_timeout_ms.to_string());
+        opt("stall-us", self.stall_us.to_string());
+        if let Some(file) = &self.record {
+            opt("record", file.display().to_string());
+        }
+        if let Some(cpu) = self.cpu {
+            opt("cpu", cpu.to_string());
+        }
+        if !self.mates.is_empty() {
+            let names: Vec<String> = self.mates.iter().map(Role::to_string).collect();
+            opt("mates", names.join(","));
+        }
+        if let Some(pid) = self.supervisor_pid {
+            opt("supervisor-pid", pid.to_string());
+        }
+        if self.viewer {
+            args.push("--viewer".to_string());
+        }
+        args
+    }
 }
 
 /// Makes the kernel end this role when its supervisor dies, even by SIGKILL: SIGKILL, or SIGTERM
@@ -117,32 +194,26 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         mates: a.mates.clone(),
     };
     let (steps, dt) = (s.steps(), s.dt_s);
-    let schedule = emsus_bus::faults::schedule(s);
+    let schedule = s.fault_schedule();
+    let kind = a.controller.unwrap_or(s.controller.kind);
     tracing::info!(steps, wait = a.wait.name(), cpu = ?a.cpu, mates = ?a.mates, "starting");
     let report = match role {
-        Role::Road => emsus_road::role::run(&ctx, &input::road(&loaded)?, &schedule, steps, dt)?,
-        Role::Plant => emsus_plant::role::run(&ctx, &s.vehicle, &schedule, steps, dt)?,
+        Role::Road => {
+            let road = input::road(&loaded)?;
+            let task = emsus_road::RoadTask::new(&road, dt, run_id);
+            emsus_road::role::run(&ctx, task, &schedule, steps)?
+        }
+        Role::Plant => {
+            let task = emsus_plant::PlantTask::new(&s.vehicle, steps, dt, run_id);
+            emsus_plant::role::run(&ctx, task, &schedule, steps)?
+        }
         Role::Controller(c) => {
-            let kind = a.controller.unwrap_or(s.controller.kind);
-            let act = &s.actuator;
-            let controller = emsus_controller::Controller::new(
-                kind,
-                &s.controller,
-                act.force_constant_n_per_a,
-                act.max_current_a,
-            );
-            emsus_controller::role::run(
-                &ctx,
-                c,
-                controller,
-                (&schedule, act.max_current_a),
-                steps,
-                dt,
-            )?
+            let task = emsus_controller::ControllerTask::new(c, kind, s, run_id);
+            emsus_controller::role::run(&ctx, task, &schedule, steps)?
         }
         Role::Actuator => {
-            let actuator = emsus_actuator::Actuator::new(&s.actuator).with_faults(&schedule);
-            emsus_actuator::role::run(&ctx, actuator, &schedule, steps, dt)?
+            let task = emsus_actuator::ActuatorTask::new(s, run_id);
+            emsus_actuator::role::run(&ctx, task, &schedule, steps)?
         }
         Role::Logger => {
             // SIGTERM (from the supervisor) or Ctrl-C: close the recording, then exit.
@@ -151,17 +222,7 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 file: a.record.clone(),
                 viewer: a.viewer,
             };
-            let info = emsus_logger::RunInfo {
-                name: format!(
-                    "{} ({})",
-                    s.name,
-                    a.controller.unwrap_or(s.controller.kind).name()
-                ),
-                scenario: s.name.clone(),
-                seed: s.seed,
-                run_id: a.run_id.clone(),
-                dt_s: dt,
-            };
+            let info = crate::cli::run_info(s, kind, &a.run_id);
             emsus_logger::role::run(&ctx, &sinks, &info, &schedule, steps, &stop)?
         }
     };

@@ -1,29 +1,40 @@
-//! A seeded generator written out here rather than taken from `rand`: the road a seed gives must
-//! stay the same across dependency upgrades, and SplitMix64 is ten lines with a fixed definition.
+//! SplitMix64 (Steele, Lea, Flood 2014), written out here rather than taken from `rand`: a road,
+//! a dropped sample or a run id that a seed or key gives must stay the same across dependency
+//! upgrades, and it is ten lines with a fixed definition. Every use in emsus goes through here.
 
-/// SplitMix64 (Steele, Lea, Flood 2014).
+/// The golden-ratio increment of SplitMix64.
+const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// SplitMix64's finaliser: a bijective mix of 64 bits (nearby inputs give unrelated outputs).
+pub fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The SplitMix64 generator.
 #[derive(Debug, Clone)]
 pub struct SplitMix64 {
     state: u64,
 }
 
 impl SplitMix64 {
+    /// A generator whose first output is the mix of `state` plus one increment.
+    pub fn at(state: u64) -> Self {
+        Self { state }
+    }
+
     /// A generator for one independent stream of a run's seed (left phases, right phases, ...).
     pub fn stream(seed: u64, stream: u64) -> Self {
-        let mut g = Self {
-            state: seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03),
-        };
+        let mut g = Self::at(seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03));
         g.next_u64(); // decorrelate nearby seeds
         g
     }
 
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.state = self.state.wrapping_add(GAMMA);
+        mix(self.state)
     }
 
     /// Uniform in [0, 1) with 53 random bits.

@@ -1,0 +1,96 @@
+//! The actuator role's step (see `emsus_bus::protocol`): the four corners' actuators with their
+//! fault schedule, from the commands and `PlantState{k}` to `ActuatorOutput{k}`; and the
+//! conversions between the model's outputs and the sample.
+
+use emsus_bus::Health;
+use emsus_bus::Scenario;
+use emsus_bus::bus::RunId;
+use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
+
+use crate::{Actuator, CornerOutput};
+
+/// The four corners' actuators as a task.
+#[derive(Debug, Clone)]
+pub struct ActuatorTask {
+    actuator: Actuator,
+    dt_s: f64,
+    run_id: RunId,
+}
+
+impl ActuatorTask {
+    /// The actuators of a validated scenario with its hardware faults, stamping `run_id`.
+    pub fn new(s: &Scenario, run_id: RunId) -> Self {
+        Self {
+            actuator: Actuator::new(&s.actuator).with_faults(&s.fault_schedule()),
+            dt_s: s.dt_s,
+            run_id,
+        }
+    }
+
+    /// `ActuatorOutput{k}` from the commands of step `k` (`None`: none came, zero current) and
+    /// the stroke of `state`. A missing command is recorded as NaN.
+    pub fn step(
+        &mut self,
+        k: u64,
+        command_a: &[Option<f64>; 4],
+        state: &PlantState,
+    ) -> ActuatorOutput {
+        let (s, v) = stroke(state);
+        let output = self.actuator.step_at(k, command_a, &s, &v, self.dt_s);
+        to_sample(
+            self.run_id,
+            k,
+            &command_a.map(|c| c.unwrap_or(f64::NAN)),
+            &output,
+        )
+    }
+}
+
+/// Stroke and stroke velocity of each corner (m, m/s): the suspension deflection and its rate.
+pub fn stroke(state: &PlantState) -> ([f64; 4], [f64; 4]) {
+    (
+        state.corners.map(|c| c.deflection_m),
+        state.corners.map(|c| c.deflection_m_per_s),
+    )
+}
+
+/// The `ActuatorOutput{k}` sample of a step.
+pub fn to_sample(
+    run_id: RunId,
+    step: u64,
+    command_a: &[f64; 4],
+    out: &[CornerOutput; 4],
+) -> ActuatorOutput {
+    ActuatorOutput {
+        run_id,
+        step,
+        corners: std::array::from_fn(|i| ActuatorCorner {
+            command_a: command_a[i],
+            force_n: out[i].force_n,
+            current_a: out[i].current_a,
+            voltage_v: out[i].voltage_v,
+            power_w: out[i].power_w,
+            copper_w: out[i].copper_w,
+            mechanical_w: out[i].mechanical_w,
+            saturated: u32::from(out[i].saturated),
+            health: out[i].health.code(),
+        }),
+    }
+}
+
+/// Commands and outputs back from a sample.
+pub fn from_sample(s: &ActuatorOutput) -> ([f64; 4], [CornerOutput; 4]) {
+    (
+        s.corners.map(|c| c.command_a),
+        s.corners.map(|c| CornerOutput {
+            force_n: c.force_n,
+            current_a: c.current_a,
+            voltage_v: c.voltage_v,
+            power_w: c.power_w,
+            copper_w: c.copper_w,
+            mechanical_w: c.mechanical_w,
+            saturated: c.saturated != 0,
+            health: Health::from_code(c.health).unwrap_or_default(),
+        }),
+    )
+}

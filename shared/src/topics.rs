@@ -1,0 +1,94 @@
+//! The catalogue of a run's topics: every service name and setting, typed, so that no role
+//! spells one (`topics::current_command(Corner::FrontLeft)`).
+
+use crate::Corner;
+use crate::bus::Topic;
+use crate::samples::*;
+
+/// The data streams of a run by the names faults use (`stream:NAME`); each is also the label of
+/// its topic.
+pub mod stream {
+    /// Road samples, road -> plant.
+    pub const ROAD: &str = "road";
+    /// Plant states, plant -> controllers and actuator.
+    pub const PLANT_STATE: &str = "plant-state";
+    /// Current commands, controller -> actuator.
+    pub const CURRENT_COMMAND: &str = "current-command";
+    /// Actuator outputs, actuator -> plant.
+    pub const ACTUATOR_OUTPUT: &str = "actuator-output";
+
+    /// Every stream.
+    pub const ALL: [&str; 4] = [ROAD, PLANT_STATE, CURRENT_COMMAND, ACTUATOR_OUTPUT];
+}
+
+/// The buffer of a subscriber on the critical path (plant, controllers, actuator): the lock-step
+/// needs one sample; a few more let a publisher run a little ahead (steps).
+pub const STEP_BUFFER: usize = 4;
+
+/// The buffer of the supervisor's and the logger's status subscriptions (status samples): every
+/// role's ready and done with room to spare.
+pub const STATUS_BUFFER: usize = 256;
+
+/// The buffer of a role's control subscription: the start and the finish, with room to spare.
+pub const CONTROL_BUFFER: usize = 16;
+
+/// The subscribers the plant state may have: four controllers, the actuator, the supervisor, the
+/// logger, and room for roles started by hand.
+pub const PLANT_STATE_SUBSCRIBERS: usize = 10;
+
+/// How far the road may run ahead of the plant (steps): more than it can fall behind in
+/// one poll interval at any speed the bus reaches.
+pub const ROAD_WINDOW: u64 = 1024;
+
+/// Buffer of the supervisor's and the logger's subscriptions: their slack before they would
+/// hold the plant back (steps).
+pub const COLLECTOR_BUFFER: usize = 2048;
+
+/// Road samples, road -> plant (and collectors).
+pub fn road() -> Topic<RoadSample> {
+    Topic::new("emsus/road".into(), stream::ROAD, COLLECTOR_BUFFER, 1, 4)
+}
+
+/// Plant state, plant -> controllers, actuator, collectors.
+pub fn plant_state() -> Topic<PlantState> {
+    Topic::new(
+        "emsus/plant-state".into(),
+        stream::PLANT_STATE,
+        COLLECTOR_BUFFER,
+        1,
+        10,
+    )
+}
+
+/// The current command of one corner, controller -> actuator.
+pub fn current_command(corner: Corner) -> Topic<CurrentCommand> {
+    Topic::new(
+        format!("emsus/current-command/{}", corner.name()),
+        stream::CURRENT_COMMAND,
+        COLLECTOR_BUFFER,
+        1,
+        4,
+    )
+}
+
+/// Actuator output, actuator -> plant, road (its progress), collectors. The plant has a
+/// second publisher: it speaks for a dead actuator (no force) so that the run goes on.
+pub fn actuator_output() -> Topic<ActuatorOutput> {
+    Topic::new(
+        "emsus/actuator-output".into(),
+        stream::ACTUATOR_OUTPUT,
+        COLLECTOR_BUFFER,
+        2,
+        4,
+    )
+}
+
+/// Role status, roles -> supervisor.
+pub fn status() -> Topic<RoleStatus> {
+    Topic::new("emsus/status".into(), "status", STATUS_BUFFER, 16, 2)
+}
+
+/// Run control, supervisor -> roles.
+pub fn control() -> Topic<Control> {
+    Topic::new("emsus/control".into(), "control", CONTROL_BUFFER, 1, 16)
+}

@@ -1,0 +1,233 @@
+//! `emsus bench`: steps per second in process and over the bus for each wait strategy.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use emsus_bus::bus::WaitStrategy;
+use emsus_bus::scenario::ControllerKind;
+use emsus_bus::{Scenario, parse_scenario};
+use serde::Serialize;
+
+use super::RECORDING;
+use crate::input::{self, InputError};
+use crate::metrics::MetricsAccumulator;
+use crate::runner::Simulation;
+use crate::supervisor;
+
+/// The shipped C-grade road scenario, the default workload of `emsus bench`.
+const C_GRADE_ROAD: &str = include_str!("../../../../scenarios/c-grade-road.toml");
+
+#[derive(Serialize)]
+struct Bench {
+    scenario: String,
+    controller: String,
+    steps: u64,
+    repeats: u32,
+    in_process_steps_per_s: f64,
+    in_process_steps_per_s_median: f64,
+    setup_s: f64,
+    /// Multi-process, default wait strategy, no logger (timed by the supervisor).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    multi_process_steps_per_s: Option<f64>,
+    /// The same runs timed by the plant (without the supervisor's 5 ms collection interval).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    multi_process_plant_steps_per_s: Option<f64>,
+    /// Multi-process steps/s per wait strategy (spin is measured over fewer steps: it starves).
+    multi_process_by_wait: BTreeMap<&'static str, MultiBench>,
+    /// Time per hop on the critical path (plant -> controller -> actuator -> plant), derived:
+    /// (multi-process step time - in-process step time) / 3, default wait strategy (us).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hop_latency_us: Option<f64>,
+    /// Multi-process, default wait strategy, with the logger recording.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    multi_process_with_logger: Option<MultiBench>,
+    /// `multi_process_with_logger` over `multi_process_steps_per_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    logger_ratio: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct MultiBench {
+    steps: u64,
+    /// Timed by the supervisor, from its start command to the last row it collected (it
+    /// collects every 5 ms).
+    steps_per_s: f64,
+    /// Timed by the plant, from its first step to its last.
+    plant_steps_per_s: f64,
+    startup_s: f64,
+    /// With the logger: size of recording.rrd per simulated minute (bytes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    recording_bytes_per_sim_minute: Option<f64>,
+    /// With the logger: from the last step to a finished recording (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    recording_finish_s: Option<f64>,
+}
+
+/// The median of `runs` multi-process runs of `sc` with `wait`, with or without the logger.
+fn bench_multi(
+    sc: &Scenario,
+    wait: WaitStrategy,
+    record: bool,
+    runs: u32,
+    kind: ControllerKind,
+    interrupt: &std::sync::atomic::AtomicBool,
+) -> anyhow::Result<MultiBench> {
+    let mut samples = Vec::new();
+    for run in 0..runs {
+        let dir = std::env::temp_dir().join(format!(
+            "emsus-bench-{}-{}-{record}-{run}",
+            std::process::id(),
+            wait.name()
+        ));
+        std::fs::create_dir_all(&dir)?;
+        let opts = supervisor::Options {
+            wait,
+            realtime: false,
+            external: Vec::new(),
+            ready_timeout: Duration::from_secs(10),
+            sample_timeout: Duration::from_secs(30),
+            stall: supervisor::DEFAULT_STALL,
+            progress: false,
+            controller: kind,
+            pin: true,
+            record: emsus_logger::Sinks {
+                file: record.then(|| dir.join(RECORDING)),
+                viewer: false,
+            },
+        };
+        let mut acc = MetricsAccumulator::new(sc.dt_s);
+        let r = supervisor::run(sc, &dir, &opts, interrupt, |row| acc.add(row));
+        let _ = std::fs::remove_dir_all(&dir);
+        let r = r?;
+        let n = r.rows.saturating_sub(1);
+        let recording = r.recording.as_ref();
+        samples.push(MultiBench {
+            steps: n,
+            steps_per_s: n as f64 / r.stepping_s.max(1e-9),
+            plant_steps_per_s: n as f64 / r.plant_stepping_s.max(1e-9),
+            startup_s: r.startup_s,
+            recording_bytes_per_sim_minute: recording
+                .map(|x| x.bytes as f64 / sc.duration_s.max(1e-9) * 60.0),
+            recording_finish_s: recording.map(|x| x.finish_s),
+        });
+    }
+    samples.sort_by(|a, b| a.steps_per_s.total_cmp(&b.steps_per_s));
+    Ok(samples.swap_remove(samples.len() / 2))
+}
+
+pub fn run(
+    json: bool,
+    scenario: Option<&Path>,
+    repeats: u32,
+    in_process_only: bool,
+) -> anyhow::Result<()> {
+    let loaded = match scenario {
+        Some(path) => input::load(path, &[], None)?,
+        None => parse_scenario(Path::new("scenarios/c-grade-road.toml"), C_GRADE_ROAD, &[])
+            .map_err(|e| InputError(e.to_string()))?,
+    };
+    let s = &loaded.scenario;
+    let kind = s.controller.kind;
+    let setup = Instant::now();
+    let road = input::road(&loaded)?;
+    let setup_s = setup.elapsed().as_secs_f64();
+    let mut rates = Vec::new();
+    let mut steps = 0;
+    for _ in 0..repeats.max(1) {
+        let mut acc = MetricsAccumulator::new(s.dt_s);
+        let start = Instant::now();
+        steps = Simulation::new(s, &road, kind).run(|row| acc.add(row));
+        let wall = start.elapsed().as_secs_f64();
+        std::hint::black_box(acc.finish());
+        rates.push(steps as f64 / wall.max(1e-9));
+    }
+    rates.sort_by(f64::total_cmp);
+    let in_process = rates[rates.len() / 2];
+    let mut by_wait = BTreeMap::new();
+    let mut with_logger = None;
+    if !in_process_only {
+        let interrupt = supervisor::interrupt_flag()?;
+        for wait in WaitStrategy::ALL {
+            let mut sc = s.clone();
+            if wait == WaitStrategy::Spin {
+                // Seven spinning processes on two cores crawl; a short run tells enough.
+                sc.duration_s = sc.duration_s.min(0.2);
+            }
+            // The median of three runs (one for spin, which crawls): the scheduler makes single
+            // runs of a few thousand steps scatter by a few thousand steps/s.
+            let runs = if wait == WaitStrategy::Spin { 1 } else { 3 };
+            by_wait.insert(
+                wait.name(),
+                bench_multi(&sc, wait, false, runs, kind, &interrupt)?,
+            );
+        }
+        with_logger = Some(bench_multi(
+            s,
+            supervisor::default_wait(false),
+            true,
+            3,
+            kind,
+            &interrupt,
+        )?);
+    }
+    let default_wait = supervisor::default_wait(false).name();
+    let multi = by_wait.get(default_wait).map(|m| m.steps_per_s);
+    let b = Bench {
+        scenario: s.name.clone(),
+        controller: kind.name().to_string(),
+        steps,
+        repeats: repeats.max(1),
+        in_process_steps_per_s: rates[rates.len() - 1],
+        in_process_steps_per_s_median: in_process,
+        setup_s,
+        multi_process_steps_per_s: multi,
+        multi_process_plant_steps_per_s: by_wait.get(default_wait).map(|m| m.plant_steps_per_s),
+        hop_latency_us: multi.map(|m| (1.0 / m - 1.0 / in_process) / 3.0 * 1e6),
+        multi_process_by_wait: by_wait,
+        logger_ratio: with_logger
+            .as_ref()
+            .zip(multi)
+            .map(|(l, m)| l.steps_per_s / m),
+        multi_process_with_logger: with_logger,
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&b)?);
+    } else {
+        println!(
+            "{} ({}), {} steps: in-process {:.0} steps/s best of {}, {:.0} median; road set-up {:.3} s",
+            b.scenario,
+            b.controller,
+            b.steps,
+            b.in_process_steps_per_s,
+            b.repeats,
+            b.in_process_steps_per_s_median,
+            b.setup_s
+        );
+        for (wait, m) in &b.multi_process_by_wait {
+            println!(
+                "multi-process, wait {wait:<6}: {:>9.0} steps/s over {} steps ({:.0} by the \
+                 plant's clock), start-up {:.0} ms",
+                m.steps_per_s,
+                m.steps,
+                m.plant_steps_per_s,
+                m.startup_s * 1e3
+            );
+        }
+        if let Some(h) = b.hop_latency_us {
+            println!("per hop (derived, {default_wait}): {h:.2} us");
+        }
+        if let (Some(l), Some(ratio)) = (&b.multi_process_with_logger, b.logger_ratio) {
+            println!(
+                "multi-process with the logger ({default_wait}): {:.0} steps/s ({:.0} % of \
+                 without), recording {:.1} MB per simulated minute, finished {:.0} ms after the \
+                 last step",
+                l.steps_per_s,
+                ratio * 100.0,
+                l.recording_bytes_per_sim_minute.unwrap_or(0.0) / 1e6,
+                l.recording_finish_s.unwrap_or(0.0) * 1e3
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,70 @@
+//! `emsus compare`: passive against the scenario's controller on the same roads and seeds.
+
+use anyhow::Context as _;
+use emsus_bus::scenario::ControllerKind;
+
+use super::{COMPARE_RUNS, CompareArgs, RECORDING, init_logging, run_info, simulate_metrics};
+use crate::compare::Comparison;
+use crate::{input, output};
+
+pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
+    let base = input::load(&a.scenario, &a.set, None)?;
+    let kind = a.controller.unwrap_or(base.scenario.controller.kind);
+    input::check_road(&base)?;
+    let dir = output::run_dir(a.out.as_deref(), &base.scenario.name, "-compare")?;
+    init_logging(Some(&dir))?;
+    let seeds: Vec<u64> = (0..a.seeds)
+        .map(|i| base.scenario.seed.wrapping_add(i))
+        .collect();
+    // One recording of the first seed, the two cars side by side for the viewer to overlay.
+    let mut writer = if a.no_record {
+        None
+    } else {
+        let sinks = emsus_logger::Sinks {
+            file: Some(dir.join(RECORDING)),
+            viewer: a.viewer,
+        };
+        let mut info = run_info(&base.scenario, kind, "compare");
+        info.name = format!("{}: passive against {}", base.scenario.name, kind.name());
+        Some(emsus_logger::Writer::spawn(
+            emsus_logger::Recorder::create(&sinks, &info, &COMPARE_RUNS)?,
+        )?)
+    };
+    let mut pairs = Vec::new();
+    for (i, &seed) in seeds.iter().enumerate() {
+        let mut loaded = base.clone();
+        loaded.scenario.seed = seed;
+        let road = input::road(&loaded)?;
+        let first = i == 0;
+        let passive = simulate_metrics(
+            &loaded,
+            &road,
+            ControllerKind::Passive,
+            writer.as_mut().filter(|_| first).map(|w| (w, 0)),
+        )?;
+        let active = simulate_metrics(
+            &loaded,
+            &road,
+            kind,
+            writer.as_mut().filter(|_| first).map(|w| (w, 1)),
+        )?;
+        pairs.push((passive, active));
+    }
+    if let Some(w) = writer {
+        w.finish()?;
+    }
+    let cmp = Comparison::new(
+        &base.scenario.name,
+        kind.name(),
+        base.scenario.road.kind,
+        seeds,
+        &pairs,
+    );
+    let table = cmp.table();
+    output::write_json(&dir.join("compare.json"), &cmp)?;
+    std::fs::write(dir.join("compare.txt"), &table)
+        .with_context(|| format!("cannot write {}", dir.display()))?;
+    print!("{table}");
+    println!("wrote {}", dir.display());
+    Ok(())
+}

@@ -1,0 +1,366 @@
+//! The command line: one definition (clap derive) of every command, resolved and run by one
+//! module per command (`run`, `compare`, `bench`, `fault`, `tools` for the small ones).
+//!
+//! Exit codes: 0 success, 1 a failure of the run itself (for example a file that cannot be
+//! written), 2 bad input (scenario, profile, points file or command line), with a message naming
+//! the file, the line and the key.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand, ValueEnum};
+use emsus_bus::bus::WaitStrategy;
+use emsus_bus::scenario::ControllerKind;
+use emsus_bus::{LoadedScenario, Role, Scenario};
+use emsus_controller::fuzzy::{self, RuleTable};
+use emsus_road::Road;
+
+use crate::input::InputError;
+use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::role::stepping_role;
+use crate::runner::Simulation;
+
+mod bench;
+mod compare;
+mod fault;
+pub mod run;
+mod tools;
+
+/// emsus: an electromagnetic active suspension on a 7-DOF full car, simulated step by step.
+#[derive(Debug, Parser)]
+#[command(name = "emsus", version, about, propagate_version = true)]
+pub struct Args {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a scenario and write its run directory (summary.json, printed table, timeseries.csv).
+    Run(RunArgs),
+    /// Check a scenario (and its profile file) without running it.
+    Validate {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Override a key before validation, e.g. `--set vehicle.body_mass_kg=1500`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Passive versus the scenario's controller on the same road and seeds, next to the paper.
+    Compare(CompareArgs),
+    /// Evaluate a fuzzy rule table: `e,ec,u` CSV on a grid or at the points of a file.
+    FuzzySurface {
+        /// Which table.
+        #[arg(long)]
+        table: SurfaceTable,
+        /// CSV file of `e,ec` rows (a header line is allowed); without it, a grid over [-3, 3].
+        #[arg(long)]
+        points: Option<PathBuf>,
+        /// Grid spacing without --points.
+        #[arg(long, default_value_t = 0.5)]
+        step: f64,
+    },
+    /// Measure stepping speed: in-process, and multi-process for each wait strategy.
+    Bench {
+        /// Measure only the in-process loop.
+        #[arg(long)]
+        in_process: bool,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Scenario to step (default: the shipped C-grade road).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// How many times to run it; the best and median are reported.
+        #[arg(long, default_value_t = 5)]
+        repeats: u32,
+    },
+    /// Print the undamped natural modes of a scenario's vehicle (default: the paper's car).
+    Modes {
+        /// The scenario file.
+        scenario: Option<PathBuf>,
+    },
+    /// The actuator's design tools: its magnet field, force characteristics, and the L9 analysis.
+    #[command(subcommand)]
+    Magnet(MagnetCommand),
+    /// Remove the shared-memory resources of dead runs (through iceoryx2's dead-node clean-up).
+    Clean,
+    /// Inject a fault into a running bus run: `process:ROLE kill` or `process:ROLE stop` (other
+    /// faults are scheduled in the scenario).
+    Fault {
+        /// The run directory of the running run (it holds roles.json).
+        run: PathBuf,
+        /// process:road|plant|actuator|logger or process:controller:CORNER.
+        target: String,
+        /// kill (SIGKILL) or stop (SIGSTOP, then SIGCONT after --for-s).
+        kind: String,
+        /// How long a stop lasts (s of wall time); the command returns when it is over.
+        #[arg(long, default_value_t = 1.0)]
+        for_s: f64,
+    },
+    /// Run one role of a run (started by the supervisor, or by hand with `--external`).
+    #[command(hide = true)]
+    Role(crate::role::RoleArgs),
+}
+
+/// `emsus magnet ...`.
+#[derive(Debug, Subcommand)]
+pub enum MagnetCommand {
+    /// B_y along the air gap from the paper's surface-current model (Eq. 1-6): min, max, peaks.
+    Field {
+        /// Print `x_mm,b_t` CSV instead.
+        #[arg(long)]
+        csv: bool,
+        /// Remanence of the magnets (T); the paper gives 1.38-1.44.
+        #[arg(long, default_value_t = 1.41)]
+        remanence_t: f64,
+        /// Radius of the line along which B_y is evaluated (mm); default mid-gap, 29.3.
+        #[arg(long)]
+        radius_mm: Option<f64>,
+        /// Points along the 90 mm.
+        #[arg(long, default_value_t = 901)]
+        points: usize,
+    },
+    /// The current-force characteristic (-1.8 to 1.8 A) and the displacement-force curves at
+    /// 0.5, 1.0 and 1.5 A (the paper's Figure 9), of a scenario's actuator or the paper's.
+    Force {
+        /// Print CSV (`current_a,force_n`, then the stroke curves) instead.
+        #[arg(long)]
+        csv: bool,
+        /// The scenario whose `[actuator]` to use.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+    },
+    /// The L9 orthogonal analysis recomputed from the paper's Table 2.
+    Orthogonal,
+}
+
+/// Arguments of `emsus run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Run every part in this process, in one thread, instead of one process per role.
+    #[arg(long)]
+    pub in_process: bool,
+    /// How roles wait for samples: block, spin, yield or hybrid (yield, then block). Default:
+    /// yield as fast as possible (the fastest, measured), hybrid with --realtime (it sleeps
+    /// between the paced steps).
+    #[arg(long)]
+    pub wait: Option<WaitStrategy>,
+    /// Pace the steps to the wall clock and count missed deadlines.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Do not spawn this role; print its command line and wait for it (repeatable):
+    /// road, plant, actuator or controller:FL (FR, RL, RR).
+    #[arg(long, value_parser = stepping_role)]
+    pub external: Vec<Role>,
+    /// Do not pin roles to CPUs (by default they are pinned when there are fewer CPUs than the six
+    /// roles on the critical path).
+    #[arg(long)]
+    pub no_pin: bool,
+    /// Longest wait for every role to be ready (s); default 10, or 300 with --external.
+    #[arg(long)]
+    pub ready_timeout_s: Option<f64>,
+    /// How long a live controller may hold the bus back (ms) before its corner goes passive
+    /// (zero current) and the bus goes on without it until it catches up. Default 200 as fast as
+    /// possible, five steps with --realtime.
+    #[arg(long)]
+    pub stall_ms: Option<f64>,
+    /// Use this controller instead of the scenario's (any `controller.kind`).
+    #[arg(long)]
+    pub controller: Option<ControllerKind>,
+    /// Use this seed instead of the scenario's.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Override a scenario key, e.g. `--set road.class=D` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Also write timeseries.csv.
+    #[arg(long)]
+    pub csv: bool,
+    /// Do not write recording.rrd (and, multi-process, start no logger unless --viewer).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Also stream the run to a Rerun viewer: a running one, or `rerun` from PATH.
+    #[arg(long)]
+    pub viewer: bool,
+    /// Run directory (default runs/<scenario>-<UTC time>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Arguments of `emsus compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// The scenario file; its controller is the active one.
+    pub scenario: PathBuf,
+    /// Number of seeds: the scenario's seed and the ones after it.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub seeds: u64,
+    /// Use this active controller instead of the scenario's.
+    #[arg(long)]
+    pub controller: Option<ControllerKind>,
+    /// Override a scenario key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Do not write recording.rrd (the first seed's passive and active runs side by side).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Also stream the comparison to a Rerun viewer.
+    #[arg(long)]
+    pub viewer: bool,
+    /// Output directory (default runs/<scenario>-compare-<UTC time>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Rule tables `fuzzy-surface` can evaluate.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SurfaceTable {
+    /// The paper's Table 8 (Delta-Kp, C road).
+    PaperC,
+    /// The paper's Table 9 (Delta-Kp, speed bump).
+    PaperBump,
+    /// The classic Delta-Ki table.
+    Ki,
+    /// The classic Delta-Kd table.
+    Kd,
+}
+
+impl SurfaceTable {
+    fn rules(self) -> &'static RuleTable {
+        match self {
+            SurfaceTable::PaperC => &fuzzy::PAPER_TABLE_8,
+            SurfaceTable::PaperBump => &fuzzy::PAPER_TABLE_9,
+            SurfaceTable::Ki => &fuzzy::CLASSIC_DELTA_KI,
+            SurfaceTable::Kd => &fuzzy::CLASSIC_DELTA_KD,
+        }
+    }
+}
+
+/// Runs a parsed command line and maps failures to exit codes (see the module doc).
+pub fn run(args: Args) -> ExitCode {
+    let result = match args.command {
+        Command::Run(a) => run::RunPlan::resolve(&a).and_then(run::execute),
+        Command::Validate { scenario, set } => tools::validate(&scenario, &set),
+        Command::Compare(a) => compare::run(&a),
+        Command::FuzzySurface {
+            table,
+            points,
+            step,
+        } => tools::fuzzy_surface(table, points.as_deref(), step),
+        Command::Bench {
+            in_process,
+            json,
+            scenario,
+            repeats,
+        } => bench::run(json, scenario.as_deref(), repeats, in_process),
+        Command::Modes { scenario } => tools::modes(scenario.as_deref()),
+        Command::Magnet(m) => tools::magnet(m),
+        Command::Clean => tools::clean(),
+        Command::Fault {
+            run,
+            target,
+            kind,
+            for_s,
+        } => fault::run(&run, &target, &kind, for_s),
+        Command::Role(a) => crate::role::run(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<Interrupted>() => {
+            eprintln!("interrupted: outputs are complete up to the last step");
+            ExitCode::from(130)
+        }
+        Err(e) => match e.downcast_ref::<InputError>() {
+            Some(input) => {
+                eprintln!("{input}");
+                ExitCode::from(2)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                ExitCode::from(1)
+            }
+        },
+    }
+}
+
+/// A run stopped by Ctrl-C or SIGTERM (exit code 130) after writing its outputs.
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted")]
+pub struct Interrupted;
+
+/// Logs go to stderr (warnings, or `RUST_LOG`) and, for a run, to `emsus.log` in its directory.
+pub(crate) fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
+    use tracing_subscriber::prelude::*;
+    let stderr = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        );
+    let file = match dir {
+        Some(dir) => {
+            let path = dir.join("emsus.log");
+            let f = std::fs::File::create(&path)
+                .with_context(|| format!("cannot create {}", path.display()))?;
+            Some(
+                tracing_subscriber::fmt::layer()
+                    .with_ansi(false)
+                    .with_writer(std::sync::Mutex::new(f))
+                    .with_filter(tracing_subscriber::filter::LevelFilter::INFO),
+            )
+        }
+        None => None,
+    };
+    // A second initialisation (tests calling twice) keeps the first subscriber; that is fine.
+    let _ = tracing_subscriber::registry()
+        .with(stderr)
+        .with(file)
+        .try_init();
+    Ok(())
+}
+
+/// The metrics of an in-process run of a loaded scenario with `kind` controllers; its frames go
+/// to run `run` of `record` when given.
+pub(crate) fn simulate_metrics(
+    loaded: &LoadedScenario,
+    road: &Road,
+    kind: ControllerKind,
+    mut record: Option<(&mut emsus_logger::Writer, usize)>,
+) -> anyhow::Result<Metrics> {
+    let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
+    let mut sent = Ok(());
+    Simulation::new(&loaded.scenario, road, kind).run(|row| {
+        acc.add(row);
+        if let Some((w, run)) = record.as_mut()
+            && sent.is_ok()
+        {
+            sent = w.frame(*run, emsus_logger::Frame::of(row), false);
+        }
+    });
+    sent?;
+    Ok(acc.finish())
+}
+
+/// The entity prefixes of the two runs in a comparison's recording.
+pub const COMPARE_RUNS: [&str; 2] = ["passive", "active"];
+
+/// The recording's file name in a run directory.
+pub const RECORDING: &str = "recording.rrd";
+
+/// The properties of a recording of `s` with `kind` controllers.
+pub(crate) fn run_info(s: &Scenario, kind: ControllerKind, run_id: &str) -> emsus_logger::RunInfo {
+    emsus_logger::RunInfo {
+        name: format!("{} ({})", s.name, kind.name()),
+        scenario: s.name.clone(),
+        seed: s.seed,
+        run_id: run_id.to_string(),
+        dt_s: s.dt_s,
+    }
+}

@@ -1,0 +1,344 @@
+//! `emsus run`: the raw arguments are first resolved into a [`RunPlan`] (every input checked,
+//! every default chosen, nothing written yet), which [`execute`] then carries out.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use emsus_bus::columns::StepRow;
+use emsus_bus::faults::{Fault, Kind, Target, Watcher};
+use emsus_bus::scenario::ControllerKind;
+use emsus_bus::{LoadedScenario, health};
+use emsus_road::Road;
+
+use super::{Interrupted, RECORDING, RunArgs, init_logging, run_info};
+use crate::input::{self, InputError};
+use crate::metrics::MetricsAccumulator;
+use crate::output::{self, CsvWriter, Summary};
+use crate::runner::Simulation;
+use crate::supervisor;
+
+/// Where a run steps.
+pub enum Runner {
+    /// In this process, on its road.
+    InProcess(Box<Road>),
+    /// One process per role, with these options.
+    Bus(Box<supervisor::Options>),
+}
+
+/// A validated `emsus run`.
+pub struct RunPlan {
+    /// The scenario with overrides and seed applied.
+    pub loaded: LoadedScenario,
+    /// The scenario file as given.
+    pub scenario_file: PathBuf,
+    /// The controller at every corner.
+    pub kind: ControllerKind,
+    /// Where it steps.
+    pub runner: Runner,
+    /// The run directory, if given.
+    pub out: Option<PathBuf>,
+    /// Write `timeseries.csv`.
+    pub csv: bool,
+    /// Where the recording goes.
+    pub sinks: emsus_logger::Sinks,
+    /// The fault schedule.
+    pub schedule: Vec<Fault>,
+    /// Indices of faults this runner does not apply.
+    pub not_applied: Vec<usize>,
+}
+
+fn bad(message: String) -> anyhow::Error {
+    InputError(format!("error: {message}")).into()
+}
+
+impl RunPlan {
+    /// Checks the arguments and the scenario (its profile file too) and chooses every default.
+    pub fn resolve(a: &RunArgs) -> anyhow::Result<Self> {
+        if let Some(ms) = a.stall_ms
+            && !(ms.is_finite() && ms > 0.0)
+        {
+            return Err(bad(format!(
+                "--stall-ms must be a positive number of milliseconds, got {ms}"
+            )));
+        }
+        if a.in_process {
+            let bus_only = [
+                ("--external", !a.external.is_empty()),
+                ("--realtime", a.realtime),
+            ];
+            if let Some((flag, _)) = bus_only.iter().find(|(_, given)| *given) {
+                return Err(bad(format!(
+                    "{flag} applies to a run over the bus; it cannot be combined with --in-process"
+                )));
+            }
+        }
+        let loaded = input::load(&a.scenario, &a.set, a.seed)?;
+        let s = &loaded.scenario;
+        let kind = a.controller.unwrap_or(s.controller.kind);
+        let schedule = s.fault_schedule();
+        let not_applied = schedule
+            .iter()
+            .filter(|f| !applied(f, a.in_process))
+            .map(|f| f.index)
+            .collect();
+        let sinks = emsus_logger::Sinks {
+            file: None,
+            viewer: a.viewer,
+        };
+        // Every input problem (the profile file too) is found before anything is written; the
+        // road itself is built where it steps: here in process, else in the road role.
+        let runner = if a.in_process {
+            Runner::InProcess(Box::new(input::road(&loaded)?))
+        } else {
+            input::check_road(&loaded)?;
+            let ready_s =
+                a.ready_timeout_s
+                    .unwrap_or(if a.external.is_empty() { 10.0 } else { 300.0 });
+            Runner::Bus(Box::new(supervisor::Options {
+                wait: a.wait.unwrap_or(supervisor::default_wait(a.realtime)),
+                realtime: a.realtime,
+                external: a.external.clone(),
+                ready_timeout: Duration::from_secs_f64(ready_s.max(0.1)),
+                // Longer than any stop fault, so that the roles wait out a stopped one.
+                sample_timeout: Duration::from_secs(10) + longest_stop(&schedule, s.dt_s),
+                stall: supervisor::stall_limit(a.stall_ms, a.realtime, s.dt_s),
+                progress: true,
+                controller: kind,
+                pin: !a.no_pin,
+                record: sinks.clone(),
+            }))
+        };
+        Ok(Self {
+            scenario_file: a.scenario.clone(),
+            kind,
+            runner,
+            out: a.out.clone(),
+            csv: a.csv,
+            sinks: emsus_logger::Sinks {
+                file: (!a.no_record).then(|| PathBuf::from(RECORDING)),
+                ..sinks
+            },
+            schedule,
+            not_applied,
+            loaded,
+        })
+    }
+}
+
+/// Runs a plan: writes the run directory, prints the table.
+pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
+    let s = &plan.loaded.scenario;
+    let kind = plan.kind;
+    let dir = output::run_dir(plan.out.as_deref(), &s.name, "")?;
+    init_logging(Some(&dir))?;
+    let span =
+        tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = kind.name());
+    let _guard = span.enter();
+    let not_applied = plan.not_applied.clone();
+    if !not_applied.is_empty() {
+        eprintln!(
+            "warning: faults {not_applied:?} are validated but this version does not apply their \
+             kind yet, or not in process (process faults and stream delays need the bus)"
+        );
+    }
+    // The recording file lives in the run directory.
+    let sinks = emsus_logger::Sinks {
+        file: plan.sinks.file.as_ref().map(|f| dir.join(f)),
+        viewer: plan.sinks.viewer,
+    };
+    if let Runner::Bus(opts) = &mut plan.runner {
+        opts.record = sinks.clone();
+    }
+    let mut watcher = Watcher::new(&plan.schedule);
+    // Metrics before the first fault and from it on, to see what it did.
+    let split = plan.schedule.iter().map(|f| f.start_step).min();
+    let mut before = MetricsAccumulator::new(s.dt_s);
+    let mut after = MetricsAccumulator::new(s.dt_s);
+    let mut csv = if plan.csv {
+        Some(CsvWriter::create(&dir)?)
+    } else {
+        None
+    };
+    // In process the rows go straight to a writer thread; over the bus the logger role records.
+    let in_process = matches!(plan.runner, Runner::InProcess(_));
+    let mut writer = match in_process && (sinks.file.is_some() || sinks.viewer) {
+        true => {
+            let info = run_info(s, kind, "in-process");
+            let mut w =
+                emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
+            let started = emsus_bus::events::Event::new(
+                emsus_bus::events::EventKind::RunStarted,
+                0,
+                None,
+                "run started".into(),
+            );
+            w.log(0, &started, s.dt_s)?;
+            Some(w)
+        }
+        false => None,
+    };
+    let mut acc = MetricsAccumulator::new(s.dt_s);
+    let mut write_error = None;
+    let mut on_row = |row: &StepRow| {
+        acc.add(row);
+        match split {
+            Some(at) if row.k >= at => after.add(row),
+            Some(_) => before.add(row),
+            None => {}
+        }
+        for e in watcher.step(row.k, &health::of_sample(&row.output)) {
+            tracing::info!(step = row.k, "{}", e.text);
+            if e.kind.is_fault() {
+                eprintln!("{}", e.text);
+            }
+            if let Some(w) = writer.as_mut()
+                && write_error.is_none()
+                && let Err(err) = w.log(0, &e, s.dt_s)
+            {
+                write_error = Some(anyhow::Error::from(err));
+            }
+        }
+        if let Some(w) = csv.as_mut()
+            && write_error.is_none()
+            && let Err(e) = w.write(row)
+        {
+            write_error = Some(e.context("timeseries.csv"));
+        }
+        if let Some(w) = writer.as_mut()
+            && write_error.is_none()
+            && let Err(e) = w.frame(0, emsus_logger::Frame::of(row), false)
+        {
+            write_error = Some(anyhow::Error::from(e));
+        }
+    };
+    let (steps, wall_s, mut bus) = match &plan.runner {
+        Runner::InProcess(road) => {
+            tracing::info!(dir = %dir.display(), "in-process run");
+            let start = Instant::now();
+            let steps = Simulation::new(s, road, kind).run(&mut on_row);
+            (steps, start.elapsed().as_secs_f64(), None)
+        }
+        Runner::Bus(opts) => {
+            tracing::info!(dir = %dir.display(), wait = opts.wait.name(), "multi-process run");
+            let interrupt = supervisor::interrupt_flag()?;
+            let report = supervisor::run(s, &dir, opts, &interrupt, &mut on_row)?;
+            let steps = report.rows.saturating_sub(1);
+            (steps, report.stepping_s, Some(report))
+        }
+    };
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    if let Some(w) = csv {
+        w.finish()?;
+    }
+    let recording = match writer.take() {
+        Some(mut w) => {
+            let text = format!("run finished: {} steps recorded", steps + 1);
+            let end = emsus_bus::events::Event::new(
+                emsus_bus::events::EventKind::RunFinished,
+                steps,
+                None,
+                text,
+            );
+            w.log(0, &end, s.dt_s)?;
+            let r = w.finish()?;
+            Some(supervisor::RecordingReport {
+                file: sinks.file.as_ref().map(|f| f.display().to_string()),
+                complete: r.frames == steps + 1,
+                logger_died: false,
+                frames: r.frames,
+                dropped: 0,
+                finish_s: r.finish_s,
+                bytes: r.bytes,
+            })
+        }
+        None => bus.as_mut().and_then(|b| b.recording.take()),
+    };
+    let interrupted = bus.as_ref().is_some_and(|b| b.interrupted);
+    let summary = Summary {
+        scenario: s.name.clone(),
+        scenario_file: plan.scenario_file.display().to_string(),
+        seed: s.seed,
+        controller: kind.name().to_string(),
+        emsus_version: env!("CARGO_PKG_VERSION"),
+        mode: if in_process {
+            "in-process"
+        } else {
+            "multi-process"
+        },
+        steps,
+        dt_s: s.dt_s,
+        duration_s: s.duration_s,
+        wall_s,
+        steps_per_s: steps as f64 / wall_s.max(1e-9),
+        interrupted,
+        faults_not_applied: not_applied,
+        faults: watcher.records().to_vec(),
+        metrics_before_fault: split.map(|_| before.finish()),
+        metrics_after_fault: split.map(|_| after.finish()),
+        metrics: acc.finish(),
+        bus,
+        recording,
+    };
+    output::write_json(&dir.join("summary.json"), &summary)?;
+    println!(
+        "{} ({}, seed {}, {} steps of {} s, {}, {:.0} steps/s{})",
+        s.name,
+        kind.name(),
+        s.seed,
+        summary.steps,
+        s.dt_s,
+        summary.mode,
+        summary.steps_per_s,
+        if interrupted { ", interrupted" } else { "" }
+    );
+    if let Some(rt) = summary.bus.as_ref().and_then(|b| b.realtime.as_ref()) {
+        println!(
+            "real time: {} missed deadlines, step latency p99 {:.1} us, max {:.1} us",
+            rt.deadline_misses,
+            rt.latency_p99_s * 1e6,
+            rt.latency_max_s * 1e6
+        );
+    }
+    print!("{}", output::metrics_table(&summary.metrics));
+    println!("wrote {}", dir.display());
+    tracing::info!(
+        steps = summary.steps,
+        wall_s = summary.wall_s,
+        interrupted,
+        "done"
+    );
+    if let Some(failure) = summary.bus.as_ref().and_then(|b| b.failure.clone()) {
+        return Err(anyhow::anyhow!(
+            "{failure}\nthe run stopped after step {}: its outputs hold every step up to there",
+            summary.steps
+        ));
+    }
+    if interrupted {
+        return Err(Interrupted.into());
+    }
+    Ok(())
+}
+
+/// The longest `stop` fault of a schedule, in wall time.
+fn longest_stop(schedule: &[Fault], dt_s: f64) -> Duration {
+    schedule
+        .iter()
+        .filter(|f| f.kind == Kind::Stop)
+        .map(|f| supervisor::stop_duration(f, dt_s))
+        .max()
+        .unwrap_or_default()
+}
+
+/// Whether this version applies a fault's kind (in process there are no processes to kill).
+fn applied(f: &Fault, in_process: bool) -> bool {
+    match (f.target, f.kind) {
+        (Target::Actuator(_) | Target::Controller(_), _) => true,
+        (Target::Process(_), Kind::Kill | Kind::Stop) => !in_process,
+        (Target::Stream(_), Kind::Delay(_)) => !in_process,
+        // Applied by the receiver, the same way in both runners.
+        (Target::Stream(_), Kind::Drop(_)) => true,
+        _ => false,
+    }
+}

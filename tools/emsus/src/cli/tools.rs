@@ -1,0 +1,162 @@
+//! The small commands: validate, clean, modes, fuzzy-surface and the magnet tools.
+
+use std::path::Path;
+
+use super::{MagnetCommand, SurfaceTable};
+use crate::input::{self, InputError};
+use emsus_controller::fuzzy;
+
+pub fn magnet(m: MagnetCommand) -> anyhow::Result<()> {
+    let bad = |msg: String| anyhow::Error::from(InputError(format!("error: {msg}")));
+    let text = match m {
+        MagnetCommand::Field {
+            csv,
+            remanence_t,
+            radius_mm,
+            points,
+        } => {
+            if !(remanence_t.is_finite() && remanence_t > 0.0) {
+                return Err(bad(format!(
+                    "--remanence-t must be a positive number of tesla, got {remanence_t}"
+                )));
+            }
+            let m = crate::magnet::array(remanence_t, radius_mm);
+            let (small, _) = m.small;
+            let (large, _) = m.large;
+            if !(m.radius_m.is_finite() && m.radius_m > small && m.radius_m < large) {
+                return Err(bad(format!(
+                    "--radius-mm must lie between the layers' centre lines, {:.1} and {:.1} mm",
+                    small * 1e3,
+                    large * 1e3
+                )));
+            }
+            if points < 2 {
+                return Err(bad(format!("--points must be at least 2, got {points}")));
+            }
+            crate::magnet::field(&m, points, csv)
+        }
+        MagnetCommand::Force { csv, scenario } => {
+            let params = match scenario {
+                Some(path) => input::load(&path, &[], None)?.scenario.actuator,
+                None => emsus_bus::scenario::ActuatorParams::default(),
+            };
+            crate::magnet::force(&params, csv)
+        }
+        MagnetCommand::Orthogonal => crate::magnet::orthogonal_table(),
+    };
+    print!("{text}");
+    Ok(())
+}
+
+pub fn clean() -> anyhow::Result<()> {
+    let cleaned = crate::clean::clean_dead_runs();
+    let mut dead = 0;
+    for (prefix, c) in &cleaned {
+        dead += c.dead_nodes;
+        let left = crate::clean::resources_of(prefix);
+        println!(
+            "{prefix}: {} dead node(s) cleaned, {} alive, {} file(s) left{}",
+            c.dead_nodes,
+            c.alive_nodes,
+            left.len(),
+            c.failed
+                .as_ref()
+                .map_or(String::new(), |e| format!(" ({e})"))
+        );
+    }
+    println!("{} run(s) seen, {dead} dead node(s) cleaned", cleaned.len());
+    Ok(())
+}
+
+pub fn validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
+    let loaded = input::load(path, set, None)?;
+    input::check_road(&loaded)?;
+    let s = &loaded.scenario;
+    println!(
+        "ok: {} ({}: {} steps of {} s, road {}, controller {}, {} fault{})",
+        path.display(),
+        s.name,
+        s.steps(),
+        s.dt_s,
+        s.road.kind.name(),
+        s.controller.kind.name(),
+        s.faults.len(),
+        if s.faults.len() == 1 { "" } else { "s" }
+    );
+    Ok(())
+}
+
+pub fn fuzzy_surface(table: SurfaceTable, points: Option<&Path>, step: f64) -> anyhow::Result<()> {
+    let rules = table.rules();
+    let pts: Vec<(f64, f64)> = match points {
+        Some(path) => read_points(path)?,
+        None => {
+            if !(step.is_finite() && step > 0.0) {
+                return Err(InputError(format!(
+                    "error: --step must be a positive number, got {step}"
+                ))
+                .into());
+            }
+            let n = (6.0 / step).round() as i64;
+            let axis: Vec<f64> = (0..=n).map(|i| -3.0 + 6.0 * i as f64 / n as f64).collect();
+            axis.iter()
+                .flat_map(|&e| axis.iter().map(move |&ec| (e, ec)))
+                .collect()
+        }
+    };
+    let mut out = String::from("e,ec,u\n");
+    for (e, ec) in pts {
+        out.push_str(&format!(
+            "{e:.6},{ec:.6},{:.6}\n",
+            fuzzy::infer(rules, e, ec)
+        ));
+    }
+    print!("{out}");
+    Ok(())
+}
+
+fn read_points(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        InputError(format!(
+            "error: cannot read points file {}: {e}",
+            path.display()
+        ))
+    })?;
+    let mut pts = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || (i == 0 && line.starts_with(|c: char| c.is_ascii_alphabetic())) {
+            continue;
+        }
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let parsed: Option<Vec<f64>> = fields
+            .iter()
+            .take(2)
+            .map(|f| f.parse::<f64>().ok().filter(|x| x.is_finite()))
+            .collect();
+        match parsed {
+            Some(v) if v.len() == 2 => pts.push((v[0], v[1])),
+            _ => {
+                return Err(InputError(format!(
+                    "error: {}:{}: expected two finite numbers `e,ec`, found `{line}`",
+                    path.display(),
+                    i + 1
+                ))
+                .into());
+            }
+        }
+    }
+    Ok(pts)
+}
+
+pub fn modes(scenario: Option<&Path>) -> anyhow::Result<()> {
+    let vehicle = match scenario {
+        Some(path) => input::load(path, &[], None)?.scenario.vehicle,
+        None => emsus_bus::scenario::VehicleParams::default(),
+    };
+    println!("{:<12} {:>10}", "mode", "f (Hz)");
+    for m in emsus_plant::natural_modes(&vehicle) {
+        println!("{:<12} {:>10.3}", format!("{:?}", m.shape), m.frequency_hz);
+    }
+    Ok(())
+}

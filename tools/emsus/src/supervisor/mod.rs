@@ -1,0 +1,310 @@
+//! The supervisor of a multi-process run: it creates every service of the run (roles only open
+//! them), spawns each role as its own OS process, waits for all to be ready, starts the run,
+//! collects `PlantState{k}` and `ActuatorOutput{k}` into the same rows as the in-process runner,
+//! and at the end lets the roles go, removes every resource of the run and checks that none is
+//! left.
+//!
+//! Signals: the supervisor owns Ctrl-C and SIGTERM (roles run in their own process group, so a
+//! terminal's Ctrl-C reaches only the supervisor, and iceoryx2's own handlers are disabled
+//! everywhere). On a request it stops collecting, kills the roles, cleans up and reports the run
+//! as interrupted.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::Context as _;
+use emsus_bus::bus::{self, WaitStrategy};
+use emsus_bus::columns::StepRow;
+use emsus_bus::faults::Fault;
+use emsus_bus::{Role, Scenario};
+use nix::sys::signal::{Signal, kill};
+use serde::Serialize;
+
+use crate::clean;
+
+mod inject;
+mod layout;
+mod progress;
+mod services;
+mod spawn;
+mod step;
+mod watch;
+
+pub use layout::{cpu_layout, default_wait, mates};
+pub use spawn::ROLES_FILE;
+
+use services::Services;
+use spawn::{new_run_id, spawn_roles, wait_for_exits, write_resolved_scenario, write_roles};
+use step::supervise;
+use watch::Watch;
+
+/// How to run the roles.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Wait strategy of every role and of the supervisor's collection.
+    pub wait: WaitStrategy,
+    /// Pace the steps to the wall clock.
+    pub realtime: bool,
+    /// Roles the user starts by hand.
+    pub external: Vec<Role>,
+    /// Longest wait for every role to be ready.
+    pub ready_timeout: Duration,
+    /// Longest wait for any one sample while stepping.
+    pub sample_timeout: Duration,
+    /// How long a live controller may hold the bus back before it counts as stalled.
+    pub stall: Duration,
+    /// Show a progress bar (on a terminal) or progress lines.
+    pub progress: bool,
+    /// Controller kind at every corner.
+    pub controller: emsus_bus::scenario::ControllerKind,
+    /// Pin roles to CPUs when there are fewer CPUs than critical-path roles.
+    pub pin: bool,
+    /// Where the logger role records the run; no logger when neither a file nor a viewer.
+    pub record: emsus_logger::Sinks,
+}
+
+impl Options {
+    fn logger(&self) -> bool {
+        self.record.file.is_some() || self.record.viewer
+    }
+}
+
+/// What a multi-process run reports besides its rows.
+#[derive(Debug, Clone, Serialize)]
+pub struct BusReport {
+    /// The run's id.
+    pub run_id: String,
+    /// The iceoryx2 prefix of the run's resources.
+    pub prefix: String,
+    /// Wait strategy.
+    pub wait: &'static str,
+    /// From the first spawn to every role ready (s).
+    pub startup_s: f64,
+    /// Rows collected.
+    pub rows: u64,
+    /// From the start command to the last row (s). The supervisor collects every 5 ms, so this
+    /// is as fine as that.
+    pub stepping_s: f64,
+    /// From the plant's first step to its last, by its own clock (s): the stepping without the
+    /// supervisor's collection interval.
+    pub plant_stepping_s: f64,
+    /// Samples rejected for a wrong run id or step, per role (the supervisor included).
+    pub rejected_samples: BTreeMap<String, u64>,
+    /// Real-time figures, with `--realtime`.
+    pub realtime: Option<RealtimeReport>,
+    /// Stopped by Ctrl-C or SIGTERM.
+    pub interrupted: bool,
+    /// Resources of the run still in /dev/shm or the iceoryx2 root after clean-up (should be none).
+    pub leftover_resources: Vec<String>,
+    /// Why the run stopped before its end (a role it cannot go on without), after stepping began.
+    pub failure: Option<String>,
+    /// Roles that died while the run went on, with the step collected when they were seen gone.
+    pub lost_roles: BTreeMap<String, u64>,
+    /// Plant states not delivered to a stalled controller (its corner was passive meanwhile).
+    pub skipped_for_stalled: u64,
+    /// Signals of the fault injector that failed (a kill, stop or continue), with the reason.
+    pub signal_failures: Vec<String>,
+    /// What the logger recorded, when there was one (moved to the run's summary).
+    #[serde(skip)]
+    pub recording: Option<RecordingReport>,
+}
+
+/// What the logger role did.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct RecordingReport {
+    /// The `.rrd` file, if one was written.
+    pub file: Option<String>,
+    /// The logger reported a complete recording.
+    pub complete: bool,
+    /// The logger process died; the run went on without it.
+    pub logger_died: bool,
+    /// Frames recorded (one per step).
+    pub frames: u64,
+    /// Frames dropped because the writer fell behind (only with `--realtime`).
+    pub dropped: u64,
+    /// From the last step to the logger's report of a finished file (s).
+    pub finish_s: f64,
+    /// Size of the file (bytes).
+    pub bytes: u64,
+}
+
+/// Real-time pacing results.
+#[derive(Debug, Clone, Serialize)]
+pub struct RealtimeReport {
+    /// The stepping roles ran under SCHED_FIFO.
+    pub sched_fifo: bool,
+    /// Steps whose force arrived after the next step's start.
+    pub deadline_misses: u64,
+    /// 99th percentile of step latency (s).
+    pub latency_p99_s: f64,
+    /// Largest step latency (s).
+    pub latency_max_s: f64,
+}
+
+impl RecordingReport {
+    /// The file of `sinks` and its size now; nothing else known yet.
+    fn of_file(sinks: &emsus_logger::Sinks) -> Self {
+        Self {
+            file: sinks.file.as_ref().map(|f| f.display().to_string()),
+            bytes: sinks
+                .file
+                .as_ref()
+                .and_then(|f| std::fs::metadata(f).ok())
+                .map_or(0, |m| m.len()),
+            ..Self::default()
+        }
+    }
+}
+
+/// Ctrl-C and SIGTERM set this flag (installed once per process).
+pub fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    if let Some(f) = FLAG.get() {
+        return Ok(f.clone());
+    }
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    ctrlc::set_handler(move || f.store(true, Ordering::SeqCst))
+        .context("cannot install the Ctrl-C handler")?;
+    Ok(FLAG.get_or_init(|| flag).clone())
+}
+
+/// Runs `scenario` (already resolved: seed, controller) over the bus, handing each row to
+/// `on_row`. `dir` is the run directory (the roles' scenario copy and logs go there).
+pub fn run(
+    scenario: &Scenario,
+    dir: &Path,
+    opts: &Options,
+    interrupt: &AtomicBool,
+    mut on_row: impl FnMut(&StepRow),
+) -> anyhow::Result<BusReport> {
+    let run_id = new_run_id();
+    let prefix = bus::run_prefix(run_id);
+    let span = tracing::info_span!("supervisor", run_id = %format!("{run_id:016x}"));
+    let _guard = span.enter();
+    clean::clean_dead_runs();
+
+    let scenario_path = dir.join("scenario.toml");
+    write_resolved_scenario(scenario, &scenario_path)?;
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+
+    let config = bus::run_config(&prefix)?;
+    let mut report = BusReport {
+        run_id: format!("{run_id:016x}"),
+        prefix: prefix.clone(),
+        wait: opts.wait.name(),
+        startup_s: 0.0,
+        rows: 0,
+        stepping_s: 0.0,
+        plant_stepping_s: 0.0,
+        rejected_samples: BTreeMap::new(),
+        realtime: None,
+        interrupted: false,
+        leftover_resources: Vec::new(),
+        lost_roles: BTreeMap::new(),
+        skipped_for_stalled: 0,
+        signal_failures: Vec::new(),
+        failure: None,
+        recording: None,
+    };
+    let result = {
+        let mut services = Services::create(&config, run_id)?;
+        let (children, exits) = spawn_roles(run_id, &scenario_path, &logs, opts)?;
+        write_roles(dir, run_id, &prefix, &children)?;
+        let watch = Watch {
+            children: &children,
+            exits: &exits,
+            interrupt,
+            prefix: &prefix,
+            with_logger: opts.logger(),
+            lost: std::cell::RefCell::new(BTreeMap::new()),
+            step: std::cell::Cell::new(0),
+        };
+        let outcome = supervise(
+            scenario,
+            &mut services,
+            &watch,
+            opts,
+            &mut report,
+            &mut on_row,
+        );
+        if outcome.is_err() || report.interrupted {
+            // The stepping roles stop at once; the logger is asked to close its recording.
+            for c in &children {
+                let signal = if c.role == Role::Logger {
+                    Signal::SIGTERM
+                } else {
+                    Signal::SIGKILL
+                };
+                let _ = kill(c.pid, signal);
+            }
+        }
+        let gone: Vec<Role> = watch.lost.borrow().keys().copied().collect();
+        wait_for_exits(&children, &exits, &gone, Duration::from_secs(10));
+        if opts.logger() && report.recording.is_none() {
+            // Stopped early: the logger closed what it had.
+            report.recording = Some(RecordingReport::of_file(&opts.record));
+        }
+        if let Some(r) = report.recording.as_mut() {
+            r.logger_died |= watch.logger_died();
+        }
+        report.lost_roles = watch
+            .lost
+            .borrow()
+            .iter()
+            .map(|(r, k)| (r.to_string(), *k))
+            .collect();
+        outcome
+    };
+    // Every port and service of the supervisor is dropped here; remove what dead roles left.
+    clean::clean_prefix(&prefix);
+    report.leftover_resources = clean::resources_of(&prefix);
+    if !report.leftover_resources.is_empty() {
+        tracing::warn!(left = ?report.leftover_resources, "resources of the run were left behind");
+    }
+    match result {
+        // Once stepping has begun, the rows so far are the run's outputs: the caller writes them
+        // and then reports the failure.
+        Err(e) if report.startup_s > 0.0 => {
+            report.failure = Some(format!("{e:#}"));
+            Ok(report)
+        }
+        other => other.map(|()| report),
+    }
+}
+
+/// Steps between two looks at the roles' exits while samples flow.
+const EXIT_CHECK_STEPS: u64 = 256;
+
+/// How long a `stop` fault holds its process, in wall time: its length in sim time (to the end of
+/// the run without `until_s`). As fast as possible the bus waits for the stopped role, so sim time
+/// stands still meanwhile and cannot time it.
+pub fn stop_duration(f: &Fault, dt_s: f64) -> Duration {
+    let steps = f.end_step.map_or(u64::MAX, |e| e - f.start_step);
+    Duration::from_secs_f64((steps as f64 * dt_s).min(STOP_LIMIT.as_secs_f64()))
+}
+
+/// How long a live controller may hold the bus back before it counts as stalled, by default:
+/// long against any scheduling hiccup of a loaded machine (so that an undisturbed run stays
+/// deterministic), short against a stop.
+pub const DEFAULT_STALL: Duration = Duration::from_millis(200);
+
+/// The stall limit of a run: `ms` if given, else five steps of wall time when paced (a command
+/// later than that has missed five deadlines), else [`DEFAULT_STALL`].
+pub fn stall_limit(ms: Option<f64>, realtime: bool, dt_s: f64) -> Duration {
+    match ms {
+        Some(ms) => Duration::from_secs_f64(ms / 1000.0),
+        None if realtime => Duration::from_secs_f64(5.0 * dt_s),
+        None => DEFAULT_STALL,
+    }
+}
+
+/// The longest stop: beyond it the roles' sample deadline would end the run.
+pub const STOP_LIMIT: Duration = Duration::from_secs(60);
+
+/// Longest wait for the logger to close its recording after the last step.
+const LOGGER_FINISH_TIMEOUT: Duration = Duration::from_secs(60);

@@ -1,0 +1,82 @@
+//! Every service of a run, created by the supervisor (roles only open them), and its own ports.
+
+use emsus_bus::bus::{self, BusError, Inbox, RunId, WaitStrategy};
+use emsus_bus::samples::{ActuatorOutput, Control, ControlCommand, PlantState, RoleStatus};
+use emsus_bus::{Corner, Role, topics};
+
+/// Every service of the run, owned by the supervisor, and its own ports.
+pub(super) struct Services {
+    pub(super) _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    pub(super) _topics: Vec<Box<dyn std::any::Any>>,
+    pub(super) states: Inbox<PlantState>,
+    pub(super) outputs: Inbox<ActuatorOutput>,
+    pub(super) status: Inbox<RoleStatus>,
+    pub(super) control: bus::Outbox<Control>,
+    pub(super) run_id: RunId,
+}
+
+impl Services {
+    pub(super) fn create(
+        config: &iceoryx2::prelude::Config,
+        run_id: RunId,
+    ) -> Result<Self, BusError> {
+        let node = bus::node(config, "supervisor")?;
+        let mut held: Vec<Box<dyn std::any::Any>> = vec![
+            Box::new(topics::road().create(&node)?),
+            Box::new(topics::plant_state().create(&node)?),
+            Box::new(topics::actuator_output().create(&node)?),
+            Box::new(topics::status().create(&node)?),
+            Box::new(topics::control().create(&node)?),
+            Box::new(bus::Progress::of(Role::Actuator).create(&node)?),
+        ];
+        for c in Corner::ALL {
+            held.push(Box::new(topics::current_command(c).create(&node)?));
+            held.push(Box::new(
+                bus::Progress::of(Role::Controller(c)).create(&node)?,
+            ));
+        }
+        // Off the critical path: the supervisor drains its buffers on an interval.
+        let states = topics::plant_state().subscriber(
+            &node,
+            topics::COLLECTOR_BUFFER,
+            run_id,
+            WaitStrategy::Interval,
+        )?;
+        let outputs = topics::actuator_output().subscriber(
+            &node,
+            topics::COLLECTOR_BUFFER,
+            run_id,
+            WaitStrategy::Interval,
+        )?;
+        let status = topics::status().subscriber(
+            &node,
+            topics::STATUS_BUFFER,
+            run_id,
+            WaitStrategy::Block,
+        )?;
+        let control = topics::control().publisher(&node, true)?;
+        Ok(Self {
+            _node: node,
+            _topics: held,
+            states,
+            outputs,
+            status,
+            control,
+            run_id,
+        })
+    }
+
+    pub(super) fn send(
+        &self,
+        command: ControlCommand,
+        realtime_start_ns: u64,
+    ) -> Result<(), BusError> {
+        self.control.send(Control {
+            run_id: self.run_id,
+            step: 0,
+            command: command as u32,
+            reserved: 0,
+            realtime_start_ns,
+        })
+    }
+}
