@@ -388,3 +388,157 @@ fn bench_reports_in_process_steps_per_second_as_json() {
     assert!(b["in_process_steps_per_s"].as_f64().expect("number") > 0.0);
     assert_eq!(b["steps"], 5000);
 }
+
+#[test]
+fn runs_started_together_get_directories_of_their_own_and_an_existing_out_is_refused_unless_forced()
+{
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let scenario = root().join("scenarios/c-grade-road.toml");
+    let scenario = path_arg(&scenario).to_string();
+    // Three runs at once without --out, from one working directory: three directories, each
+    // holding its own run.
+    let runs: Vec<_> = (1..=3)
+        .map(|seed| {
+            let (cwd, scenario) = (tmp.path().to_path_buf(), scenario.clone());
+            std::thread::spawn(move || {
+                let seed = seed.to_string();
+                let args = ["run", &scenario, "--in-process", "--csv", "--no-record"];
+                let mut args = args.to_vec();
+                args.extend(["--seed", &seed]);
+                support::emsus_in(&cwd, &args, DEADLINE)
+            })
+        })
+        .collect();
+    for r in runs {
+        let r = r.join().expect("run thread");
+        assert_eq!(r.code, Some(0), "{}", r.stderr);
+    }
+    let mut seeds = Vec::new();
+    for entry in std::fs::read_dir(tmp.path().join("runs")).expect("runs/") {
+        let dir = entry.expect("entry").path();
+        seeds.push(summary(&dir)["seed"].as_u64().expect("seed"));
+        let csv = read_csv(&dir.join("timeseries.csv"));
+        assert_eq!(csv.columns["t"].len(), 5001, "{}", dir.display());
+    }
+    seeds.sort();
+    assert_eq!(seeds, vec![1, 2, 3], "one directory per run");
+    // An --out that holds files is refused, and nothing in it is touched.
+    let out = tmp.path().join("out");
+    std::fs::create_dir(&out).expect("out");
+    std::fs::write(out.join("timeseries.csv"), "stale").expect("stale file");
+    let args = [
+        "run",
+        "scenarios/speed-bump.toml",
+        "--in-process",
+        "--no-record",
+    ];
+    let mut refused = args.to_vec();
+    refused.extend(["--out", path_arg(&out)]);
+    let r = emsus(&refused, DEADLINE);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("is not empty") && r.stderr.contains("--force"),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("timeseries.csv")).expect("kept"),
+        "stale"
+    );
+    // With --force it is emptied first: nothing of the earlier run survives.
+    let mut forced = refused.clone();
+    forced.push("--force");
+    let r = emsus(&forced, DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(
+        !out.join("timeseries.csv").exists(),
+        "the stale CSV survived"
+    );
+    assert!(out.join("summary.json").exists());
+}
+
+#[test]
+fn a_device_or_an_oversized_file_is_refused_as_a_scenario_or_a_profile() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let r = emsus(&["validate", "/dev/zero"], DEADLINE);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("not a regular file"), "{}", r.stderr);
+    let big = tmp.path().join("big.toml");
+    std::fs::write(&big, vec![b'#'; 2 << 20]).expect("big file");
+    let r = emsus(&["validate", path_arg(&big)], DEADLINE);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("more than the"), "{}", r.stderr);
+    // A profile that is a device.
+    let text = std::fs::read_to_string(root().join("scenarios/examples/measured-profile.toml"))
+        .expect("scenario");
+    let file_line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("file"))
+        .expect("a file key");
+    let scenario = tmp.path().join("device-profile.toml");
+    std::fs::write(&scenario, text.replace(file_line, "file = \"/dev/zero\"")).expect("write");
+    let r = emsus(&["validate", path_arg(&scenario)], DEADLINE);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("road.file") && r.stderr.contains("not a regular file"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn a_run_beyond_what_the_machine_can_do_or_a_huge_name_is_refused_before_it_starts() {
+    for (set, expect) in [
+        ("duration_s=1e308", "steps of dt_s"),
+        ("duration_s=1e6", "more than the 36000000"),
+        ("speed_kmh=1e6", "km of road"),
+    ] {
+        let r = emsus(
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--in-process",
+                "--set",
+                set,
+            ],
+            DEADLINE,
+        );
+        assert_eq!(r.code, Some(2), "{set}: {}", r.stderr);
+        assert!(!r.stderr.contains("panicked"), "{set}: {}", r.stderr);
+        assert!(r.stderr.contains(expect), "{set}: {}", r.stderr);
+    }
+    // An hour stays possible.
+    let r = emsus(
+        &[
+            "validate",
+            "scenarios/c-grade-road.toml",
+            "--set",
+            "duration_s=3600",
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let name = format!("name=\"{}\"", "n".repeat(5000));
+    let r = emsus(
+        &["validate", "scenarios/c-grade-road.toml", "--set", &name],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("at most 120 characters"), "{}", r.stderr);
+}
+
+#[test]
+fn bus_only_flags_are_refused_with_in_process() {
+    for extra in [vec!["--realtime"], vec!["--external", "controller:FL"]] {
+        let mut args = vec!["run", "scenarios/speed-bump.toml", "--in-process"];
+        args.extend(extra.iter());
+        let r = emsus(&args, DEADLINE);
+        assert_eq!(r.code, Some(2), "{args:?}: {}", r.stderr);
+        assert!(
+            r.stderr.contains(extra[0])
+                && r.stderr.contains("cannot be combined with --in-process"),
+            "{args:?}: {}",
+            r.stderr
+        );
+    }
+}

@@ -35,6 +35,11 @@ fn a_killed_actuator_process_means_no_force_at_any_corner() {
     let dir = tmp.path().join("run");
     let (csv, s) = bus_run("scenarios/actuator-process-crash.toml", &dir);
     let k = detected(&s);
+    // The handling names every corner, not the first one.
+    assert_eq!(
+        s["faults"][0]["handling"], "all corners: no force (passive struts)",
+        "{s}"
+    );
     for c in ["fl", "fr", "rl", "rr"] {
         let force = &csv.columns[&format!("force_{c}")];
         assert!(

@@ -97,11 +97,44 @@ impl LoadedScenario {
 /// `overrides` are `KEY=VALUE` strings as given to `--set`: the key is a dotted path
 /// (`vehicle.body_mass_kg`), the value TOML (`1500`, `[1, 2, 3, 4]`, `"C"`) or a bare string.
 pub fn load_scenario(path: &Path, overrides: &[String]) -> Result<LoadedScenario, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+    let text = read_text_file(path, MAX_SCENARIO_BYTES).map_err(|source| ScenarioError::Read {
         path: path.to_path_buf(),
         source,
     })?;
     parse_scenario(path, &text, overrides)
+}
+
+/// The largest scenario file read (bytes): far beyond any real one, so that a wrong path (a device,
+/// a huge file) fails at once instead of filling memory.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+/// Reads a text file of at most `limit` bytes. Anything but a regular file (a device such as
+/// `/dev/zero`, a FIFO, a directory) and a larger file are refused with an error that says so.
+pub fn read_text_file(path: &Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read as _;
+    let file = std::fs::File::open(path)?;
+    let meta = file.metadata()?;
+    let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
+    if !meta.is_file() {
+        return Err(invalid(
+            "not a regular file (a device, a pipe or a directory); expected a text file".into(),
+        ));
+    }
+    if meta.len() > limit {
+        return Err(invalid(format!(
+            "the file has {} bytes, more than the {limit} bytes allowed",
+            meta.len()
+        )));
+    }
+    let mut text = String::new();
+    // A file that grows while it is read stops at the limit too.
+    file.take(limit + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > limit {
+        return Err(invalid(format!(
+            "the file grew beyond the {limit} bytes allowed while it was read"
+        )));
+    }
+    Ok(text)
 }
 
 /// As [`load_scenario`], from text already read; `path` names the file in diagnostics and is the

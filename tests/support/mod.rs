@@ -36,9 +36,14 @@ pub struct Run {
 
 /// `emsus ARGS` in the workspace root, no input, output piped.
 fn command(args: &[&str]) -> Command {
+    command_in(&root(), args)
+}
+
+/// `emsus ARGS` in `cwd`, no input, output piped.
+fn command_in(cwd: &Path, args: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_emsus"));
     c.args(args)
-        .current_dir(root())
+        .current_dir(cwd)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
@@ -47,7 +52,12 @@ fn command(args: &[&str]) -> Command {
 
 /// Runs `emsus ARGS` in the workspace root; kills it and fails the test past `deadline`.
 pub fn emsus(args: &[&str], deadline: Duration) -> Run {
-    let child = command(args).spawn().expect("start emsus");
+    emsus_in(&root(), args, deadline)
+}
+
+/// Runs `emsus ARGS` in `cwd`; kills it and fails the test past `deadline`.
+pub fn emsus_in(cwd: &Path, args: &[&str], deadline: Duration) -> Run {
+    let child = command_in(cwd, args).spawn().expect("start emsus");
     let pid = child.id();
     let (tx, rx) = mpsc::channel::<std::io::Result<Output>>();
     std::thread::spawn(move || {

@@ -19,6 +19,16 @@ pub use controller::{ControllerKind, ControllerParams, RuleTable};
 pub use road::{IsoClass, RoadKind, RoadParams, Tracks};
 pub use vehicle::VehicleParams;
 
+/// The longest scenario name (characters): it names the run directory.
+pub const MAX_NAME_CHARS: usize = 120;
+
+/// The most steps a run may take: ten hours at 1 kHz (the rows stream to disk, but the road and
+/// the recording grow with the run).
+pub const MAX_STEPS: f64 = 36e6;
+
+/// The longest road a run may need (m): its grid lives in memory, 16 bytes per 5 mm.
+pub const MAX_ROAD_M: f64 = 5.0e5;
+
 /// A whole scenario file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -78,6 +88,16 @@ impl Scenario {
         if self.name.trim().is_empty() {
             p.add("name", "must not be empty".into());
         }
+        if self.name.chars().count() > MAX_NAME_CHARS {
+            p.add(
+                "name",
+                format!(
+                    "must be at most {MAX_NAME_CHARS} characters (it names the run directory), \
+                     got {}",
+                    self.name.chars().count()
+                ),
+            );
+        }
         p.positive("duration_s", self.duration_s);
         p.positive("dt_s", self.dt_s);
         p.positive("speed_kmh", self.speed_kmh);
@@ -85,6 +105,30 @@ impl Scenario {
             p.add(
                 "dt_s",
                 format!("must be shorter than duration_s = {}", self.duration_s),
+            );
+        }
+        let steps = self.duration_s / self.dt_s;
+        if self.duration_s > 0.0 && self.dt_s > 0.0 && (steps.is_nan() || steps > MAX_STEPS) {
+            p.add(
+                "duration_s",
+                format!(
+                    "the run would take {steps:.3e} steps of dt_s = {}, more than the {MAX_STEPS:.0} \
+                     this version runs (ten hours at 1 kHz)",
+                    self.dt_s
+                ),
+            );
+        }
+        let road_m = self.duration_s * self.speed_m_per_s();
+        if self.duration_s > 0.0 && self.speed_kmh > 0.0 && (road_m.is_nan() || road_m > MAX_ROAD_M)
+        {
+            p.add(
+                "duration_s",
+                format!(
+                    "the car would travel {:.3e} km, more than the {} km of road this version \
+                     builds in memory (about 1.6 GB at its 5 mm grid)",
+                    road_m / 1000.0,
+                    MAX_ROAD_M / 1000.0
+                ),
             );
         }
         self.vehicle.validate(&mut p, self.dt_s);

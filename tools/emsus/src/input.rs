@@ -7,6 +7,9 @@ use emsus_bus::scenario::RoadKind;
 use emsus_bus::{LoadedScenario, ScenarioError, load_scenario};
 use emsus_road::{Profile, Road};
 
+/// The largest profile file read (bytes): 10 km at a 5 mm spacing is about 40 MB of CSV.
+pub const MAX_PROFILE_BYTES: u64 = 64 << 20;
+
 /// Bad input from the user: the message is complete (file, line, key) and the exit code is 2.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -44,7 +47,7 @@ pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
     let fail = |msg: String| InputError(format!("error: {}", loaded.diagnostic("road.file", msg)));
     let profile = match (&s.road.kind, &s.road.file) {
         (RoadKind::Profile, Some(file)) => {
-            let text = std::fs::read_to_string(file)
+            let text = emsus_bus::load::read_text_file(file, MAX_PROFILE_BYTES)
                 .map_err(|e| fail(format!("cannot read profile {}: {e}", file.display())))?;
             Some(Profile::parse(&text).map_err(|e| fail(format!("{}: {e}", file.display())))?)
         }

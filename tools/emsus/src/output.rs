@@ -12,34 +12,116 @@ use serde::Serialize;
 use crate::metrics::Metrics;
 use emsus_bus::columns::{StepRow, csv_header, csv_line};
 
-/// Creates `DIR` when given, else `runs/<scenario>-<UTC time>/` (with a suffix if taken).
-pub fn run_dir(out: Option<&Path>, scenario_name: &str, what: &str) -> anyhow::Result<PathBuf> {
+/// The file that reserves a run directory for one run (it holds the run's pid).
+pub const RESERVATION: &str = ".emsus-run";
+
+/// Makes the run directory and reserves it for this run alone: `DIR` when given (an existing
+/// one must be empty, or is emptied first with `force`), else a new `runs/<scenario>-<UTC
+/// time>/` (with a suffix if taken). Creating the directory, and its reservation file, are
+/// atomic, so two runs never share one.
+pub fn run_dir(
+    out: Option<&Path>,
+    force: bool,
+    scenario_name: &str,
+    what: &str,
+) -> anyhow::Result<PathBuf> {
     let dir = match out {
-        Some(dir) => dir.to_path_buf(),
-        None => {
-            let name: String = scenario_name
-                .chars()
-                .map(|c| {
-                    if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
-            let base = PathBuf::from("runs").join(format!("{name}{what}-{}", utc_stamp()));
-            let mut dir = base.clone();
-            let mut n = 1;
-            while dir.exists() {
-                dir = PathBuf::from(format!("{}-{n}", base.display()));
-                n += 1;
-            }
-            dir
-        }
+        Some(dir) => given_dir(dir, force)?,
+        None => new_dir(scenario_name, what)?,
     };
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("cannot create run directory {}", dir.display()))?;
+    let reservation = dir.join(RESERVATION);
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&reservation)
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::AlreadyExists => {
+                anyhow::Error::from(crate::input::InputError(format!(
+                    "error: {} is in use by another run (it holds {RESERVATION}); choose another \
+                     --out",
+                    dir.display()
+                )))
+            }
+            _ => anyhow::Error::from(e).context(format!(
+                "cannot reserve the run directory {}",
+                dir.display()
+            )),
+        })?;
+    writeln!(file, "{}", std::process::id())
+        .with_context(|| format!("cannot write {}", reservation.display()))?;
     Ok(dir)
+}
+
+/// `--out DIR`: created if missing; if it exists it must be empty, or `force` empties it.
+fn given_dir(dir: &Path, force: bool) -> anyhow::Result<PathBuf> {
+    let bad = |msg: String| anyhow::Error::from(crate::input::InputError(format!("error: {msg}")));
+    match std::fs::read_dir(dir) {
+        Ok(mut entries) => {
+            if entries.next().is_some() {
+                if !force {
+                    return Err(bad(format!(
+                        "--out {} is not empty: an earlier run's files would mix with this \
+                         one's; choose another directory, or add --force to empty it first",
+                        dir.display()
+                    )));
+                }
+                for entry in std::fs::read_dir(dir)? {
+                    let path = entry?.path();
+                    let removed = if path.is_dir() && !path.is_symlink() {
+                        std::fs::remove_dir_all(&path)
+                    } else {
+                        std::fs::remove_file(&path)
+                    };
+                    removed
+                        .with_context(|| format!("--force: cannot remove {}", path.display()))?;
+                }
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create run directory {}", dir.display()))?;
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotADirectory => {
+            return Err(bad(format!("--out {} is not a directory", dir.display())));
+        }
+        Err(e) => {
+            return Err(anyhow::Error::from(e)
+                .context(format!("cannot read run directory {}", dir.display())));
+        }
+    }
+    Ok(dir.to_path_buf())
+}
+
+/// A new directory under `runs/`, named after the scenario and the time.
+fn new_dir(scenario_name: &str, what: &str) -> anyhow::Result<PathBuf> {
+    let name: String = scenario_name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let runs = PathBuf::from("runs");
+    std::fs::create_dir_all(&runs).with_context(|| format!("cannot create {}", runs.display()))?;
+    let base = runs.join(format!("{name}{what}-{}", utc_stamp()));
+    let (mut dir, mut n) = (base.clone(), 0u64);
+    loop {
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            // Taken (by an earlier run, or one starting this very second): the next suffix.
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                n += 1;
+                dir = PathBuf::from(format!("{}-{n}", base.display()));
+            }
+            Err(e) => {
+                return Err(anyhow::Error::from(e)
+                    .context(format!("cannot create run directory {}", dir.display())));
+            }
+        }
+    }
 }
 
 /// `YYYYmmdd-HHMMSS` in UTC.

@@ -11,7 +11,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let base = input::load(&a.scenario, &a.set, None)?;
     let kind = a.controller.unwrap_or(base.scenario.controller.kind);
     input::check_road(&base)?;
-    let dir = output::run_dir(a.out.as_deref(), &base.scenario.name, "-compare")?;
+    let dir = output::run_dir(a.out.as_deref(), a.force, &base.scenario.name, "-compare")?;
     init_logging(Some(&dir))?;
     let seeds: Vec<u64> = (0..a.seeds)
         .map(|i| base.scenario.seed.wrapping_add(i))

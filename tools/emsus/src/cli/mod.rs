@@ -188,9 +188,12 @@ pub struct RunArgs {
     /// Also stream the run to a Rerun viewer: a running one, or `rerun` from PATH.
     #[arg(long)]
     pub viewer: bool,
-    /// Run directory (default runs/<scenario>-<UTC time>/).
+    /// Run directory (default runs/<scenario>-<UTC time>/). An existing one must be empty.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Empty an existing --out directory first.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Arguments of `emsus compare`.
@@ -213,9 +216,13 @@ pub struct CompareArgs {
     /// Also stream the comparison to a Rerun viewer.
     #[arg(long)]
     pub viewer: bool,
-    /// Output directory (default runs/<scenario>-compare-<UTC time>/).
+    /// Output directory (default runs/<scenario>-compare-<UTC time>/). An existing one must be
+    /// empty.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Empty an existing --out directory first.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Rule tables `fuzzy-surface` can evaluate.

@@ -37,6 +37,8 @@ pub struct RunPlan {
     pub runner: Runner,
     /// The run directory, if given.
     pub out: Option<PathBuf>,
+    /// Empty an existing run directory first.
+    pub force: bool,
     /// Write `timeseries.csv`.
     pub csv: bool,
     /// Where the recording goes.
@@ -113,6 +115,7 @@ impl RunPlan {
             kind,
             runner,
             out: a.out.clone(),
+            force: a.force,
             csv: a.csv,
             sinks: emsus_logger::Sinks {
                 file: (!a.no_record).then(|| PathBuf::from(RECORDING)),
@@ -129,7 +132,7 @@ impl RunPlan {
 pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     let s = &plan.loaded.scenario;
     let kind = plan.kind;
-    let dir = output::run_dir(plan.out.as_deref(), &s.name, "")?;
+    let dir = output::run_dir(plan.out.as_deref(), plan.force, &s.name, "")?;
     init_logging(Some(&dir))?;
     let span =
         tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = kind.name());
