@@ -300,3 +300,50 @@ fn a_stopped_controller_leaves_its_corner_passive_and_catches_up_when_it_is_back
     all_finite(&csv, &["command_fl"]);
     assert_eq!(csv.rows, 5001);
 }
+
+#[test]
+fn another_user_writing_into_every_domain_segment_cannot_make_a_run_fail() {
+    // Needs root to create the second user (CI runs as root).
+    let root_user = std::process::Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+    if !root_user {
+        eprintln!("skipped: creating the attacker's user needs root");
+        return;
+    }
+    let user = format!("emsusatk{}", std::process::id() % 100_000);
+    let made = std::process::Command::new("useradd")
+        .args(["--no-create-home", "--shell", "/bin/sh", &user])
+        .status()
+        .expect("useradd");
+    assert!(made.success(), "useradd {user}");
+    // For at most 60 s, write 16 bytes of 0xff into every domain segment it can open.
+    let attack = "end=$(( $(date +%s) + 60 )); while [ $(date +%s) -lt $end ]; do \
+                  for f in /dev/shm/emsus_*global_mgmt; do [ -e \"$f\" ] && \
+                  printf '\\377\\377\\377\\377\\377\\377\\377\\377\\377\\377\\377\\377\\377\\377\\377\\377' \
+                  2>/dev/null 1<>\"$f\"; done; done";
+    let mut attacker = std::process::Command::new("runuser")
+        .args(["-u", &user, "--", "sh", "-c", attack])
+        .spawn()
+        .expect("start the attacker");
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let runs: Vec<_> = (0..3)
+        .map(|i| {
+            let dir = tmp.path().join(format!("run{i}"));
+            std::thread::spawn(move || {
+                let args = ["run", "scenarios/speed-bump.toml", "--no-record", "--out"];
+                let mut args = args.to_vec();
+                args.push(path_arg(&dir));
+                emsus(&args, DEADLINE)
+            })
+        })
+        .collect();
+    let results: Vec<_> = runs.into_iter().map(|r| r.join().expect("run")).collect();
+    let _ = attacker.kill();
+    let _ = attacker.wait();
+    let _ = std::process::Command::new("userdel").arg(&user).status();
+    for r in results {
+        assert_eq!(r.code, Some(0), "a run failed under attack:\n{}", r.stderr);
+    }
+}

@@ -120,6 +120,77 @@ fn service_name(name: &str) -> Result<ServiceName, BusError> {
     ServiceName::new(name).map_err(ice(|| format!("service name `{name}`")))
 }
 
+/// Where iceoryx2 keeps POSIX shared memory on Linux.
+const SHM_DIR: &str = "/dev/shm";
+
+/// The Rust type iceoryx2 0.10 keeps in its domain segment; its name's SHA-1 is part of the
+/// segment's file name (a test checks the name against the file iceoryx2 makes).
+const DOMAIN_SEGMENT_TYPE: &str = "iceoryx2::node::global_management_segment::State";
+
+/// The file of a run's iceoryx2 domain segment (its node counter): iceoryx2 names it
+/// `<prefix><type hash>_node.<major>_<minor>_<patch>.global_mgmt` in the shared-memory directory.
+pub fn domain_segment_path(prefix: &str) -> std::path::PathBuf {
+    use iceoryx2_cal::hash::Hash as _;
+    let v = iceoryx2_bb_elementary::package_version::PackageVersion::get();
+    let hash = iceoryx2_cal::hash::sha1::Sha1::new(DOMAIN_SEGMENT_TYPE.as_bytes()).value();
+    let hash = String::from_utf8_lossy(hash.as_base64url().as_bytes()).into_owned();
+    std::path::Path::new(SHM_DIR).join(format!(
+        "{prefix}{hash}_node.{}_{}_{}.global_mgmt",
+        v.major(),
+        v.minor(),
+        v.patch()
+    ))
+}
+
+/// Creates the run's iceoryx2 domain segment before iceoryx2 does, readable and writable by its
+/// owner only, so that it is never open to other users: iceoryx2 0.10 creates it `rw-rw-rw-`,
+/// and for the ~100 ms until a run could narrow it any local user could write into it (a loop
+/// writing 0xff made every run fail with "UnableToGenerateUniqueNodeId"). iceoryx2 opens an
+/// existing segment that holds its layout: its package version (`u64`), then the node counter
+/// (`u32`, zero), padded to 16 bytes. Call it before the run's first node is created.
+///
+/// The returned guard holds an exclusive lock on the file while the run lives: a clean-up by
+/// another run ([`domain_segment_in_use`]) must not take it away in the moment before this run's
+/// first node exists (iceoryx2 would then make a new one, open to everyone).
+pub fn create_domain_segment(prefix: &str) -> Result<DomainSegment, BusError> {
+    use std::io::Write as _;
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let path = domain_segment_path(prefix);
+    let fail = |e: std::io::Error| BusError::Iceoryx {
+        what: format!("create the domain segment {}", path.display()),
+        message: e.to_string(),
+    };
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&path)
+        .map_err(fail)?;
+    let version = iceoryx2_bb_elementary::package_version::PackageVersion::get().to_u64();
+    let mut bytes = [0u8; 16];
+    bytes[..8].copy_from_slice(&version.to_ne_bytes());
+    file.write_all(&bytes).map_err(fail)?;
+    file.lock().map_err(fail)?;
+    Ok(DomainSegment { _file: file, path })
+}
+
+/// A run's domain segment as its supervisor holds it (locked); dropping it releases the lock.
+#[derive(Debug)]
+pub struct DomainSegment {
+    _file: std::fs::File,
+    /// The segment's file.
+    pub path: std::path::PathBuf,
+}
+
+/// Whether a live supervisor holds the domain segment of `prefix` (see [`create_domain_segment`]).
+/// A segment that cannot be opened is not held.
+pub fn domain_segment_in_use(prefix: &str) -> bool {
+    match std::fs::File::open(domain_segment_path(prefix)) {
+        Ok(f) => matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock)),
+        Err(_) => false,
+    }
+}
+
 /// Removes the run's iceoryx2 domain segment (a node counter iceoryx2 creates per prefix and never
 /// removes, as it has no owner). Call it only when no process of the run is alive any more.
 #[allow(unsafe_code)]

@@ -125,3 +125,50 @@ fn samples_of_another_run_or_step_are_counted_and_never_returned() {
     // Every port and node of the prefix is gone: leave nothing in shared memory.
     assert!(remove_domain_segment(&config));
 }
+
+/// The mode bits of a file.
+fn mode_of(path: &std::path::Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::metadata(path)
+        .expect("metadata")
+        .permissions()
+        .mode()
+        & 0o777
+}
+
+#[test]
+fn iceoryx2_names_the_domain_segment_as_we_expect_and_takes_one_made_owner_only() {
+    // Left to itself, iceoryx2 creates the segment at the expected path, open to everyone.
+    let run_id: RunId = 0x7e5a_0000_0000_0000 | u64::from(std::process::id());
+    let prefix = run_prefix(run_id);
+    let config = run_config(&prefix).expect("config");
+    {
+        let _node = node(&config, "test").expect("node");
+        let path = domain_segment_path(&prefix);
+        assert!(path.exists(), "iceoryx2 made no {}", path.display());
+        assert_eq!(mode_of(&path), 0o666, "iceoryx2 0.10's own mode");
+    }
+    assert!(remove_domain_segment(&config));
+    // Made first, owner-only: iceoryx2 opens it, counts nodes in it, and never widens it.
+    let run_id: RunId = 0x7e5b_0000_0000_0000 | u64::from(std::process::id());
+    let prefix = run_prefix(run_id);
+    let config = run_config(&prefix).expect("config");
+    let segment = create_domain_segment(&prefix).expect("create");
+    let path = segment.path.clone();
+    assert_eq!(mode_of(&path), 0o600);
+    assert!(domain_segment_in_use(&prefix), "held by its creator");
+    {
+        let _a = node(&config, "a").expect("first node");
+        let _b = node(&config, "b").expect("second node");
+        let topic = topics::current_command(Corner::FrontRight);
+        let _created = topic.create(&_a).expect("a service");
+        assert_eq!(mode_of(&path), 0o600, "widened by iceoryx2");
+    }
+    assert!(
+        create_domain_segment(&prefix).is_err(),
+        "an existing segment is never taken over"
+    );
+    drop(segment);
+    assert!(!domain_segment_in_use(&prefix), "released with its guard");
+    assert!(remove_domain_segment(&config));
+}

@@ -119,7 +119,8 @@ pub fn clean_prefix(prefix: &str) -> Cleaned {
     });
     match listed {
         // Only a complete listing that found no live node lets the segment go.
-        Ok(()) if cleaned.alive_nodes == 0 => {
+        // A run that is starting holds its segment before its first node exists.
+        Ok(()) if cleaned.alive_nodes == 0 && !bus::domain_segment_in_use(prefix) => {
             bus::remove_domain_segment(&config);
         }
         Ok(()) => {}

@@ -193,6 +193,8 @@ pub fn run(
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
 
     let config = bus::run_config(&prefix)?;
+    // Owner-only from its birth: iceoryx2 would create it open to every user of the machine.
+    let segment = bus::create_domain_segment(&prefix)?;
     let mut report = BusReport {
         run_id: format!("{run_id:016x}"),
         prefix: prefix.clone(),
@@ -260,7 +262,9 @@ pub fn run(
             .collect();
         outcome
     };
-    // Every port and service of the supervisor is dropped here; remove what dead roles left.
+    // Every port and service of the supervisor is dropped here; remove what dead roles left,
+    // and the segment once this run no longer holds it.
+    drop(segment);
     clean::clean_prefix(&prefix);
     report.leftover_resources = clean::resources_of(&prefix);
     if !report.leftover_resources.is_empty() {
