@@ -186,7 +186,8 @@ pub struct DomainSegment {
 /// A segment that cannot be opened is not held.
 pub fn domain_segment_in_use(prefix: &str) -> bool {
     match std::fs::File::open(domain_segment_path(prefix)) {
-        Ok(f) => matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock)),
+        // A shared lock: two clean-ups probing at once must not take each other for the owner.
+        Ok(f) => matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock)),
         Err(_) => false,
     }
 }
