@@ -88,6 +88,24 @@ impl Event {
         }
     }
 
+    /// The run began stepping.
+    pub fn run_started() -> Self {
+        Self::new(EventKind::RunStarted, 0, None, "run started".into())
+    }
+
+    /// The end of a run of `steps` steps that recorded `recorded` rows: finished when it
+    /// recorded every row, else stopped after its last one.
+    pub fn run_end(recorded: u64, steps: u64) -> Self {
+        let last = recorded.saturating_sub(1);
+        if recorded < steps + 1 {
+            let text = format!("run stopped after step {last}");
+            Self::new(EventKind::RunStopped, last, None, text)
+        } else {
+            let text = format!("run finished: {recorded} steps recorded");
+            Self::new(EventKind::RunFinished, last, None, text)
+        }
+    }
+
     /// Its level.
     pub fn level(&self) -> Level {
         self.kind.level()

@@ -30,7 +30,7 @@ pub mod orthogonal;
 pub mod role;
 mod task;
 
-pub use task::{ActuatorTask, from_sample, stroke, to_sample};
+pub use task::{ActuatorTask, stroke, to_sample};
 
 use emsus_bus::Health;
 use emsus_bus::faults::Fault;

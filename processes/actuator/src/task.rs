@@ -2,7 +2,6 @@
 //! fault schedule, from the commands and `PlantState{k}` to `ActuatorOutput{k}`; and the
 //! conversions between the model's outputs and the sample.
 
-use emsus_bus::Health;
 use emsus_bus::Scenario;
 use emsus_bus::bus::RunId;
 use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
@@ -76,21 +75,4 @@ pub fn to_sample(
             health: out[i].health.code(),
         }),
     }
-}
-
-/// Commands and outputs back from a sample.
-pub fn from_sample(s: &ActuatorOutput) -> ([f64; 4], [CornerOutput; 4]) {
-    (
-        s.corners.map(|c| c.command_a),
-        s.corners.map(|c| CornerOutput {
-            force_n: c.force_n,
-            current_a: c.current_a,
-            voltage_v: c.voltage_v,
-            power_w: c.power_w,
-            copper_w: c.copper_w,
-            mechanical_w: c.mechanical_w,
-            saturated: c.saturated != 0,
-            health: Health::from_code(c.health).unwrap_or_default(),
-        }),
-    )
 }

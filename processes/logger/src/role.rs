@@ -73,8 +73,7 @@ pub fn run(
     let start = link.ready()?;
     let realtime = start.realtime_start_ns != 0;
     let dt_s = info.dt_s;
-    let started = Event::new(EventKind::RunStarted, 0, None, "run started".into());
-    writer.log(0, &started, dt_s)?;
+    writer.log(0, &Event::run_started(), dt_s)?;
     let mut recorded = 0u64;
     for k in 0..=steps {
         let timeout = ctx.sample_timeout;
@@ -95,17 +94,7 @@ pub fn run(
     role_events(&mut status, &mut writer, dt_s)?;
     let stopped = recorded < steps + 1;
     let last = recorded.saturating_sub(1);
-    let end = if stopped {
-        Event::new(
-            EventKind::RunStopped,
-            last,
-            None,
-            format!("run stopped after step {last}"),
-        )
-    } else {
-        let text = format!("run finished: {recorded} steps recorded");
-        Event::new(EventKind::RunFinished, last, None, text)
-    };
+    let end = Event::run_end(recorded, steps);
     writer.log(0, &end, dt_s)?;
     let report = RoleReport {
         step: last,

@@ -181,26 +181,6 @@ impl PlantOutputs {
             road_m: *road_m,
         }
     }
-
-    /// The outputs carried by a `PlantState` sample.
-    pub fn from_sample(s: &PlantState) -> Self {
-        Self {
-            heave_acc_m_per_s2: s.heave_acc_m_per_s2,
-            pitch_acc_rad_per_s2: s.pitch_acc_rad_per_s2,
-            roll_acc_rad_per_s2: s.roll_acc_rad_per_s2,
-            heave_m: s.heave_m,
-            pitch_rad: s.pitch_rad,
-            roll_rad: s.roll_rad,
-            corners: s.corners.map(|c| CornerOutputs {
-                deflection_m: c.deflection_m,
-                deflection_m_per_s: c.deflection_m_per_s,
-                body_acc_m_per_s2: c.body_acc_m_per_s2,
-                body_m_per_s: c.body_m_per_s,
-                tyre_load_n: c.tyre_load_n,
-                in_contact: c.in_contact != 0,
-            }),
-        }
-    }
 }
 
 /// The car's parameters in the form the equations use.

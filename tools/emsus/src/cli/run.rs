@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use emsus_bus::columns::StepRow;
+use emsus_bus::events::Event;
 use emsus_bus::faults::{Fault, Kind, Target, Watcher};
 use emsus_bus::scenario::ControllerKind;
 use emsus_bus::{LoadedScenario, health};
@@ -41,8 +42,10 @@ pub struct RunPlan {
     pub force: bool,
     /// Write `timeseries.csv`.
     pub csv: bool,
-    /// Where the recording goes.
-    pub sinks: emsus_logger::Sinks,
+    /// Write `recording.rrd` into the run directory.
+    pub record: bool,
+    /// Also stream the run to a Rerun viewer.
+    pub viewer: bool,
     /// The fault schedule.
     pub schedule: Vec<Fault>,
     /// Indices of faults this runner does not apply.
@@ -83,10 +86,6 @@ impl RunPlan {
             .filter(|f| !applied(f, a.in_process))
             .map(|f| f.index)
             .collect();
-        let sinks = emsus_logger::Sinks {
-            file: None,
-            viewer: a.viewer,
-        };
         // Every input problem (the profile file too) is found before anything is written; the
         // road itself is built where it steps: here in process, else in the road role.
         let runner = if a.in_process {
@@ -107,7 +106,8 @@ impl RunPlan {
                 progress: true,
                 controller: kind,
                 pin: !a.no_pin,
-                record: sinks.clone(),
+                // The run directory is made in `execute`, which sets the recording's sinks.
+                record: emsus_logger::Sinks::default(),
             }))
         };
         Ok(Self {
@@ -117,10 +117,8 @@ impl RunPlan {
             out: a.out.clone(),
             force: a.force,
             csv: a.csv,
-            sinks: emsus_logger::Sinks {
-                file: (!a.no_record).then(|| PathBuf::from(RECORDING)),
-                ..sinks
-            },
+            record: !a.no_record,
+            viewer: a.viewer,
             schedule,
             not_applied,
             loaded,
@@ -144,10 +142,9 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
              kind yet, or not in process (process faults and stream delays need the bus)"
         );
     }
-    // The recording file lives in the run directory.
     let sinks = emsus_logger::Sinks {
-        file: plan.sinks.file.as_ref().map(|f| dir.join(f)),
-        viewer: plan.sinks.viewer,
+        file: plan.record.then(|| dir.join(RECORDING)),
+        viewer: plan.viewer,
     };
     if let Runner::Bus(opts) = &mut plan.runner {
         opts.record = sinks.clone();
@@ -169,13 +166,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             let info = run_info(s, kind, "in-process");
             let mut w =
                 emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
-            let started = emsus_bus::events::Event::new(
-                emsus_bus::events::EventKind::RunStarted,
-                0,
-                None,
-                "run started".into(),
-            );
-            w.log(0, &started, s.dt_s)?;
+            w.log(0, &Event::run_started(), s.dt_s)?;
             Some(w)
         }
         false => None,
@@ -237,14 +228,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     }
     let recording = match writer.take() {
         Some(mut w) => {
-            let text = format!("run finished: {} steps recorded", steps + 1);
-            let end = emsus_bus::events::Event::new(
-                emsus_bus::events::EventKind::RunFinished,
-                steps,
-                None,
-                text,
-            );
-            w.log(0, &end, s.dt_s)?;
+            w.log(0, &Event::run_end(steps + 1, steps), s.dt_s)?;
             let r = w.finish()?;
             Some(supervisor::RecordingReport {
                 file: sinks.file.as_ref().map(|f| f.display().to_string()),
