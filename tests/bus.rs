@@ -194,7 +194,7 @@ fn losing_the_plant_ends_the_run_naming_it_with_complete_outputs() {
     assert_eq!(read_csv(&dir.join("timeseries.csv")).rows as u64, steps + 1);
     // The logger was asked to close its recording: it is whole, up to where the run stopped.
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
-    assert!(!rec.truncated, "the recording was closed");
+    assert!(rec.closed, "the recording was closed");
     let last = rec.events["events"].last().expect("events");
     assert!(last.1.starts_with("run stopped after step"), "{last:?}");
 }

@@ -3,6 +3,7 @@
 mod support;
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 use support::{DEADLINE, emsus, path_arg, read_csv, root, summary, toml_files};
 
@@ -541,4 +542,89 @@ fn bus_only_flags_are_refused_with_in_process() {
             r.stderr
         );
     }
+}
+
+/// Starts `emsus ARGS` and sends it `sig` once `ready` holds (its outputs are being written);
+/// the exit code and the output.
+fn signalled(args: &[&str], sig: &str, ready: impl FnMut() -> bool) -> (Option<i32>, String) {
+    let mut run = support::spawn(args);
+    support::wait_until(DEADLINE, "the run is under way", ready);
+    support::signal(run.pid, sig);
+    let code = run.wait_exit(Duration::from_secs(30));
+    (code, run.seen.join("\n"))
+}
+
+#[test]
+fn an_interrupted_in_process_run_exits_130_with_outputs_complete_up_to_its_last_step() {
+    for sig in ["INT", "TERM"] {
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let out = tmp.path().join("run");
+        let csv = out.join("timeseries.csv");
+        let (code, seen) = signalled(
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--in-process",
+                "--set",
+                "duration_s=300",
+                "--csv",
+                "--out",
+                path_arg(&out),
+            ],
+            sig,
+            || std::fs::metadata(&csv).is_ok_and(|m| m.len() > 1_000_000),
+        );
+        assert_eq!(code, Some(130), "SIG{sig}: {seen}");
+        let s = summary(&out);
+        assert_eq!(s["interrupted"], true, "SIG{sig}: {s}");
+        let steps = s["steps"].as_u64().expect("steps");
+        assert!(steps > 0 && steps < 300_000, "SIG{sig}: {steps}");
+        // Whole lines only, one per step run.
+        let text = std::fs::read_to_string(&csv).expect("csv");
+        assert!(text.ends_with('\n'), "SIG{sig}: the CSV ends mid-line");
+        assert_eq!(read_csv(&csv).rows as u64, steps + 1, "SIG{sig}");
+        let rec = emsus_logger::read(&out.join("recording.rrd")).expect("recording decodes");
+        assert!(rec.closed, "SIG{sig}: the recording was closed");
+        assert_eq!(rec.frames(), steps + 1, "SIG{sig}");
+        assert_eq!(s["recording"]["frames"], steps + 1, "SIG{sig}: {s}");
+        assert_eq!(s["recording"]["complete"], true, "SIG{sig}: {s}");
+        let last = rec.events["events"].last().expect("events");
+        assert!(last.1.starts_with("run stopped after step"), "{last:?}");
+    }
+}
+
+#[test]
+fn an_interrupted_compare_exits_130_with_the_pairs_it_finished_and_a_closed_recording() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("cmp");
+    let rrd = out.join("recording.rrd");
+    let (code, seen) = signalled(
+        &[
+            "compare",
+            "scenarios/c-grade-road.toml",
+            "--set",
+            "duration_s=200",
+            "--seeds",
+            "3",
+            "--out",
+            path_arg(&out),
+        ],
+        "INT",
+        || std::fs::metadata(&rrd).is_ok_and(|m| m.len() > 500_000),
+    );
+    assert_eq!(code, Some(130), "{seen}");
+    let cmp: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("compare.json")).expect("compare.json"),
+    )
+    .expect("JSON");
+    assert_eq!(cmp["interrupted"], true, "{cmp}");
+    assert!(cmp["seeds"].as_array().expect("seeds").len() < 3, "{cmp}");
+    assert!(
+        std::fs::read_to_string(out.join("compare.txt"))
+            .expect("compare.txt")
+            .contains("interrupted")
+    );
+    let rec = emsus_logger::read(&rrd).expect("recording decodes");
+    assert!(rec.closed, "the recording was closed");
+    assert!(rec.frames() > 0);
 }

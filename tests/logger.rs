@@ -43,7 +43,7 @@ fn bump_run_with_csv(dir: &Path) {
 fn assert_recording_equals_csv(dir: &Path) -> emsus_logger::Recording {
     let csv = read_csv(&dir.join("timeseries.csv"));
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
-    assert!(!rec.truncated, "a finished recording is whole");
+    assert!(rec.closed, "a finished recording is whole");
     for s in emsus_logger::series() {
         let got = rec
             .series("", &s)
@@ -240,7 +240,7 @@ fn an_interrupted_run_has_a_whole_recording_of_every_collected_step() {
     );
     let rows = read_csv(&dir.join("timeseries.csv")).rows;
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
-    assert!(!rec.truncated, "the logger closed its file");
+    assert!(rec.closed, "the logger closed its file");
     let heave = rec.series("", &by_csv("heave_acc")).expect("heave");
     assert!(
         heave.len() >= rows,
@@ -249,6 +249,11 @@ fn an_interrupted_run_has_a_whole_recording_of_every_collected_step() {
     );
     let last = rec.events["events"].last().expect("events");
     assert!(last.1.starts_with("run stopped after step"), "{last:?}");
+    // The summary says what the file holds.
+    let s = summary(&dir);
+    assert_eq!(s["recording"]["closed"], true, "{s}");
+    assert_eq!(s["recording"]["complete"], true, "{s}");
+    assert_eq!(s["recording"]["frames"], heave.len() as u64, "{s}");
 }
 
 #[test]
@@ -288,6 +293,9 @@ fn a_logger_that_dies_is_reported_and_the_run_goes_on_with_a_decodable_partial_f
         n > 0 && n < 4001,
         "{n} steps recorded before the logger died"
     );
+    assert_eq!(s["recording"]["frames"], n as u64, "{s}");
+    assert_eq!(s["recording"]["closed"], false, "{s}");
+    assert!(!rec.closed, "a killed logger writes no footer");
 }
 
 #[test]

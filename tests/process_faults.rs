@@ -77,7 +77,13 @@ fn losing_the_road_to_a_fault_ends_the_run_with_exit_1_and_complete_outputs() {
     let steps = s["steps"].as_u64().expect("steps");
     assert!(steps >= 1000, "{s}");
     assert_eq!(read_csv(&dir.join("timeseries.csv")).rows as u64, steps + 1);
-    assert!(emsus_logger::read(&dir.join("recording.rrd")).is_ok());
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("the recording decodes");
+    // The summary says what the file holds: the logger closed it with every collected step.
+    assert!(rec.closed);
+    assert_eq!(s["recording"]["closed"], true, "{s}");
+    assert_eq!(s["recording"]["frames"], rec.frames(), "{s}");
+    assert!(rec.frames() > steps, "{} frames", rec.frames());
+    assert_eq!(s["recording"]["complete"], true, "{s}");
 }
 
 #[test]

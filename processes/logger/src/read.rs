@@ -21,6 +21,9 @@ pub struct Recording {
     pub properties: BTreeMap<String, String>,
     /// The file ended inside a message (it was not closed).
     pub truncated: bool,
+    /// The file ends with Rerun's stream footer: its writer closed it (a killed writer leaves
+    /// whole messages without one).
+    pub closed: bool,
     /// A blueprint is stored in the file.
     pub has_blueprint: bool,
 }
@@ -47,6 +50,11 @@ pub enum ReadError {
 }
 
 impl Recording {
+    /// Frames (steps) the recording holds: the rows of its longest scalar series.
+    pub fn frames(&self) -> u64 {
+        self.scalars.values().map(Vec::len).max().unwrap_or(0) as u64
+    }
+
     /// One series as (step, value) under the run prefix `prefix` (`""` for a single run);
     /// `None` when its entity is not there.
     pub fn series(&self, prefix: &str, s: &crate::Series) -> Option<Vec<(i64, f64)>> {
@@ -100,6 +108,7 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
         })?;
         add_chunk(&chunk, &mut out);
     }
+    out.closed = !out.truncated && ends_with_footer(path);
     for v in out.scalars.values_mut() {
         v.sort_by_key(|(k, _)| *k);
     }
@@ -110,6 +119,19 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
         v.sort_by_key(|(k, _, _)| *k);
     }
     Ok(out)
+}
+
+/// Whether the file ends with a Rerun stream footer: `FOOT` and the number of footers (u32)
+/// are its last 8 bytes.
+fn ends_with_footer(path: &Path) -> bool {
+    use std::io::{Read as _, Seek as _, SeekFrom};
+    let mut tail = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| {
+            f.seek(SeekFrom::End(-8))?;
+            f.read_exact(&mut tail)
+        })
+        .is_ok_and(|()| tail[..4] == *b"FOOT")
 }
 
 fn add_chunk(chunk: &Chunk, out: &mut Recording) {

@@ -81,8 +81,10 @@ pub struct Comparison {
     pub scenario: String,
     /// Active controller.
     pub controller: String,
-    /// Seeds run.
+    /// Seeds run (both cars), in order.
     pub seeds: Vec<u64>,
+    /// Stopped by Ctrl-C or SIGTERM: `seeds` holds the pairs finished before.
+    pub interrupted: bool,
     /// False when the road does not depend on the seed, so every seed gives the same run.
     pub seed_matters: bool,
     /// Rows.
@@ -138,6 +140,7 @@ impl Comparison {
             scenario: scenario.to_string(),
             controller: controller.to_string(),
             seeds,
+            interrupted: false,
             seed_matters: road == RoadKind::Iso8608,
             rows,
         }
@@ -159,6 +162,9 @@ impl Comparison {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        if self.interrupted {
+            let _ = writeln!(t, "(interrupted: only the seeds above were run)");
+        }
         if !self.seed_matters && seeds > 1 {
             let _ = writeln!(
                 t,

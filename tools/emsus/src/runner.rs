@@ -1,6 +1,8 @@
 //! The in-process runner: the step protocol (`emsus_bus::protocol`) in one thread, a loop over the
 //! role tasks in protocol order. Rows are reported for k = 0 ..= steps.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use emsus_actuator::ActuatorTask;
 use emsus_bus::columns::StepRow;
 use emsus_bus::scenario::ControllerKind;
@@ -37,9 +39,14 @@ impl<'a> Simulation<'a> {
         }
     }
 
-    /// Runs every step, handing each row to `on_row`. Returns the number of steps integrated.
-    pub fn run(mut self, mut on_row: impl FnMut(&StepRow)) -> u64 {
+    /// Runs every step, handing each row to `on_row`, until the last step or until `stop` is set
+    /// (looked at before every step: Ctrl-C). Returns the number of rows handed over, which is
+    /// `steps + 1` for a whole run.
+    pub fn run(mut self, stop: &AtomicBool, mut on_row: impl FnMut(&StepRow)) -> u64 {
         for k in 0..=self.steps {
+            if stop.load(Ordering::Relaxed) {
+                return k;
+            }
             let road = self.road.step(k);
             let state = self.plant.state(&road);
             let commands = self
@@ -50,6 +57,6 @@ impl<'a> Simulation<'a> {
             on_row(&StepRow::new(state, output, self.steps, self.dt_s));
             self.plant.integrate(&road, &output);
         }
-        self.steps
+        self.steps + 1
     }
 }

@@ -134,10 +134,11 @@ pub fn run(
     let setup_s = setup.elapsed().as_secs_f64();
     let mut rates = Vec::new();
     let mut steps = 0;
+    let never = std::sync::atomic::AtomicBool::new(false);
     for _ in 0..repeats.max(1) {
         let mut acc = MetricsAccumulator::new(s.dt_s);
         let start = Instant::now();
-        steps = Simulation::new(s, &road, kind).run(|row| acc.add(row));
+        steps = Simulation::new(s, &road, kind).run(&never, |row| acc.add(row)) - 1;
         let wall = start.elapsed().as_secs_f64();
         std::hint::black_box(acc.finish());
         rates.push(steps as f64 / wall.max(1e-9));

@@ -30,41 +30,48 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
             emsus_logger::Recorder::create(&sinks, &info, &COMPARE_RUNS)?,
         )?)
     };
+    let interrupt = crate::supervisor::interrupt_flag()?;
     let mut pairs = Vec::new();
+    let mut done = Vec::new();
     for (i, &seed) in seeds.iter().enumerate() {
         let mut loaded = base.clone();
         loaded.scenario.seed = seed;
         let road = input::road(&loaded)?;
         let first = i == 0;
-        let passive = simulate_metrics(
-            &loaded,
-            &road,
-            ControllerKind::Passive,
-            writer.as_mut().filter(|_| first).map(|w| (w, 0)),
-        )?;
-        let active = simulate_metrics(
-            &loaded,
-            &road,
-            kind,
-            writer.as_mut().filter(|_| first).map(|w| (w, 1)),
-        )?;
+        let mut car = |kind, run| {
+            let record = writer.as_mut().filter(|_| first).map(|w| (w, run));
+            simulate_metrics(&loaded, &road, kind, &interrupt, record)
+        };
+        let Some(passive) = car(ControllerKind::Passive, 0)? else {
+            break;
+        };
+        let Some(active) = car(kind, 1)? else {
+            break;
+        };
         pairs.push((passive, active));
+        done.push(seed);
     }
+    // Closed either way: an interrupted recording holds every step run before the signal.
     if let Some(w) = writer {
         w.finish()?;
     }
-    let cmp = Comparison::new(
+    let interrupted = done.len() < seeds.len();
+    let mut cmp = Comparison::new(
         &base.scenario.name,
         kind.name(),
         base.scenario.road.kind,
-        seeds,
+        done.clone(),
         &pairs,
     );
+    cmp.interrupted = interrupted;
     let table = cmp.table();
     output::write_json(&dir.join("compare.json"), &cmp)?;
     std::fs::write(dir.join("compare.txt"), &table)
         .with_context(|| format!("cannot write {}", dir.display()))?;
     print!("{table}");
     println!("wrote {}", dir.display());
+    if interrupted {
+        return Err(super::Interrupted.into());
+    }
     Ok(())
 }

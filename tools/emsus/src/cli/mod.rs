@@ -7,6 +7,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -334,16 +335,17 @@ pub(crate) fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
 }
 
 /// The metrics of an in-process run of a loaded scenario with `kind` controllers; its frames go
-/// to run `run` of `record` when given.
+/// to run `run` of `record` when given. `None` when `stop` was set before its last step.
 pub(crate) fn simulate_metrics(
     loaded: &LoadedScenario,
     road: &Road,
     kind: ControllerKind,
+    stop: &AtomicBool,
     mut record: Option<(&mut emsus_logger::Writer, usize)>,
-) -> anyhow::Result<Metrics> {
+) -> anyhow::Result<Option<Metrics>> {
     let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
     let mut sent = Ok(());
-    Simulation::new(&loaded.scenario, road, kind).run(|row| {
+    let rows = Simulation::new(&loaded.scenario, road, kind).run(stop, |row| {
         acc.add(row);
         if let Some((w, run)) = record.as_mut()
             && sent.is_ok()
@@ -352,7 +354,7 @@ pub(crate) fn simulate_metrics(
         }
     });
     sent?;
-    Ok(acc.finish())
+    Ok((rows == loaded.scenario.steps() + 1).then(|| acc.finish()))
 }
 
 /// The entity prefixes of the two runs in a comparison's recording.

@@ -205,21 +205,21 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             write_error = Some(anyhow::Error::from(e));
         }
     };
-    let (steps, wall_s, mut bus) = match &plan.runner {
+    let interrupt = supervisor::interrupt_flag()?;
+    let (rows, wall_s, mut bus) = match &plan.runner {
         Runner::InProcess(road) => {
             tracing::info!(dir = %dir.display(), "in-process run");
             let start = Instant::now();
-            let steps = Simulation::new(s, road, kind).run(&mut on_row);
-            (steps, start.elapsed().as_secs_f64(), None)
+            let rows = Simulation::new(s, road, kind).run(&interrupt, &mut on_row);
+            (rows, start.elapsed().as_secs_f64(), None)
         }
         Runner::Bus(opts) => {
             tracing::info!(dir = %dir.display(), wait = opts.wait.name(), "multi-process run");
-            let interrupt = supervisor::interrupt_flag()?;
             let report = supervisor::run(s, &dir, opts, &interrupt, &mut on_row)?;
-            let steps = report.rows.saturating_sub(1);
-            (steps, report.stepping_s, Some(report))
+            (report.rows, report.stepping_s, Some(report))
         }
     };
+    let steps = rows.saturating_sub(1);
     if let Some(e) = write_error {
         return Err(e);
     }
@@ -228,11 +228,12 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     }
     let recording = match writer.take() {
         Some(mut w) => {
-            w.log(0, &Event::run_end(steps + 1, steps), s.dt_s)?;
+            w.log(0, &Event::run_end(rows, s.steps()), s.dt_s)?;
             let r = w.finish()?;
             Some(supervisor::RecordingReport {
                 file: sinks.file.as_ref().map(|f| f.display().to_string()),
-                complete: r.frames == steps + 1,
+                complete: r.frames == rows,
+                closed: true,
                 logger_died: false,
                 frames: r.frames,
                 dropped: 0,
@@ -242,7 +243,10 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         }
         None => bus.as_mut().and_then(|b| b.recording.take()),
     };
-    let interrupted = bus.as_ref().is_some_and(|b| b.interrupted);
+    let interrupted = match &bus {
+        Some(b) => b.interrupted,
+        None => rows < s.steps() + 1,
+    };
     let summary = Summary {
         scenario: s.name.clone(),
         scenario_file: plan.scenario_file.display().to_string(),

@@ -117,11 +117,13 @@ pub struct BusReport {
 pub struct RecordingReport {
     /// The `.rrd` file, if one was written.
     pub file: Option<String>,
-    /// The logger reported a complete recording.
+    /// The file holds every step the run collected and was closed properly.
     pub complete: bool,
+    /// The file was closed properly (its footer written): it decodes to its end.
+    pub closed: bool,
     /// The logger process died; the run went on without it.
     pub logger_died: bool,
-    /// Frames recorded (one per step).
+    /// Frames the file holds (one per step).
     pub frames: u64,
     /// Frames dropped because the writer fell behind (only with `--realtime`).
     pub dropped: u64,
@@ -145,17 +147,39 @@ pub struct RealtimeReport {
 }
 
 impl RecordingReport {
-    /// The file of `sinks` and its size now; nothing else known yet.
-    fn of_file(sinks: &emsus_logger::Sinks) -> Self {
-        Self {
-            file: sinks.file.as_ref().map(|f| f.display().to_string()),
-            bytes: sinks
-                .file
-                .as_ref()
+    /// What the file of `sinks` holds after a run that collected `rows` rows: the logger's own
+    /// account when it sent one (`done`), else what the file decodes to (a logger that was
+    /// killed, stuck or stopped before it could report).
+    pub fn of_logger(
+        sinks: &emsus_logger::Sinks,
+        done: Option<&emsus_bus::samples::RoleStatus>,
+        rows: u64,
+    ) -> Self {
+        let file = sinks.file.as_ref();
+        let mut r = Self {
+            file: file.map(|f| f.display().to_string()),
+            bytes: file
                 .and_then(|f| std::fs::metadata(f).ok())
                 .map_or(0, |m| m.len()),
             ..Self::default()
+        };
+        match (done, file) {
+            (Some(s), _) => {
+                r.closed = true;
+                r.frames = s.handled;
+                r.dropped = s.dropped;
+            }
+            (None, Some(f)) => match emsus_logger::read(f) {
+                Ok(rec) => {
+                    r.closed = rec.closed;
+                    r.frames = rec.frames();
+                }
+                Err(e) => tracing::warn!("the recording does not decode: {e}"),
+            },
+            (None, None) => {}
         }
+        r.complete = r.closed && r.frames + r.dropped >= rows;
+        r
     }
 }
 
@@ -248,8 +272,10 @@ pub fn run(
         let gone: Vec<Role> = watch.lost.borrow().keys().copied().collect();
         wait_for_exits(&children, &exits, &gone, Duration::from_secs(10));
         if opts.logger() && report.recording.is_none() {
-            // Stopped early: the logger closed what it had.
-            report.recording = Some(RecordingReport::of_file(&opts.record));
+            // Stopped early: the logger closed what it had and said so, unless it was lost.
+            let done = services.logger_done()?;
+            let r = RecordingReport::of_logger(&opts.record, done.as_ref(), report.rows);
+            report.recording = Some(r);
         }
         if let Some(r) = report.recording.as_mut() {
             r.logger_died |= watch.logger_died();

@@ -1,7 +1,9 @@
 //! Every service of a run, created by the supervisor (roles only open them), and its own ports.
 
 use emsus_bus::bus::{self, BusError, Inbox, RunId, WaitStrategy};
-use emsus_bus::samples::{ActuatorOutput, Control, ControlCommand, PlantState, RoleStatus};
+use emsus_bus::samples::{
+    ActuatorOutput, Control, ControlCommand, PlantState, RoleState, RoleStatus,
+};
 use emsus_bus::{Corner, Role, topics};
 
 /// Every service of the run, owned by the supervisor, and its own ports.
@@ -78,5 +80,16 @@ impl Services {
             reserved: 0,
             realtime_start_ns,
         })
+    }
+
+    /// The logger's done status among the statuses not read yet, if it sent one.
+    pub(super) fn logger_done(&mut self) -> Result<Option<RoleStatus>, BusError> {
+        let mut done = None;
+        while let Some(s) = self.status.try_next()? {
+            if s.state == RoleState::Done as u32 && s.role == Role::Logger.code() {
+                done = Some(s);
+            }
+        }
+        Ok(done)
     }
 }

@@ -107,16 +107,11 @@ pub(super) fn supervise(
     };
     if opts.logger() {
         let logger = wait_for_logger(services, watch, &mut done, LOGGER_FINISH_TIMEOUT)?;
-        let mut r = RecordingReport {
-            logger_died: watch.logger_died(),
-            ..RecordingReport::of_file(&opts.record)
-        };
-        if let Some(s) = logger {
-            r.complete = s.handled + s.dropped == steps + 1;
-            r.frames = s.handled;
-            r.dropped = s.dropped;
+        let mut r = RecordingReport::of_logger(&opts.record, logger.as_ref(), steps + 1);
+        if logger.is_some() {
             r.finish_s = last_step.elapsed().as_secs_f64();
         }
+        r.logger_died = watch.logger_died();
         report.recording = Some(r);
     }
     for (role, s) in &done {
