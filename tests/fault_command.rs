@@ -25,6 +25,24 @@ fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject()
     assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
     let s = summary(&dir);
     assert!(s["bus"]["lost_roles"]["controller:FL"].is_u64(), "{s}");
+    // Listed like a scheduled fault, marked manual, with metrics before and after it.
+    let f = &s["faults"][0];
+    assert_eq!(f["manual"], true, "{s}");
+    assert_eq!(f["target"], "process:controller:FL", "{f}");
+    assert_eq!(f["kind"], "kill", "{f}");
+    let injected = f["injected_step"].as_u64().expect("injected");
+    let detected = f["detected_step"].as_u64().expect("detected");
+    assert!(injected > 0 && detected >= injected, "{f}");
+    assert!(
+        f["handling"].as_str().expect("handling").contains("FL"),
+        "{f}"
+    );
+    for m in ["metrics_before_fault", "metrics_after_fault"] {
+        assert!(
+            s[m]["heave_acc_rms"].as_f64().is_some_and(|x| x > 0.0),
+            "{m}: {s}"
+        );
+    }
     // The run is over: nothing left to kill.
     let late = emsus(
         &["fault", path_arg(&dir), "process:plant", "kill"],
@@ -105,4 +123,87 @@ fn emsus_fault_stops_a_controller_by_hand_and_its_corner_goes_passive_until_it_i
             .expect("skipped")
             > 0
     );
+}
+
+#[test]
+fn an_interrupted_fault_command_still_has_its_stopped_role_continued_and_the_run_finishes() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let (mut run, _) = support::stepping(
+        &["scenarios/c-grade-road.toml", "--set", "duration_s=3"],
+        &dir,
+    );
+    let mut hit = support::spawn(&[
+        "fault",
+        path_arg(&dir),
+        "process:plant",
+        "stop",
+        "--for-s",
+        "2",
+    ]);
+    hit.wait_line(DEADLINE, |l| l.starts_with("stopped plant"));
+    // Ctrl-C on the fault command while its role is stopped.
+    support::signal(hit.pid, "INT");
+    hit.wait_exit(DEADLINE);
+    assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
+    let s = summary(&dir);
+    assert_eq!(s["steps"], 3000, "{s}");
+    let f = &s["faults"][0];
+    assert_eq!(
+        (&f["target"], &f["kind"], &f["manual"]),
+        (&"process:plant".into(), &"stop".into(), &true.into()),
+        "{f}"
+    );
+    assert_eq!(s["bus"]["continued_stops"], serde_json::json!([]), "{s}");
+}
+
+#[test]
+fn a_role_stopped_by_another_process_is_continued_by_the_supervisor_and_reported() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let (mut run, _) = support::stepping(
+        &["scenarios/c-grade-road.toml", "--set", "duration_s=3"],
+        &dir,
+    );
+    let plant = support::child_pid(run.pid, &["role", "plant"]).expect("plant");
+    support::signal(&plant, "STOP");
+    assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
+    let s = summary(&dir);
+    assert_eq!(s["steps"], 3000, "{s}");
+    let continued = s["bus"]["continued_stops"]
+        .as_array()
+        .expect("continued_stops");
+    assert_eq!(continued.len(), 1, "{s}");
+    assert!(
+        continued[0]
+            .as_str()
+            .expect("text")
+            .starts_with("plant (pid"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_stop_longer_than_the_roles_wait_for_a_sample_is_refused_by_the_supervisor() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let (mut run, _) = support::stepping(
+        &["scenarios/c-grade-road.toml", "--set", "duration_s=2"],
+        &dir,
+    );
+    let hit = emsus(
+        &[
+            "fault",
+            path_arg(&dir),
+            "process:road",
+            "stop",
+            "--for-s",
+            "30",
+        ],
+        DEADLINE,
+    );
+    assert_eq!(hit.code, Some(1), "{}", hit.stderr);
+    assert!(hit.stderr.contains("at most 9 s"), "{}", hit.stderr);
+    assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
+    assert_eq!(summary(&dir)["faults"], serde_json::json!([]));
 }

@@ -29,6 +29,26 @@ pub struct FaultRecord {
     pub recovered_step: Option<u64>,
     /// How it was handled.
     pub handling: String,
+    /// Injected by hand into the running run (`emsus fault`), not scheduled by the scenario.
+    pub manual: bool,
+}
+
+impl FaultRecord {
+    /// The record of `f` before anything happened.
+    fn of(f: &Fault, manual: bool) -> Self {
+        Self {
+            index: f.index,
+            target: f.target_name.clone(),
+            kind: f.kind_name,
+            injected_step: f.start_step,
+            detected_step: None,
+            handled_step: None,
+            ended_step: None,
+            recovered_step: None,
+            handling: String::new(),
+            manual,
+        }
+    }
 }
 
 /// The health a fault shows on its corner, and the corner, for faults the actuator output
@@ -63,20 +83,7 @@ impl Watcher {
     /// A watcher of `schedule`.
     pub fn new(schedule: &[Fault]) -> Self {
         Self {
-            records: schedule
-                .iter()
-                .map(|f| FaultRecord {
-                    index: f.index,
-                    target: f.target_name.clone(),
-                    kind: f.kind_name,
-                    injected_step: f.start_step,
-                    detected_step: None,
-                    handled_step: None,
-                    ended_step: None,
-                    recovered_step: None,
-                    handling: String::new(),
-                })
-                .collect(),
+            records: schedule.iter().map(|f| FaultRecord::of(f, false)).collect(),
             schedule: schedule.to_vec(),
             health: [Health::Healthy; 4],
         }
@@ -169,6 +176,12 @@ impl Watcher {
             }
         }
         events
+    }
+
+    /// Watches a fault injected by hand from its `start_step` on (a step not yet taken).
+    pub fn add_manual(&mut self, f: &Fault) {
+        self.records.push(FaultRecord::of(f, true));
+        self.schedule.push(f.clone());
     }
 
     /// The records so far.

@@ -5,6 +5,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use emsus_bus::bus::WaitStrategy;
+use emsus_bus::columns::StepRow;
 use emsus_bus::scenario::ControllerKind;
 use emsus_bus::{Scenario, parse_scenario};
 use serde::Serialize;
@@ -97,7 +98,9 @@ fn bench_multi(
             },
         };
         let mut acc = MetricsAccumulator::new(sc.dt_s);
-        let r = supervisor::run(sc, &dir, &opts, interrupt, |row| acc.add(row));
+        let r = supervisor::run(sc, &dir, &opts, interrupt, &mut |row: &StepRow| {
+            acc.add(row);
+        });
         let _ = std::fs::remove_dir_all(&dir);
         let r = r?;
         let n = r.rows.saturating_sub(1);

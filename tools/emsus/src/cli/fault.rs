@@ -3,8 +3,6 @@
 use std::path::Path;
 use std::time::Duration;
 
-use anyhow::Context as _;
-
 use crate::input::InputError;
 use crate::supervisor;
 
@@ -46,28 +44,38 @@ pub fn run(run: &Path, target: &str, kind: &str, for_s: f64) -> anyhow::Result<(
         ))
     })?;
     // The pid must still be that role of that run, not a process that reused the number.
-    let cmdline = std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-    let args: Vec<&str> = cmdline.split('\0').collect();
-    let same_run = args.windows(2).any(|w| w == ["--run-id", run_id]);
-    if !same_run {
+    let of_run = |pid: i64| {
+        let cmdline = std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let args: Vec<&str> = cmdline.split('\0').collect();
+        args.windows(2).any(|w| w == ["--run-id", run_id])
+    };
+    if !of_run(pid) {
         anyhow::bail!("{role} of run {run_id} is not running (the run ended, or the role did)");
     }
-    use nix::sys::signal::{Signal, kill};
-    let pid = nix::unistd::Pid::from_raw(pid as i32);
-    if kind == "kill" {
-        kill(pid, Signal::SIGKILL).with_context(|| format!("cannot kill {role} (pid {pid})"))?;
-        println!("killed {role} (pid {pid}) of run {run_id}");
-        return Ok(());
+    // The supervisor carries the fault out (and ends a stop, whatever becomes of this command).
+    let supervisor = doc["supervisor_pid"].as_i64().unwrap_or(0);
+    let alive = || supervisor > 0 && std::path::Path::new(&format!("/proc/{supervisor}")).exists();
+    let request = supervisor::Request {
+        role: role.to_string(),
+        kind: kind.to_string(),
+        for_s,
+    };
+    let (answer, continued) = supervisor::ask(run, &request, ANSWER_WITHIN, alive)?;
+    if !answer.ok {
+        anyhow::bail!("{} of run {run_id}: {}", role, answer.text);
     }
-    kill(pid, Signal::SIGSTOP).with_context(|| format!("cannot stop {role} (pid {pid})"))?;
-    println!("stopped {role} (pid {pid}) of run {run_id} for {for_s} s");
-    // The fault's own length, not a synchronisation.
-    std::thread::sleep(Duration::from_secs_f64(for_s));
-    // The run may have ended meanwhile (and the pid gone with it): nothing to continue then.
-    if let Err(e) = kill(pid, Signal::SIGCONT) {
-        println!("{role} (pid {pid}) was not continued: {e} (the run has ended)");
-        return Ok(());
+    println!("{} of run {run_id}", answer.text);
+    if kind == "stop" {
+        // Only to say so: the supervisor continues the role at the end of the stop.
+        let within = Duration::from_secs_f64(for_s) + ANSWER_WITHIN;
+        match supervisor::wait_for(&continued, within, &alive) {
+            Ok(done) => println!("{}", done.text),
+            Err(e) => println!("{role} was continued with the end of the run ({e})"),
+        }
     }
-    println!("continued {role} (pid {pid})");
     Ok(())
 }
+
+/// How long the supervisor may take to answer: it reads its mailbox between steps, and a role
+/// the bus waits for can hold the steps back for up to the roles' sample deadline.
+const ANSWER_WITHIN: Duration = Duration::from_secs(30);

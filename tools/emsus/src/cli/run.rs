@@ -16,7 +16,7 @@ use crate::input::{self, InputError};
 use crate::metrics::MetricsAccumulator;
 use crate::output::{self, CsvWriter, Summary};
 use crate::runner::Simulation;
-use crate::supervisor;
+use crate::supervisor::{self, Collector as _};
 
 /// Where a run steps.
 pub enum Runner {
@@ -149,19 +149,14 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     if let Runner::Bus(opts) = &mut plan.runner {
         opts.record = sinks.clone();
     }
-    let mut watcher = Watcher::new(&plan.schedule);
-    // Metrics before the first fault and from it on, to see what it did.
-    let split = plan.schedule.iter().map(|f| f.start_step).min();
-    let mut before = MetricsAccumulator::new(s.dt_s);
-    let mut after = MetricsAccumulator::new(s.dt_s);
-    let mut csv = if plan.csv {
+    let csv = if plan.csv {
         Some(CsvWriter::create(&dir)?)
     } else {
         None
     };
     // In process the rows go straight to a writer thread; over the bus the logger role records.
     let in_process = matches!(plan.runner, Runner::InProcess(_));
-    let mut writer = match in_process && (sinks.file.is_some() || sinks.viewer) {
+    let writer = match in_process && (sinks.file.is_some() || sinks.viewer) {
         true => {
             let info = run_info(s, kind, "in-process");
             let mut w =
@@ -171,55 +166,44 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         }
         false => None,
     };
-    let mut acc = MetricsAccumulator::new(s.dt_s);
-    let mut write_error = None;
-    let mut on_row = |row: &StepRow| {
-        acc.add(row);
-        match split {
-            Some(at) if row.k >= at => after.add(row),
-            Some(_) => before.add(row),
-            None => {}
-        }
-        for e in watcher.step(row.k, &health::of_sample(&row.output)) {
-            tracing::info!(step = row.k, "{}", e.text);
-            if e.kind.is_fault() {
-                eprintln!("{}", e.text);
-            }
-            if let Some(w) = writer.as_mut()
-                && write_error.is_none()
-                && let Err(err) = w.log(0, &e, s.dt_s)
-            {
-                write_error = Some(anyhow::Error::from(err));
-            }
-        }
-        if let Some(w) = csv.as_mut()
-            && write_error.is_none()
-            && let Err(e) = w.write(row)
-        {
-            write_error = Some(e.context("timeseries.csv"));
-        }
-        if let Some(w) = writer.as_mut()
-            && write_error.is_none()
-            && let Err(e) = w.frame(0, emsus_logger::Frame::of(row), false)
-        {
-            write_error = Some(anyhow::Error::from(e));
-        }
+    let mut outputs = Outputs {
+        dt_s: s.dt_s,
+        watcher: Watcher::new(&plan.schedule),
+        // Metrics before the first fault and from it on, to see what it did.
+        split: plan.schedule.iter().map(|f| f.start_step).min(),
+        before: MetricsAccumulator::new(s.dt_s),
+        after: MetricsAccumulator::new(s.dt_s),
+        all: MetricsAccumulator::new(s.dt_s),
+        csv,
+        writer,
+        write_error: None,
     };
     let interrupt = supervisor::interrupt_flag()?;
     let (rows, wall_s, mut bus) = match &plan.runner {
         Runner::InProcess(road) => {
             tracing::info!(dir = %dir.display(), "in-process run");
             let start = Instant::now();
-            let rows = Simulation::new(s, road, kind).run(&interrupt, &mut on_row);
+            let rows = Simulation::new(s, road, kind).run(&interrupt, |row| outputs.row(row));
             (rows, start.elapsed().as_secs_f64(), None)
         }
         Runner::Bus(opts) => {
             tracing::info!(dir = %dir.display(), wait = opts.wait.name(), "multi-process run");
-            let report = supervisor::run(s, &dir, opts, &interrupt, &mut on_row)?;
+            let report = supervisor::run(s, &dir, opts, &interrupt, &mut outputs)?;
             (report.rows, report.stepping_s, Some(report))
         }
     };
     let steps = rows.saturating_sub(1);
+    let Outputs {
+        watcher,
+        split,
+        before,
+        after,
+        all,
+        csv,
+        mut writer,
+        write_error,
+        ..
+    } = outputs;
     if let Some(e) = write_error {
         return Err(e);
     }
@@ -268,7 +252,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         faults: watcher.records().to_vec(),
         metrics_before_fault: split.map(|_| before.finish()),
         metrics_after_fault: split.map(|_| after.finish()),
-        metrics: acc.finish(),
+        metrics: all.finish(),
         bus,
         recording,
     };
@@ -310,6 +294,66 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         return Err(Interrupted.into());
     }
     Ok(())
+}
+
+/// Where the rows of a run go: the metrics (before and after the first fault too), the fault
+/// watcher, the CSV and, in process, the recording.
+struct Outputs {
+    dt_s: f64,
+    watcher: Watcher,
+    /// The first step of the first fault, scheduled or injected by hand.
+    split: Option<u64>,
+    before: MetricsAccumulator,
+    after: MetricsAccumulator,
+    all: MetricsAccumulator,
+    csv: Option<CsvWriter>,
+    writer: Option<emsus_logger::Writer>,
+    /// The first write that failed; nothing more is written after it.
+    write_error: Option<anyhow::Error>,
+}
+
+impl supervisor::Collector for Outputs {
+    fn row(&mut self, row: &StepRow) {
+        self.all.add(row);
+        // Before any fault the rows go to `before` too: a fault injected by hand comes later.
+        match self.split {
+            Some(at) if row.k >= at => self.after.add(row),
+            _ => self.before.add(row),
+        }
+        for e in self.watcher.step(row.k, &health::of_sample(&row.output)) {
+            tracing::info!(step = row.k, "{}", e.text);
+            if e.kind.is_fault() {
+                eprintln!("{}", e.text);
+            }
+            if let Some(w) = self.writer.as_mut()
+                && self.write_error.is_none()
+                && let Err(err) = w.log(0, &e, self.dt_s)
+            {
+                self.write_error = Some(anyhow::Error::from(err));
+            }
+        }
+        if let Some(w) = self.csv.as_mut()
+            && self.write_error.is_none()
+            && let Err(e) = w.write(row)
+        {
+            self.write_error = Some(e.context("timeseries.csv"));
+        }
+        if let Some(w) = self.writer.as_mut()
+            && self.write_error.is_none()
+            && let Err(e) = w.frame(0, emsus_logger::Frame::of(row), false)
+        {
+            self.write_error = Some(anyhow::Error::from(e));
+        }
+    }
+
+    fn manual_fault(&mut self, fault: &Fault) {
+        self.watcher.add_manual(fault);
+        // Every row so far came before it.
+        self.split = Some(
+            self.split
+                .map_or(fault.start_step, |s| s.min(fault.start_step)),
+        );
+    }
 }
 
 /// The longest `stop` fault of a schedule, in wall time.

@@ -28,17 +28,24 @@ use crate::clean;
 mod inject;
 mod layout;
 mod progress;
+mod requests;
 mod services;
 mod spawn;
 mod step;
 mod watch;
+mod watchdog;
 
 pub use layout::{cpu_layout, default_wait, mates};
+pub use requests::{Answer, REQUESTS_DIR, Request, ask, wait_for};
 pub use spawn::ROLES_FILE;
+
+use inject::Injector;
+use requests::Mailbox;
+use watchdog::Watchdog;
 
 use services::Services;
 use spawn::{new_run_id, spawn_roles, wait_for_exits, write_resolved_scenario, write_roles};
-use step::supervise;
+use step::{Parts, supervise};
 use watch::Watch;
 
 /// How to run the roles.
@@ -107,6 +114,8 @@ pub struct BusReport {
     pub skipped_for_stalled: u64,
     /// Signals of the fault injector that failed (a kill, stop or continue), with the reason.
     pub signal_failures: Vec<String>,
+    /// Roles found stopped by another process (not by a fault of this run) and continued.
+    pub continued_stops: Vec<String>,
     /// What the logger recorded, when there was one (moved to the run's summary).
     #[serde(skip)]
     pub recording: Option<RecordingReport>,
@@ -196,14 +205,30 @@ pub fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
     Ok(FLAG.get_or_init(|| flag).clone())
 }
 
-/// Runs `scenario` (already resolved: seed, controller) over the bus, handing each row to
-/// `on_row`. `dir` is the run directory (the roles' scenario copy and logs go there).
+/// What a run hands its caller while it goes on.
+pub trait Collector {
+    /// The row of a step, in step order.
+    fn row(&mut self, row: &StepRow);
+    /// A fault injected by hand (`emsus fault`), active from its `start_step`, told before that
+    /// step's row.
+    fn manual_fault(&mut self, _fault: &Fault) {}
+}
+
+impl<F: FnMut(&StepRow)> Collector for F {
+    fn row(&mut self, row: &StepRow) {
+        self(row);
+    }
+}
+
+/// Runs `scenario` (already resolved: seed, controller) over the bus, handing each row and each
+/// fault injected by hand to `sink`. `dir` is the run directory (the roles' scenario copy, logs
+/// and the mailbox of `emsus fault` go there).
 pub fn run(
     scenario: &Scenario,
     dir: &Path,
     opts: &Options,
     interrupt: &AtomicBool,
-    mut on_row: impl FnMut(&StepRow),
+    sink: &mut impl Collector,
 ) -> anyhow::Result<BusReport> {
     let run_id = new_run_id();
     let prefix = bus::run_prefix(run_id);
@@ -215,6 +240,8 @@ pub fn run(
     write_resolved_scenario(scenario, &scenario_path)?;
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let mut mailbox = Mailbox::create(dir)?;
+    let mut injector = Injector::new(scenario, opts.sample_timeout);
 
     let config = bus::run_config(&prefix)?;
     // Owner-only from its birth: iceoryx2 would create it open to every user of the machine.
@@ -234,6 +261,7 @@ pub fn run(
         lost_roles: BTreeMap::new(),
         skipped_for_stalled: 0,
         signal_failures: Vec::new(),
+        continued_stops: Vec::new(),
         failure: None,
         recording: None,
     };
@@ -250,14 +278,20 @@ pub fn run(
             lost: std::cell::RefCell::new(BTreeMap::new()),
             step: std::cell::Cell::new(0),
         };
-        let outcome = supervise(
-            scenario,
-            &mut services,
-            &watch,
-            opts,
-            &mut report,
-            &mut on_row,
+        let watchdog = Watchdog::spawn(
+            children.iter().map(|c| (c.role, c.pid)).collect(),
+            injector.held(),
         );
+        let parts = Parts {
+            services: &mut services,
+            watch: &watch,
+            injector: &mut injector,
+            mailbox: &mut mailbox,
+        };
+        let outcome = supervise(scenario, parts, opts, &mut report, sink);
+        // Nothing stays stopped, whichever way the run ended: a stopped logger could not close
+        // its recording.
+        report.signal_failures = injector.finish();
         if outcome.is_err() || report.interrupted {
             // The stepping roles stop at once; the logger is asked to close its recording.
             for c in &children {
@@ -271,6 +305,13 @@ pub fn run(
         }
         let gone: Vec<Role> = watch.lost.borrow().keys().copied().collect();
         wait_for_exits(&children, &exits, &gone, Duration::from_secs(10));
+        report.continued_stops = watchdog.finish();
+        for p in mailbox.take(true) {
+            p.answer(
+                false,
+                "the run ended before the fault could be injected".into(),
+            );
+        }
         if opts.logger() && report.recording.is_none() {
             // Stopped early: the logger closed what it had and said so, unless it was lost.
             let done = services.logger_done()?;

@@ -10,22 +10,40 @@ use emsus_bus::{Role, Scenario};
 
 use super::inject::Injector;
 use super::progress::Progress;
+use super::requests::Mailbox;
 use super::services::Services;
 use super::spawn::fifo_wanted;
 use super::watch::{Watch, collect, wait_for_logger, wait_for_state};
 use super::{
-    BusReport, EXIT_CHECK_STEPS, LOGGER_FINISH_TIMEOUT, Options, RealtimeReport, RecordingReport,
+    BusReport, Collector, EXIT_CHECK_STEPS, LOGGER_FINISH_TIMEOUT, Options, RealtimeReport,
+    RecordingReport,
 };
 use crate::clean;
 
+/// The parts of the supervisor a run's stepping uses.
+pub(super) struct Parts<'a, 'w> {
+    pub(super) services: &'a mut Services,
+    pub(super) watch: &'a Watch<'w>,
+    pub(super) injector: &'a mut Injector,
+    pub(super) mailbox: &'a mut Mailbox,
+}
+
+/// Steps between two looks at the clock for the mailbox (it is read every 20 ms).
+const MAILBOX_STEPS: u64 = 16;
+
 pub(super) fn supervise(
     scenario: &Scenario,
-    services: &mut Services,
-    watch: &Watch,
+    parts: Parts,
     opts: &Options,
     report: &mut BusReport,
-    on_row: &mut impl FnMut(&StepRow),
+    sink: &mut impl Collector,
 ) -> anyhow::Result<()> {
+    let Parts {
+        services,
+        watch,
+        injector,
+        mailbox,
+    } = parts;
     let spawned = Instant::now();
     let with_logger = || watch.expected();
     if wait_for_state(
@@ -58,7 +76,6 @@ pub(super) fn supervise(
     let stepping = Instant::now();
 
     let steps = scenario.steps();
-    let mut injector = Injector::new(scenario);
     let progress = Progress::new(opts.progress, steps);
     let slice = Duration::from_millis(100);
     for k in 0..=steps {
@@ -76,14 +93,20 @@ pub(super) fn supervise(
             report.interrupted = true;
             break;
         };
-        on_row(&StepRow::new(state, output, steps, scenario.dt_s));
+        sink.row(&StepRow::new(state, output, steps, scenario.dt_s));
         report.rows += 1;
         progress.step(k);
         watch.step.set(k);
         injector.at_step(k, watch);
+        if k.is_multiple_of(MAILBOX_STEPS) && k < steps {
+            for p in mailbox.take(false) {
+                if let Some(f) = injector.manual(&p, k, watch) {
+                    sink.manual_fault(&f);
+                }
+            }
+        }
     }
     progress.finish();
-    report.signal_failures = injector.finish();
     report.stepping_s = stepping.elapsed().as_secs_f64();
     report.rejected_samples.insert(
         "supervisor".into(),
