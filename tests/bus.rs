@@ -259,6 +259,59 @@ fn an_external_role_started_by_hand_joins_the_run() {
 }
 
 #[test]
+fn an_external_role_started_with_another_scenario_is_refused_naming_both() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let mut run = spawn(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--set",
+        "duration_s=1",
+        "--external",
+        "controller:FL",
+        "--out",
+        path_arg(&dir),
+    ]);
+    let command = run.wait_line(Duration::from_secs(30), |l| l.contains(" role controller "));
+    // The printed command, with the other shipped scenario in place of the run's copy.
+    let mut args: Vec<String> = command.split_whitespace().map(str::to_string).collect();
+    let exe = args.remove(0);
+    let at = args
+        .iter()
+        .position(|a| a == "--scenario")
+        .expect("--scenario")
+        + 1;
+    args[at] = "scenarios/c-grade-road.toml".into();
+    let role = std::process::Command::new(exe)
+        .args(&args)
+        .current_dir(support::root())
+        .output()
+        .expect("start role");
+    let role_err = String::from_utf8_lossy(&role.stderr);
+    assert!(!role.status.success(), "{role_err}");
+    assert!(
+        role_err.contains("the supervisor refused this role"),
+        "{role_err}"
+    );
+    assert_eq!(run.wait_exit(DEADLINE), Some(1), "{}", run.seen.join("\n"));
+    let all = run.seen.join("\n");
+    assert!(
+        all.contains("refused the controller:FL: it steps scenario"),
+        "{all}"
+    );
+    // Both fingerprints are named, and they differ.
+    let hashes: Vec<&str> = all
+        .split_whitespace()
+        .filter(|w| w.len() == 16 && w.chars().all(|c| c.is_ascii_hexdigit()))
+        .collect();
+    assert!(hashes.len() >= 2 && hashes[0] != hashes[1], "{all}");
+    assert!(
+        role_err.contains(hashes[0]) && role_err.contains(hashes[1]),
+        "{role_err}"
+    );
+}
+
+#[test]
 fn a_role_that_never_comes_is_reported_after_the_ready_deadline() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");

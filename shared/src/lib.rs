@@ -25,6 +25,7 @@ pub mod role;
 pub mod samples;
 pub mod scenario;
 pub mod topics;
+pub mod version;
 
 pub use corner::Corner;
 pub use health::Health;

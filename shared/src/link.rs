@@ -63,6 +63,9 @@ pub struct RoleContext {
     /// The other critical-path roles pinned to this role's CPU (see [`spin_rule`]). Empty:
     /// never spin.
     pub mates: Vec<Role>,
+    /// [`crate::Scenario::fingerprint`] of the scenario this role steps, sent in its handshake:
+    /// the supervisor refuses a role whose scenario is not the run's.
+    pub scenario_hash: u64,
 }
 
 /// A role's link to the supervisor: its node, status and control ports.
@@ -72,6 +75,7 @@ pub struct RoleLink {
     role: Role,
     run_id: RunId,
     control_timeout: Duration,
+    scenario_hash: u64,
     status: Outbox<RoleStatus>,
     control: Inbox<Control>,
 }
@@ -102,6 +106,7 @@ impl RoleContext {
             role,
             run_id: self.run_id,
             control_timeout: self.control_timeout,
+            scenario_hash: self.scenario_hash,
             status,
             control,
         })
@@ -155,12 +160,22 @@ impl RoleLink {
             dropped: r.dropped,
             handled: r.handled,
             stepping_ns: r.stepping_ns,
+            scenario_hash: self.scenario_hash,
+            version: crate::version::CODE,
         })
     }
 
     fn wait_for(&mut self, command: ControlCommand) -> Result<Control, BusError> {
         loop {
             let c = self.control.next(0, self.control_timeout)?;
+            if c.command == ControlCommand::Refuse as u32 {
+                return Err(BusError::Refused {
+                    ours: self.scenario_hash,
+                    run: c.scenario_hash,
+                    our_version: crate::version::TEXT.to_string(),
+                    run_version: crate::version::text(c.version),
+                });
+            }
             if c.command == command as u32 {
                 return Ok(c);
             }

@@ -219,6 +219,10 @@ pub struct RoleStatus {
     pub handled: u64,
     /// From the start to the role's last step, by its own clock (ns; the plant).
     pub stepping_ns: u64,
+    /// [`crate::Scenario::fingerprint`] of the scenario the role steps.
+    pub scenario_hash: u64,
+    /// [`crate::version::CODE`] of the role's emsus.
+    pub version: u64,
 }
 
 /// States in [`RoleStatus::state`].
@@ -247,6 +251,10 @@ pub struct Control {
     /// Wall-clock start of step 0 for `--realtime`, as nanoseconds after the Unix epoch; 0 for
     /// as fast as possible.
     pub realtime_start_ns: u64,
+    /// [`crate::Scenario::fingerprint`] of the run's scenario.
+    pub scenario_hash: u64,
+    /// [`crate::version::CODE`] of the supervisor's emsus.
+    pub version: u64,
 }
 
 /// Commands in [`Control::command`].
@@ -257,6 +265,8 @@ pub enum ControlCommand {
     Start = 1,
     /// Every sample of the run has been consumed: exit.
     Finish = 2,
+    /// A role steps another scenario or is another emsus version: the run does not start.
+    Refuse = 3,
 }
 
 macro_rules! stamped_finite {

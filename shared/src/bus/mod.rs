@@ -59,6 +59,22 @@ pub enum BusError {
         /// How long was waited.
         waited_ms: u128,
     },
+    /// The supervisor refused this role: it steps another scenario or is another version.
+    #[error(
+        "the supervisor refused this role: it steps scenario {ours:016x} with emsus {our_version}, \
+         the run is scenario {run:016x} with emsus {run_version}; start the role with the \
+         command the supervisor printed (its --scenario is the run's own copy)"
+    )]
+    Refused {
+        /// This role's scenario fingerprint.
+        ours: u64,
+        /// The run's.
+        run: u64,
+        /// This role's emsus version.
+        our_version: String,
+        /// The supervisor's.
+        run_version: String,
+    },
 }
 
 /// The error of an iceoryx2 call; `what` is only formatted when the call failed, so the hot

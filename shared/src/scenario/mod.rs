@@ -65,7 +65,23 @@ fn default_dt_s() -> f64 {
     0.001
 }
 
+/// FNV-1a, 64 bits: a stable hash of bytes (not for adversaries: to tell two inputs apart).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 impl Scenario {
+    /// The hash of this scenario as `kind` controllers run it: of its TOML text, so that every
+    /// value (and a changed default) counts. Two roles with the same fingerprint step the same
+    /// run.
+    pub fn fingerprint(&self, kind: ControllerKind) -> u64 {
+        let mut s = self.clone();
+        s.controller.kind = kind;
+        fnv1a(toml::to_string(&s).unwrap_or_default().as_bytes())
+    }
+
     /// Forward speed (m/s).
     pub fn speed_m_per_s(&self) -> f64 {
         self.speed_kmh / 3.6

@@ -184,6 +184,7 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
     }
     let loaded = input::load(&a.scenario, &[], None)?;
     let s = &loaded.scenario;
+    let kind = a.controller.unwrap_or(s.controller.kind);
     let ctx = RoleContext {
         run_id,
         config: bus::run_config(&bus::run_prefix(run_id))?,
@@ -192,10 +193,10 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
         control_timeout: Duration::from_millis(a.control_timeout_ms),
         stall: Duration::from_micros(a.stall_us.max(1)),
         mates: a.mates.clone(),
+        scenario_hash: s.fingerprint(kind),
     };
     let (steps, dt) = (s.steps(), s.dt_s);
     let schedule = s.fault_schedule();
-    let kind = a.controller.unwrap_or(s.controller.kind);
     tracing::info!(steps, wait = a.wait.name(), cpu = ?a.cpu, mates = ?a.mates, "starting");
     let report = match role {
         Role::Road => {

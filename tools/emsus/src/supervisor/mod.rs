@@ -266,7 +266,11 @@ pub fn run(
         recording: None,
     };
     let result = {
-        let mut services = Services::create(&config, run_id)?;
+        // What the roles will read: the copy, its profile path made absolute.
+        let scenario_hash = crate::input::load(&scenario_path, &[], None)?
+            .scenario
+            .fingerprint(opts.controller);
+        let mut services = Services::create(&config, run_id, scenario_hash)?;
         let (children, exits) = spawn_roles(run_id, &scenario_path, &logs, opts)?;
         write_roles(dir, run_id, &prefix, &children)?;
         let watch = Watch {

@@ -15,12 +15,15 @@ pub(super) struct Services {
     pub(super) status: Inbox<RoleStatus>,
     pub(super) control: bus::Outbox<Control>,
     pub(super) run_id: RunId,
+    /// The fingerprint of the run's scenario, as its roles read it.
+    pub(super) scenario_hash: u64,
 }
 
 impl Services {
     pub(super) fn create(
         config: &iceoryx2::prelude::Config,
         run_id: RunId,
+        scenario_hash: u64,
     ) -> Result<Self, BusError> {
         let node = bus::node(config, "supervisor")?;
         let mut held: Vec<Box<dyn std::any::Any>> = vec![
@@ -65,6 +68,7 @@ impl Services {
             status,
             control,
             run_id,
+            scenario_hash,
         })
     }
 
@@ -79,6 +83,8 @@ impl Services {
             command: command as u32,
             reserved: 0,
             realtime_start_ns,
+            scenario_hash: self.scenario_hash,
+            version: emsus_bus::version::CODE,
         })
     }
 

@@ -11,7 +11,7 @@ use anyhow::{Context as _, bail};
 use crossbeam_channel::Receiver;
 use emsus_bus::Role;
 use emsus_bus::bus::{self, Inbox};
-use emsus_bus::samples::{RoleState, RoleStatus};
+use emsus_bus::samples::{ControlCommand, RoleState, RoleStatus};
 use nix::unistd::Pid;
 
 use super::services::Services;
@@ -185,10 +185,32 @@ pub(super) fn wait_for_state(
             && s.state == state as u32
             && let Some(role) = Role::from_code(s.role)
         {
+            if state == RoleState::Ready {
+                refuse_another_run(services, role, &s)?;
+            }
             seen.insert(role, s);
         }
     }
     Ok(Some(seen))
+}
+
+/// Refuses a role that steps another scenario or is another emsus version: the run does not
+/// start, and the role is told so.
+fn refuse_another_run(services: &Services, role: Role, s: &RoleStatus) -> anyhow::Result<()> {
+    let version = emsus_bus::version::CODE;
+    if s.scenario_hash == services.scenario_hash && s.version == version {
+        return Ok(());
+    }
+    services.send(ControlCommand::Refuse, 0)?;
+    bail!(
+        "refused the {role}: it steps scenario {:016x} with emsus {}, this run is scenario {:016x} \
+         (its copy scenario.toml in the run directory) with emsus {}; start it with the command \
+         printed above, whose --scenario is that copy",
+        s.scenario_hash,
+        emsus_bus::version::text(s.version),
+        services.scenario_hash,
+        emsus_bus::version::TEXT
+    )
 }
 
 /// Waits for the logger's done (a finished recording); `None` when it died or did not finish in
