@@ -353,3 +353,35 @@ fn another_user_writing_into_every_domain_segment_cannot_make_a_run_fail() {
         assert_eq!(r.code, Some(0), "a run failed under attack:\n{}", r.stderr);
     }
 }
+
+#[test]
+fn ctrl_c_during_start_up_leaves_no_file_of_the_run_behind() {
+    // Early and later in the start-up: once the roles file is written, and once the roles have
+    // made more and more of their nodes and ports.
+    for files in [0, 4, 12, 24, 40] {
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path().join("run");
+        let mut run =
+            support::spawn(&["run", "scenarios/speed-bump.toml", "--out", path_arg(&dir)]);
+        let roles = dir.join("roles.json");
+        support::wait_until(DEADLINE, "roles.json", || roles.exists());
+        let doc: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&roles).expect("roles")).expect("json");
+        let prefix = format!("emsus_{}_", doc["run_id"].as_str().expect("run_id"));
+        support::wait_until(DEADLINE, "the roles start", || {
+            support::shm_files_of(&prefix).len() >= files
+        });
+        support::signal(run.pid, "INT");
+        let code = run.wait_exit(DEADLINE);
+        assert!(
+            matches!(code, Some(130) | Some(0)),
+            "{code:?}: {}",
+            run.seen.join("\n")
+        );
+        assert_eq!(
+            support::shm_files_of(&prefix),
+            Vec::<String>::new(),
+            "after {files} files"
+        );
+    }
+}

@@ -44,6 +44,9 @@ pub fn spin_rule(role: Role, mates: &[Role]) -> Vec<(Role, u64)> {
     }
 }
 
+/// How often a role waiting for a control command looks at its own stop flag.
+const CONTROL_SLICE: Duration = Duration::from_millis(50);
+
 /// What every role process is given by the supervisor.
 #[derive(Debug, Clone)]
 pub struct RoleContext {
@@ -166,8 +169,29 @@ impl RoleLink {
     }
 
     fn wait_for(&mut self, command: ControlCommand) -> Result<Control, BusError> {
+        self.wait_for_while(command, || true)?
+            .ok_or(BusError::Timeout {
+                topic: "control",
+                step: 0,
+                waited_ms: self.control_timeout.as_millis(),
+            })
+    }
+
+    /// Waits for `command` while `go_on()` (asked every [`CONTROL_SLICE`]); `None` once it
+    /// says no.
+    fn wait_for_while(
+        &mut self,
+        command: ControlCommand,
+        mut go_on: impl FnMut() -> bool,
+    ) -> Result<Option<Control>, BusError> {
+        let timeout = self.control_timeout;
         loop {
-            let c = self.control.next(0, self.control_timeout)?;
+            let next = self
+                .control
+                .next_watched(0, CONTROL_SLICE, timeout, || Ok::<_, BusError>(go_on()))?;
+            let Some(c) = next else {
+                return Ok(None);
+            };
             if c.command == ControlCommand::Refuse as u32 {
                 return Err(BusError::Refused {
                     ours: self.scenario_hash,
@@ -177,7 +201,7 @@ impl RoleLink {
                 });
             }
             if c.command == command as u32 {
-                return Ok(c);
+                return Ok(Some(c));
             }
         }
     }
@@ -186,6 +210,26 @@ impl RoleLink {
     pub fn ready(&mut self) -> Result<Control, BusError> {
         self.send_status(RoleState::Ready, RoleReport::default())?;
         self.wait_for(ControlCommand::Start)
+    }
+
+    /// [`Self::ready`], giving up (`None`) once `go_on()` says no: a role told to stop before
+    /// the run started.
+    pub fn ready_while(
+        &mut self,
+        go_on: impl FnMut() -> bool,
+    ) -> Result<Option<Control>, BusError> {
+        self.send_status(RoleState::Ready, RoleReport::default())?;
+        self.wait_for_while(ControlCommand::Start, go_on)
+    }
+
+    /// Reports that the role is still preparing, `fraction` (0 to 1) done: the supervisor waits
+    /// for a role that shows progress.
+    pub fn preparing(&self, fraction: f64) -> Result<(), BusError> {
+        let report = RoleReport {
+            handled: (fraction.clamp(0.0, 1.0) * 1000.0) as u64,
+            ..RoleReport::default()
+        };
+        self.send_status(RoleState::Preparing, report)
     }
 
     /// Reports done without waiting for the supervisor (a role that was told to stop).

@@ -195,7 +195,7 @@ pub struct ActuatorOutput {
 /// What a role reports to the supervisor.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.RoleStatus.v3")]
+#[type_name("emsus.RoleStatus.v4")]
 pub struct RoleStatus {
     /// Run id.
     pub run_id: RunId,
@@ -233,12 +233,15 @@ pub enum RoleState {
     Ready = 1,
     /// Finished every step.
     Done = 2,
+    /// Still making what it needs before it can be ready (the road synthesising a long random
+    /// road); `handled` is the part done, in thousandths.
+    Preparing = 3,
 }
 
 /// Supervisor commands.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
-#[type_name("emsus.Control.v1")]
+#[type_name("emsus.Control.v2")]
 pub struct Control {
     /// Run id.
     pub run_id: RunId,

@@ -140,6 +140,10 @@ fn add_chunk(chunk: &Chunk, out: &mut Recording) {
     let scalars = rerun::Scalars::descriptor_scalars().component;
     let text = rerun::TextLog::descriptor_text().component;
     if entity.starts_with("__properties") {
+        // Ours only: Rerun's own recording info holds non-text components (its start time).
+        if entity != "__properties/emsus" {
+            return;
+        }
         for d in chunk.component_descriptors() {
             if let Some(v) = chunk.iter_slices::<String>(d.component).flatten().next() {
                 out.properties

@@ -70,12 +70,13 @@ pub fn run(
     let status_buffer = topics::STATUS_BUFFER;
     let mut status = topics::status().subscriber(node, status_buffer, ctx.run_id, interval)?;
     let mut writer = Writer::spawn(Recorder::create(sinks, info, &[""])?)?;
-    let start = link.ready()?;
-    let realtime = start.realtime_start_ns != 0;
+    // Told to stop before the start: the recording is closed with no step in it.
+    let start = link.ready_while(|| !stop.load(Ordering::SeqCst))?;
+    let realtime = start.is_some_and(|s| s.realtime_start_ns != 0);
     let dt_s = info.dt_s;
     writer.log(0, &Event::run_started(), dt_s)?;
     let mut recorded = 0u64;
-    for k in 0..=steps {
+    for k in (0..=steps).take_while(|_| start.is_some()) {
         let timeout = ctx.sample_timeout;
         let Some(state) = wait(&mut states, k, timeout, stop)? else {
             break;

@@ -62,6 +62,12 @@ pub struct IsoRoad {
 impl IsoRoad {
     /// Generates both tracks for `spec`.
     pub fn generate(spec: &IsoSpec) -> Self {
+        Self::generate_with_progress(spec, &mut |_| {})
+    }
+
+    /// Generates both tracks for `spec`, telling `progress` the fraction done (0 to 1) after
+    /// every harmonic: a long road takes tens of seconds.
+    pub fn generate_with_progress(spec: &IsoSpec, progress: &mut dyn FnMut(f64)) -> Self {
         let points = ((spec.to_m - spec.from_m) / spec.grid_step_m).ceil() as usize + 1;
         let mut left_m = vec![0.0; points];
         let mut right_m = vec![0.0; points];
@@ -99,6 +105,7 @@ impl IsoRoad {
                 left_m[m] += amplitude_m * cl;
                 right_m[m] += amplitude_m * (gamma * cl + own * cr);
             }
+            progress((j + 1) as f64 / spec.harmonics as f64);
         }
         Self {
             from_m: spec.from_m,

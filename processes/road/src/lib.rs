@@ -106,7 +106,8 @@ pub struct Road {
 
 impl Road {
     /// Builds the road of a validated scenario. `profile` is the parsed profile file for
-    /// `kind = "profile"` (the caller reads the file; this crate does no I/O).
+    /// `kind = "profile"` (the caller reads the file; this crate does no I/O). `progress` is told
+    /// the fraction done while a random road is synthesised (tens of seconds for an hour's).
     pub fn new(
         params: &RoadParams,
         vehicle: &VehicleParams,
@@ -114,6 +115,7 @@ impl Road {
         duration_s: f64,
         seed: u64,
         profile: Option<Profile>,
+        progress: &mut dyn FnMut(f64),
     ) -> Result<Self, RoadError> {
         let wheelbase_m = vehicle.wheelbase_m();
         let mut front_start_m = 0.0;
@@ -136,7 +138,7 @@ impl Road {
                 // One grid covers the rear axle's start to the front axle's end, with a margin.
                 let from_m = -wheelbase_m - 1.0;
                 let to_m = speed_m_per_s * duration_s + 1.0;
-                Surface::Iso(IsoRoad::generate(&iso::IsoSpec {
+                let spec = iso::IsoSpec {
                     grid_step_m: 0.005,
                     gd_n0_m3: params.class().gd_n0_m3(),
                     band_cycles_per_m: params.band_cycles_per_m(),
@@ -146,7 +148,8 @@ impl Road {
                     from_m,
                     to_m,
                     seed,
-                }))
+                };
+                Surface::Iso(IsoRoad::generate_with_progress(&spec, progress))
             }
             RoadKind::Profile => {
                 let p = profile.ok_or(RoadError::MissingProfile)?;
@@ -258,7 +261,16 @@ mod tests {
     }
 
     fn road(p: &RoadParams, seed: u64) -> Road {
-        Road::new(p, &VehicleParams::default(), 20.0 / 3.6, 5.0, seed, None).expect("road")
+        Road::new(
+            p,
+            &VehicleParams::default(),
+            20.0 / 3.6,
+            5.0,
+            seed,
+            None,
+            &mut |_| {},
+        )
+        .expect("road")
     }
 
     #[test]

@@ -9,16 +9,35 @@ use emsus_bus::faults::{Delayed, Fault};
 use emsus_bus::link::{RoleContext, RoleReport};
 use emsus_bus::{Role, topics};
 
-use crate::RoadTask;
+use std::time::{Duration, Instant};
 
-/// Runs `task` for `steps` steps, with the delay faults of `schedule` on its samples.
-pub fn run(
+use crate::{Road, RoadTask};
+
+/// How often, at most, the road says how far its synthesis is, and the least progress between two
+/// reports (so that a very long road sends at most a hundred).
+const PREPARING_EVERY: Duration = Duration::from_millis(250);
+const PREPARING_STEP: f64 = 0.01;
+
+/// Builds the road with `build` (telling the supervisor how far it is, so that it waits for a
+/// long synthesis), then steps it for `steps` steps of `dt_s`, with the delay faults of
+/// `schedule` on its samples.
+pub fn run<E: From<BusError>>(
     ctx: &RoleContext,
-    mut task: RoadTask<'_>,
+    build: impl FnOnce(&mut dyn FnMut(f64)) -> Result<Road, E>,
+    dt_s: f64,
     schedule: &[Fault],
     steps: u64,
-) -> Result<RoleReport, BusError> {
+) -> Result<RoleReport, E> {
     let mut link = ctx.link(Role::Road)?;
+    let (mut last, mut told, mut sent) = (Instant::now(), 0.0, Ok(()));
+    let road = build(&mut |done| {
+        if sent.is_ok() && done - told >= PREPARING_STEP && last.elapsed() >= PREPARING_EVERY {
+            sent = link.preparing(done);
+            (last, told) = (Instant::now(), done);
+        }
+    })?;
+    sent?;
+    let mut task = RoadTask::new(&road, dt_s, ctx.run_id);
     let out = Delayed::new(
         topics::road().publisher(&link.node, ctx.wait.may_block())?,
         schedule,
@@ -38,5 +57,5 @@ pub fn run(
         }
         out.send(task.step(k))?;
     }
-    link.done(RoleReport::finished(steps, progress.rejected()))
+    Ok(link.done(RoleReport::finished(steps, progress.rejected()))?)
 }

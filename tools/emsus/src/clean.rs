@@ -1,6 +1,8 @@
 //! Resources of runs in shared memory and the iceoryx2 root: finding them by prefix, and
-//! removing what dead processes left through iceoryx2's dead-node clean-up (never by deleting
-//! files by hand, which could pull memory from under a live process).
+//! removing what dead processes left through iceoryx2's dead-node clean-up. Files are deleted by
+//! hand only once no process of the run is left ([`run_alive`]), so that nothing is pulled from
+//! under a live one: a role killed while it made its node leaves files (a service tag without
+//! node details, the node monitor) that iceoryx2 cannot attribute to a node and never removes.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -90,9 +92,55 @@ pub struct Cleaned {
     pub dead_nodes: usize,
     /// Nodes still alive (a running run).
     pub alive_nodes: usize,
-    /// Why the nodes could not be listed, if they could not: then nothing counts as "no node
-    /// alive", and the domain segment is left alone.
+    /// Why the nodes could not be listed, if they could not.
     pub failed: Option<String>,
+    /// Files removed by hand once no process of the run was left.
+    pub removed_files: usize,
+}
+
+/// Whether a process of the run of `prefix` may still be there: its supervisor holds the domain
+/// segment's lock from before its first node to after its last; its roles carry `--run-id ID`
+/// (they end within a second of their supervisor, but one started by hand may linger).
+pub fn run_alive(prefix: &str) -> bool {
+    if bus::domain_segment_in_use(prefix) {
+        return true;
+    }
+    let id = &prefix[PREFIX_FAMILY.len()..prefix.len().saturating_sub(1)];
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        // Cannot tell: alive, so nothing is removed by hand.
+        return true;
+    };
+    procs.flatten().any(|p| {
+        std::fs::read(p.path().join("cmdline")).is_ok_and(|c| {
+            let mut args = c.split(|&b| b == 0);
+            args.any(|a| a == b"--run-id") && c.windows(id.len()).any(|w| w == id.as_bytes())
+        })
+    })
+}
+
+/// Removes by hand every file of the run of `prefix` (no process of it may be left), and the
+/// iceoryx2 node directories that held only its files; the number of files removed.
+fn remove_by_hand(prefix: &str) -> usize {
+    let mut removed = 0;
+    let mut dirs = BTreeSet::new();
+    for path in resources_of(prefix) {
+        let path = Path::new(&path);
+        if path.is_file() && std::fs::remove_file(path).is_ok() {
+            removed += 1;
+            if let Some(dir) = path.parent() {
+                dirs.insert(dir.to_path_buf());
+            }
+        }
+    }
+    let root = iceoryx_root();
+    for dir in dirs {
+        // Only node directories it emptied; never the roots themselves (remove_dir fails on a
+        // directory that is not empty).
+        if dir.starts_with(&root) && dir != Path::new(&root).join("nodes") {
+            let _ = std::fs::remove_dir(&dir);
+        }
+    }
+    removed
 }
 
 /// Removes the stale resources of every dead node of the run of `prefix`.
@@ -117,17 +165,15 @@ pub fn clean_prefix(prefix: &str) -> Cleaned {
         }
         CallbackProgression::Continue
     });
-    match listed {
-        // Only a complete listing that found no live node lets the segment go.
-        // A run that is starting holds its segment before its first node exists.
-        Ok(()) if cleaned.alive_nodes == 0 && !bus::domain_segment_in_use(prefix) => {
-            bus::remove_domain_segment(&config);
-        }
-        Ok(()) => {}
-        Err(e) => {
-            tracing::warn!(%prefix, "cannot list the nodes of the run: {e:?}; nothing removed");
-            cleaned.failed = Some(format!("cannot list the nodes: {e:?}"));
-        }
+    if let Err(e) = listed {
+        tracing::warn!(%prefix, "cannot list the nodes of the run: {e:?}");
+        cleaned.failed = Some(format!("cannot list the nodes: {e:?}"));
+    }
+    // A run that is starting holds its segment before its first node exists; one that is over
+    // has no process left, whatever its files say.
+    if cleaned.alive_nodes == 0 && !run_alive(prefix) {
+        bus::remove_domain_segment(&config);
+        cleaned.removed_files = remove_by_hand(prefix);
     }
     cleaned
 }

@@ -43,6 +43,14 @@ pub fn check_road(loaded: &LoadedScenario) -> Result<(), InputError> {
 
 /// Builds the scenario's road, reading its profile file when it has one.
 pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
+    road_with_progress(loaded, &mut |_| {})
+}
+
+/// [`road`], telling `progress` the fraction done while a random road is synthesised.
+pub fn road_with_progress(
+    loaded: &LoadedScenario,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Road, InputError> {
     let s = &loaded.scenario;
     let fail = |msg: String| InputError(format!("error: {}", loaded.diagnostic("road.file", msg)));
     let profile = match (&s.road.kind, &s.road.file) {
@@ -60,6 +68,7 @@ pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
         s.duration_s,
         s.seed,
         profile,
+        progress,
     )
     .map_err(|e| fail(e.to_string()))
 }

@@ -25,7 +25,9 @@ pub fn stepping_role(s: &str) -> Result<Role, String> {
 /// The default longest wait for one sample while stepping (ms).
 const SAMPLE_TIMEOUT_MS: u64 = 10_000;
 /// The default longest wait for the supervisor's start and finish (ms).
-const CONTROL_TIMEOUT_MS: u64 = 300_000;
+/// Long: the roles wait for the start while the road synthesises (minutes for the longest road),
+/// and they follow the supervisor's death anyway.
+const CONTROL_TIMEOUT_MS: u64 = 3_600_000;
 
 /// Arguments of `emsus role`, as the supervisor passes them.
 #[derive(Debug, Clone, clap::Args)]
@@ -200,9 +202,10 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
     tracing::info!(steps, wait = a.wait.name(), cpu = ?a.cpu, mates = ?a.mates, "starting");
     let report = match role {
         Role::Road => {
-            let road = input::road(&loaded)?;
-            let task = emsus_road::RoadTask::new(&road, dt, run_id);
-            emsus_road::role::run(&ctx, task, &schedule, steps)?
+            let build = |progress: &mut dyn FnMut(f64)| {
+                input::road_with_progress(&loaded, progress).map_err(anyhow::Error::from)
+            };
+            emsus_road::role::run(&ctx, build, dt, &schedule, steps)?
         }
         Role::Plant => {
             let task = emsus_plant::PlantTask::new(&s.vehicle, steps, dt, run_id);

@@ -252,6 +252,9 @@ impl SurfaceTable {
 
 /// Runs a parsed command line and maps failures to exit codes (see the module doc).
 pub fn run(args: Args) -> ExitCode {
+    // iceoryx2's own warnings (the default configuration it uses to clean up a node killed
+    // before it wrote its details, say) are not the user's business; IOX2_LOG_LEVEL shows them.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let result = match args.command {
         Command::Run(a) => run::RunPlan::resolve(&a).and_then(run::execute),
         Command::Validate { scenario, set } => tools::validate(&scenario, &set),

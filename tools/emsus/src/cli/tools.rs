@@ -55,9 +55,11 @@ pub fn clean() -> anyhow::Result<()> {
         dead += c.dead_nodes;
         let left = crate::clean::resources_of(prefix);
         println!(
-            "{prefix}: {} dead node(s) cleaned, {} alive, {} file(s) left{}",
+            "{prefix}: {} dead node(s) cleaned, {} alive, {} file(s) of processes gone removed, \
+             {} file(s) left{}",
             c.dead_nodes,
             c.alive_nodes,
+            c.removed_files,
             left.len(),
             c.failed
                 .as_ref()

@@ -155,9 +155,10 @@ pub(super) fn wait_for_state(
     state: RoleState,
     timeout: Duration,
 ) -> anyhow::Result<Option<BTreeMap<Role, RoleStatus>>> {
-    let until = Instant::now() + timeout;
+    let mut until = Instant::now() + timeout;
     let slice = Duration::from_millis(20);
     let mut seen = BTreeMap::new();
+    let mut told = Instant::now();
     while roles().iter().any(|r| !seen.contains_key(r)) {
         if watch.interrupted() {
             return Ok(None);
@@ -181,7 +182,22 @@ pub(super) fn wait_for_state(
                 missing.join(", ")
             );
         }
-        if let Some(s) = services.status.next_any(slice)?
+        let status = services.status.next_any(slice)?;
+        if let Some(s) = status
+            && state == RoleState::Ready
+            && s.state == RoleState::Preparing as u32
+            && let Some(role) = Role::from_code(s.role)
+        {
+            // A role that shows progress is waited for: the deadline counts from its last word.
+            until = Instant::now() + timeout;
+            if told.elapsed() >= TELL_PREPARING_EVERY || s.handled >= 1000 {
+                told = Instant::now();
+                let pct = s.handled as f64 / 10.0;
+                eprintln!("waiting for the {role}: preparing, {pct:.0}% done");
+                tracing::info!(%role, pct, "preparing");
+            }
+        }
+        if let Some(s) = status
             && s.state == state as u32
             && let Some(role) = Role::from_code(s.role)
         {
@@ -193,6 +209,9 @@ pub(super) fn wait_for_state(
     }
     Ok(Some(seen))
 }
+
+/// How often the supervisor says how far a preparing role is.
+const TELL_PREPARING_EVERY: Duration = Duration::from_secs(2);
 
 /// Refuses a role that steps another scenario or is another emsus version: the run does not
 /// start, and the role is told so.
