@@ -628,3 +628,96 @@ fn an_interrupted_compare_exits_130_with_the_pairs_it_finished_and_a_closed_reco
     assert!(rec.closed, "the recording was closed");
     assert!(rec.frames() > 0);
 }
+
+#[test]
+fn a_bad_override_is_named_instead_of_a_line_of_the_file() {
+    for (set, key) in [
+        ("duration_s=-1", "duration_s"),
+        ("road.class=Z", "road.class"),
+        ("road.harmonics=1000000", "road.harmonics"),
+    ] {
+        let r = emsus(
+            &["validate", "scenarios/c-grade-road.toml", "--set", set],
+            DEADLINE,
+        );
+        assert_eq!(r.code, Some(2), "{set}: {}", r.stderr);
+        let says = format!("error: --set {set} (over scenarios/c-grade-road.toml): `{key}`");
+        assert!(r.stderr.contains(&says), "{set}: {}", r.stderr);
+        assert!(
+            !r.stderr.contains("c-grade-road.toml:"),
+            "{set}: {}",
+            r.stderr
+        );
+    }
+}
+
+#[test]
+fn a_profile_with_heights_beyond_a_road_surface_is_refused_naming_its_line() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let csv = tmp.path().join("huge.csv");
+    std::fs::write(
+        &csv,
+        "distance_m,left_m,right_m\n0,0,0\n1000,1e300,0\n2000,0,0\n",
+    )
+    .expect("profile");
+    let set = format!("road.file={}", path_arg(&csv));
+    let r = emsus(
+        &[
+            "run",
+            "scenarios/examples/measured-profile.toml",
+            "--in-process",
+            "--set",
+            &set,
+            "--out",
+            path_arg(&tmp.path().join("run")),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("line 3: left_m = 1e300 m is beyond +-10 m"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn a_full_disk_fails_the_run_naming_the_file_it_could_not_write() {
+    // A 64 KiB tmpfs as the run directory (CI runs as root, which may mount one).
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let mnt = tmp.path().join("full");
+    std::fs::create_dir(&mnt).expect("mount point");
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs", path_arg(&mnt)])
+        .status()
+        .expect("mount");
+    assert!(
+        mounted.success(),
+        "cannot mount a tmpfs: run the tests as root"
+    );
+    for runner in ["--in-process", "--no-pin"] {
+        let out = mnt.join(runner.trim_start_matches('-'));
+        let r = emsus(
+            &[
+                "run",
+                "scenarios/speed-bump.toml",
+                runner,
+                "--csv",
+                "--out",
+                path_arg(&out),
+            ],
+            DEADLINE,
+        );
+        assert_eq!(r.code, Some(1), "{runner}: {}", r.stderr);
+        assert!(!r.stderr.contains("panicked"), "{runner}: {}", r.stderr);
+        let named = r.stderr.lines().any(|l| {
+            l.starts_with("error:")
+                && l.contains("No space left on device")
+                && l.contains(path_arg(&out))
+        });
+        assert!(named, "{runner}: {}", r.stderr);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    let _ = std::process::Command::new("umount").arg(&mnt).status();
+}

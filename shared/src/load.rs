@@ -22,11 +22,17 @@ pub struct Diagnostic {
     pub key: Option<String>,
     /// What is wrong and what was expected.
     pub message: String,
+    /// The `--set KEY=VALUE` override the value came from, when it did (then no line).
+    pub set: Option<String>,
 }
 
 impl fmt::Display for Diagnostic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.file.display())?;
+        if let Some(set) = &self.set {
+            write!(f, "--set {set} (over {})", self.file.display())?;
+        } else {
+            write!(f, "{}", self.file.display())?;
+        }
         if let Some(line) = self.line {
             write!(f, ":{line}")?;
         }
@@ -76,18 +82,62 @@ pub struct LoadedScenario {
     pub scenario: Scenario,
     /// The file it was read from.
     pub path: PathBuf,
-    /// The TOML text after overrides, kept to locate later problems (for example in a profile file).
-    text: String,
+    /// Where its keys are: the file's text and the overrides.
+    places: Places,
 }
 
 impl LoadedScenario {
-    /// A diagnostic for a key of this scenario, located at its line when the key is in the file.
+    /// A diagnostic for a key of this scenario, located at its line when the key is in the file,
+    /// or at its override.
     pub fn diagnostic(&self, key: &str, message: impl Into<String>) -> Diagnostic {
+        self.places
+            .diagnostic(Some(key.to_string()), None, message.into())
+    }
+}
+
+/// Where the keys of a scenario come from: the file's own text (its lines) and the `--set`
+/// overrides (key, assignment as given), which replace the file's value of their key.
+#[derive(Debug, Clone)]
+struct Places {
+    file: PathBuf,
+    text: String,
+    overrides: Vec<(String, String)>,
+}
+
+impl Places {
+    /// The override that set `key` or a table above it, if one did.
+    fn override_of(&self, key: &str) -> Option<&str> {
+        self.overrides
+            .iter()
+            .rev()
+            .find(|(k, _)| {
+                key == k
+                    || key
+                        .strip_prefix(k.as_str())
+                        .is_some_and(|rest| rest.starts_with('.') || rest.starts_with('['))
+            })
+            .map(|(_, a)| a.as_str())
+    }
+
+    /// A diagnostic for `key`: at its override if one set it, else at its line in the file (or
+    /// at `line` of the file's own text when there is no key and no override at all).
+    fn diagnostic(&self, key: Option<String>, line: Option<usize>, message: String) -> Diagnostic {
+        let set = key
+            .as_deref()
+            .and_then(|k| self.override_of(k))
+            .map(str::to_string);
+        let line = match (&set, &key) {
+            (Some(_), _) => None,
+            (None, Some(k)) => line_of_key(&self.text, k),
+            (None, None) if self.overrides.is_empty() => line,
+            (None, None) => None,
+        };
         Diagnostic {
-            file: self.path.clone(),
-            line: line_of_key(&self.text, key),
-            key: Some(key.to_string()),
-            message: message.into(),
+            file: self.file.clone(),
+            line,
+            key,
+            message,
+            set,
         }
     }
 }
@@ -144,11 +194,19 @@ pub fn parse_scenario(
     text: &str,
     overrides: &[String],
 ) -> Result<LoadedScenario, ScenarioError> {
-    let at = |line: Option<usize>, key: Option<String>, message: String| Diagnostic {
+    let places = Places {
         file: path.to_path_buf(),
-        line,
-        key,
-        message,
+        text: text.to_string(),
+        overrides: overrides
+            .iter()
+            .filter_map(|a| {
+                let (k, _) = a.split_once('=')?;
+                Some((k.trim().to_string(), a.clone()))
+            })
+            .collect(),
+    };
+    let at = |line: Option<usize>, key: Option<String>, message: String| {
+        places.diagnostic(key, line, message)
     };
     if text.trim().is_empty() {
         return Err(ScenarioError::Invalid {
@@ -160,13 +218,13 @@ pub fn parse_scenario(
             )],
         });
     }
-    let text = apply_overrides(path, text, overrides)?;
-    let mut scenario: Scenario = match toml::from_str(&text) {
+    let edited = apply_overrides(path, text, overrides)?;
+    let mut scenario: Scenario = match toml::from_str(&edited) {
         Ok(s) => s,
         Err(e) => {
             let span = e.span();
-            let line = span.as_ref().map(|s| line_of_offset(&text, s.start));
-            let key = span.and_then(|s| key_at_offset(&text, s));
+            let line = span.as_ref().map(|s| line_of_offset(&edited, s.start));
+            let key = span.and_then(|s| key_at_offset(&edited, s));
             let message = e.message().trim().to_string();
             return Err(ScenarioError::Invalid {
                 diagnostics: vec![at(line, key, message)],
@@ -177,7 +235,7 @@ pub fn parse_scenario(
     if !problems.is_empty() {
         let mut diagnostics: Vec<Diagnostic> = problems
             .into_iter()
-            .map(|Problem { key, message }| at(line_of_key(&text, &key), Some(key), message))
+            .map(|Problem { key, message }| at(None, Some(key), message))
             .collect();
         // File order; problems without a line (defaults) last, stable otherwise.
         diagnostics.sort_by_key(|d| d.line.unwrap_or(usize::MAX));
@@ -193,7 +251,7 @@ pub fn parse_scenario(
     Ok(LoadedScenario {
         scenario,
         path: path.to_path_buf(),
-        text,
+        places,
     })
 }
 
@@ -209,6 +267,7 @@ fn apply_overrides(path: &Path, text: &str, overrides: &[String]) -> Result<Stri
                 line,
                 key: None,
                 message: e.message().to_string(),
+                set: None,
             }],
         }
     })?;
@@ -401,6 +460,43 @@ kind = "open-circuit"
         assert_eq!(d[0].line, Some(7));
         assert_eq!(d[1].key.as_deref(), Some("fault[0].at_s"));
         assert_eq!(d[1].line, Some(13));
+    }
+
+    fn errors_with(text: &str, overrides: &[&str]) -> Vec<Diagnostic> {
+        let overrides: Vec<String> = overrides.iter().map(|o| o.to_string()).collect();
+        match parse_scenario(Path::new("s.toml"), text, &overrides) {
+            Err(ScenarioError::Invalid { diagnostics }) => diagnostics,
+            other => panic!("expected invalid, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_bad_override_is_named_instead_of_a_line_and_file_keys_keep_their_own_lines() {
+        for (set, key) in [
+            ("vehicle.body_mass_kg=-1", "vehicle.body_mass_kg"),
+            ("bogus=1", "bogus"),
+            ("road.kind=nowhere", "road.kind"),
+            ("seed=\"x\"", "seed"),
+        ] {
+            let d = errors_with(GOOD, &[set]);
+            assert_eq!(d.len(), 1, "{set}: {d:?}");
+            assert_eq!(d[0].key.as_deref(), Some(key), "{set}");
+            assert_eq!(d[0].line, None, "{set}");
+            let text = d[0].to_string();
+            assert!(
+                text.starts_with(&format!("--set {set} (over s.toml): ")),
+                "{text}"
+            );
+        }
+        // A problem in the file itself, after overrides that add keys (and lines) above it,
+        // is at its line of the file.
+        let text = GOOD.replace("at_s = 0.5", "at_s = 5.0");
+        let d = errors_with(
+            &text,
+            &["seed=3", "vehicle.tyre_n_per_m=[1e5, 1e5, 1e5, 1e5]"],
+        );
+        assert_eq!(d.len(), 1, "{d:?}");
+        assert_eq!((d[0].line, d[0].set.as_deref()), (Some(13), None));
     }
 
     #[test]

@@ -37,6 +37,13 @@ pub enum ProfileError {
     },
 }
 
+/// The largest height a profile may hold (m): a road surface about its mean line, not an
+/// elevation; beyond it the quarter-car models mean nothing (and 1e300 m overflows them).
+pub const MAX_HEIGHT_M: f64 = 10.0;
+
+/// The largest distance a profile may hold (m), far beyond any run's road.
+pub const MAX_DISTANCE_M: f64 = 1e7;
+
 /// Profile points in increasing distance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
@@ -85,6 +92,23 @@ impl Profile {
                         line,
                         message: format!("`{f}` is not a finite number"),
                     })?;
+            }
+            for (name, h, text) in [("left_m", v[1], fields[1]), ("right_m", v[2], fields[2])] {
+                if h.abs() > MAX_HEIGHT_M {
+                    return Err(ProfileError::Row {
+                        line,
+                        message: format!(
+                            "{name} = {text} m is beyond +-{MAX_HEIGHT_M} m: a profile holds the \
+                             surface's heights about its mean line (take the elevation out first)"
+                        ),
+                    });
+                }
+            }
+            if v[0].abs() > MAX_DISTANCE_M {
+                return Err(ProfileError::Row {
+                    line,
+                    message: format!("distance_m = {} m is beyond +-{MAX_DISTANCE_M} m", v[0]),
+                });
             }
             if let Some(&previous_m) = p.distance_m.last()
                 && v[0] <= previous_m

@@ -6,6 +6,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::problems::Problems;
 
+/// The most harmonics an ISO 8608 road may have: each is a pass over the whole road's grid.
+pub const MAX_HARMONICS: u32 = 100_000;
+
 /// Kind of road.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -191,8 +194,15 @@ impl RoadParams {
                 );
             }
         }
-        if self.harmonics == Some(0) {
-            p.add("road.harmonics", "must be at least 1".into());
+        match self.harmonics {
+            Some(0) => p.add("road.harmonics", "must be at least 1".into()),
+            Some(h) if h > MAX_HARMONICS => p.add(
+                "road.harmonics",
+                format!(
+                    "must be at most {MAX_HARMONICS} (each costs a pass over the whole road), got {h}"
+                ),
+            ),
+            _ => {}
         }
         if let Some(s) = self.start_m {
             p.finite("road.start_m", s);
