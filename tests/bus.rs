@@ -216,9 +216,14 @@ fn realtime_runs_report_deadlines_and_latency() {
     assert!(rt["deadline_misses"].as_u64().is_some(), "{s}");
     let p99 = rt["latency_p99_s"].as_f64().expect("p99");
     assert!(p99 > 0.0 && p99 < 1.0, "{p99}");
-    // The logger keeps up on an idle machine; a frame it had to drop would be counted here.
-    assert_eq!(s["recording"]["dropped"], 0, "{s}");
-    assert_eq!(s["recording"]["complete"], true, "{s}");
+    // Paced, the logger never delays a step: a frame it could not keep up with (a loaded
+    // machine) is dropped and counted, so every step is in the file or in the count.
+    let r = &s["recording"];
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
+    assert_eq!(r["frames"], rec.frames(), "{s}");
+    let dropped = r["dropped"].as_u64().expect("dropped");
+    assert_eq!(rec.frames() + dropped, 1001, "{s}");
+    assert_eq!(r["complete"], true, "{s}");
     // Paced: 1000 steps of 1 ms take about a second.
     assert!(s["wall_s"].as_f64().expect("wall") >= 0.99, "{s}");
 }

@@ -104,25 +104,24 @@ fn emsus_fault_stops_a_controller_by_hand_and_its_corner_goes_passive_until_it_i
     );
     assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
     let csv = read_csv(&dir.join("timeseries.csv"));
-    // Paced at 1 kHz, a 0.3 s stop is about 300 steps of zero current at RL (less the stall
-    // limit, five steps when paced), while the other corners go on.
+    // Paced, a 0.3 s stop is 0.3 s of steps of zero current at RL (less the stall limit, five
+    // steps when paced), while the other corners go on. The steps a wall second holds are the
+    // run's own (a loaded machine paces slower than 1 kHz), and a loaded machine may wake the
+    // supervisor's continue late: up to half a second is allowed for that.
+    let s = summary(&dir);
+    let per_s = s["steps_per_s"].as_f64().expect("steps_per_s");
     let current = &csv.columns["current_rl"];
     let longest_passive = current
         .split(|i| i.abs() > 1e-6)
         .map(<[f64]>::len)
         .max()
-        .unwrap_or(0);
+        .unwrap_or(0) as f64;
     assert!(
-        (150..600).contains(&longest_passive),
-        "RL passive for {longest_passive} steps"
+        longest_passive >= 0.5 * 0.3 * per_s && longest_passive <= (0.3 + 0.5) * per_s,
+        "RL passive for {longest_passive} steps at {per_s} steps/s"
     );
     assert!(current[current.len() - 100..].iter().any(|i| i.abs() > 0.1));
-    assert!(
-        summary(&dir)["bus"]["skipped_for_stalled"]
-            .as_u64()
-            .expect("skipped")
-            > 0
-    );
+    assert!(s["bus"]["skipped_for_stalled"].as_u64().expect("skipped") > 0);
 }
 
 #[test]

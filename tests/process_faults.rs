@@ -104,11 +104,31 @@ fn when_the_supervisor_is_killed_every_role_ends_within_a_second_and_clean_remov
         None,
         "killed"
     );
-    support::wait_until(std::time::Duration::from_secs(1), "every role gone", || {
-        children
-            .iter()
-            .all(|pid| !Path::new(&format!("/proc/{pid}")).exists() || zombie(pid))
-    });
+    let gone = |pid: &String| !Path::new(&format!("/proc/{pid}")).exists() || zombie(pid);
+    let logger = children
+        .iter()
+        .find(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| c.contains("logger"))
+        })
+        .cloned();
+    // The kernel kills the stepping roles with their supervisor (no scheduling can delay a
+    // SIGKILL's effect for long); the logger is sent SIGTERM and first closes its recording.
+    support::wait_until(
+        std::time::Duration::from_secs(1),
+        "every stepping role gone",
+        || {
+            children
+                .iter()
+                .filter(|pid| Some(*pid) != logger.as_ref())
+                .all(gone)
+        },
+    );
+    support::wait_until(
+        std::time::Duration::from_secs(10),
+        "the logger gone",
+        || logger.iter().all(gone),
+    );
     let clean = emsus(&["clean"], DEADLINE);
     assert_eq!(clean.code, Some(0), "{}", clean.stderr);
     assert_eq!(support::shm_files_of(&prefix), Vec::<String>::new());

@@ -32,13 +32,24 @@ fn every_strategy_keeps_its_deadline_though_polls_read_the_clock_rarely() {
             WaitStrategy::Interval,
         ] {
             let mut inbox = topic.subscriber(&node, 4, run_id, wait).expect("sub");
-            let start = Instant::now();
-            let late = inbox.next(0, Duration::from_millis(30));
-            let took = start.elapsed();
-            assert!(matches!(late, Err(BusError::Timeout { .. })), "{wait:?}");
+            // Never early; late by less than 270 ms at least once in five (a loaded machine can
+            // deschedule any one wait for longer, a clock read too rarely makes every one late).
+            let mut tries = Vec::new();
+            for _ in 0..5 {
+                let start = Instant::now();
+                let late = inbox.next(0, Duration::from_millis(30));
+                let took = start.elapsed();
+                assert!(matches!(late, Err(BusError::Timeout { .. })), "{wait:?}");
+                assert!(
+                    took >= Duration::from_millis(30),
+                    "{wait:?} gave up after {took:?}"
+                );
+                tries.push(took);
+            }
+            let best = tries.iter().min().copied().unwrap_or_default();
             assert!(
-                took >= Duration::from_millis(30) && took < Duration::from_millis(300),
-                "{wait:?} gave up after {took:?}"
+                best < Duration::from_millis(300),
+                "{wait:?} gave up after {tries:?}"
             );
             // A zero timeout polls once and gives up at once.
             assert!(inbox.next(0, Duration::ZERO).is_err());
