@@ -58,13 +58,14 @@ fn multi_process_runs_are_byte_identical_to_in_process_runs() {
         assert_eq!(m["steps"], i["steps"]);
         let bus = &m["bus"];
         assert_eq!(bus["rows"], 5001);
-        // The plant times its own stepping: inside the supervisor's span, from the start command
+        // The plant times its own stepping: about the supervisor's span, from the start command
         // to the last row it collected. The plant stops its clock just after the last output
-        // reaches it, which can be a few microseconds after the supervisor's poll found it.
+        // reaches it, which can be after the supervisor's poll found it: by microseconds on an
+        // idle machine, by as long as the plant waits for a CPU on a loaded one.
         let plant = bus["plant_stepping_s"].as_f64().expect("plant_stepping_s");
         let span = bus["stepping_s"].as_f64().expect("stepping_s");
         assert!(
-            plant > 0.0 && plant <= span + 0.001,
+            plant > 0.5 * span && plant <= span + 0.05,
             "plant {plant} s, supervisor {span} s"
         );
         for (role, n) in bus["rejected_samples"].as_object().expect("rejected") {

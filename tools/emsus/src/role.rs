@@ -43,7 +43,8 @@ pub struct RoleArgs {
     /// The run's resolved scenario (`scenario.toml` in the run directory).
     #[arg(long)]
     pub scenario: PathBuf,
-    /// The controller kind (controller role).
+    /// The controller kind of the run (every role: the controllers step it, and it is part of the
+    /// scenario fingerprint of every handshake).
     #[arg(long)]
     pub controller: Option<ControllerKind>,
     /// block, spin, yield or hybrid.

@@ -33,9 +33,9 @@ pub(super) fn new_run_id() -> RunId {
 pub(super) fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Options) -> RoleArgs {
     let layout = cpu_layout(opts.pin);
     let mut args = RoleArgs::of(role, run_id, scenario);
-    if matches!(role, Role::Controller(_) | Role::Logger) {
-        args.controller = Some(opts.controller);
-    }
+    // Every role: the controllers step it, the logger names it, and every role's handshake
+    // fingerprints the scenario as run with it.
+    args.controller = Some(opts.controller);
     args.wait = opts.wait;
     args.sample_timeout_ms = opts.sample_timeout.as_millis() as u64;
     args.stall_us = opts.stall.as_micros() as u64;
