@@ -61,11 +61,12 @@ fn multi_process_runs_are_byte_identical_to_in_process_runs() {
         // The plant times its own stepping: about the supervisor's span, from the start command
         // to the last row it collected. The plant stops its clock just after the last output
         // reaches it, which can be after the supervisor's poll found it: by microseconds on an
-        // idle machine, by as long as the plant waits for a CPU on a loaded one.
+        // idle machine, by as long as the plant waits for a CPU on a loaded one (53 ms seen
+        // with the test binaries sharing two cores).
         let plant = bus["plant_stepping_s"].as_f64().expect("plant_stepping_s");
         let span = bus["stepping_s"].as_f64().expect("stepping_s");
         assert!(
-            plant > 0.5 * span && plant <= span + 0.05,
+            plant > 0.5 * span && plant <= 1.1 * span + 0.1,
             "plant {plant} s, supervisor {span} s"
         );
         for (role, n) in bus["rejected_samples"].as_object().expect("rejected") {
@@ -229,10 +230,9 @@ fn realtime_runs_report_deadlines_and_latency() {
     assert!(s["wall_s"].as_f64().expect("wall") >= 0.99, "{s}");
 }
 
-#[test]
-fn an_external_role_started_by_hand_joins_the_run() {
-    let tmp = tempfile::tempdir().expect("temp dir");
-    let dir = tmp.path().join("run");
+/// A 1 s bus run of the speed bump with its CSV, in `dir`, waiting for controller:FL to be
+/// started by hand, and the command line it printed for it.
+fn run_waiting_for_fl(dir: &Path) -> (support::Spawned, Vec<String>) {
     let mut run = spawn(&[
         "run",
         "scenarios/speed-bump.toml",
@@ -242,19 +242,31 @@ fn an_external_role_started_by_hand_joins_the_run() {
         "controller:FL",
         "--csv",
         "--out",
-        path_arg(&dir),
+        path_arg(dir),
     ]);
     run.wait_line(Duration::from_secs(30), |l| {
         l.starts_with("start controller:FL yourself")
     });
     let command = run.wait_line(Duration::from_secs(5), |l| l.contains(" role controller "));
-    let mut parts = command.split_whitespace();
-    let exe = parts.next().expect("exe");
-    let role = std::process::Command::new(exe)
-        .args(parts)
+    let args = command.split_whitespace().map(str::to_string).collect();
+    (run, args)
+}
+
+/// Runs a role's command line (program first) in the workspace root.
+fn start_role(args: &[String]) -> std::process::Output {
+    std::process::Command::new(&args[0])
+        .args(&args[1..])
         .current_dir(support::root())
         .output()
-        .expect("start role");
+        .expect("start role")
+}
+
+#[test]
+fn an_external_role_started_by_hand_joins_the_run() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    let (mut run, command) = run_waiting_for_fl(&dir);
+    let role = start_role(&command);
     assert!(
         role.status.success(),
         "{}",
@@ -268,31 +280,15 @@ fn an_external_role_started_by_hand_joins_the_run() {
 fn an_external_role_started_with_another_scenario_is_refused_naming_both() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = spawn(&[
-        "run",
-        "scenarios/speed-bump.toml",
-        "--set",
-        "duration_s=1",
-        "--external",
-        "controller:FL",
-        "--out",
-        path_arg(&dir),
-    ]);
-    let command = run.wait_line(Duration::from_secs(30), |l| l.contains(" role controller "));
+    let (mut run, mut args) = run_waiting_for_fl(&dir);
     // The printed command, with the other shipped scenario in place of the run's copy.
-    let mut args: Vec<String> = command.split_whitespace().map(str::to_string).collect();
-    let exe = args.remove(0);
     let at = args
         .iter()
         .position(|a| a == "--scenario")
         .expect("--scenario")
         + 1;
     args[at] = "scenarios/c-grade-road.toml".into();
-    let role = std::process::Command::new(exe)
-        .args(&args)
-        .current_dir(support::root())
-        .output()
-        .expect("start role");
+    let role = start_role(&args);
     let role_err = String::from_utf8_lossy(&role.stderr);
     assert!(!role.status.success(), "{role_err}");
     assert!(

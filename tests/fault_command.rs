@@ -2,16 +2,21 @@
 
 mod support;
 
+use std::path::Path;
+
 use support::{DEADLINE, emsus, path_arg, read_csv, summary};
+
+/// A paced bus run of the C road for `seconds`, in `dir`, once it is stepping.
+fn paced(dir: &Path, seconds: u32) -> support::Spawned {
+    let duration = format!("duration_s={seconds}");
+    support::stepping(&["scenarios/c-grade-road.toml", "--set", &duration], dir).0
+}
 
 #[test]
 fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let (mut run, _) = support::stepping(
-        &["scenarios/c-grade-road.toml", "--set", "duration_s=2"],
-        &dir,
-    );
+    let mut run = paced(&dir, 2);
     let hit = emsus(
         &["fault", path_arg(&dir), "process:controller:FL", "kill"],
         DEADLINE,
@@ -128,10 +133,7 @@ fn emsus_fault_stops_a_controller_by_hand_and_its_corner_goes_passive_until_it_i
 fn an_interrupted_fault_command_still_has_its_stopped_role_continued_and_the_run_finishes() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let (mut run, _) = support::stepping(
-        &["scenarios/c-grade-road.toml", "--set", "duration_s=3"],
-        &dir,
-    );
+    let mut run = paced(&dir, 3);
     let mut hit = support::spawn(&[
         "fault",
         path_arg(&dir),
@@ -160,10 +162,7 @@ fn an_interrupted_fault_command_still_has_its_stopped_role_continued_and_the_run
 fn a_role_stopped_by_another_process_is_continued_by_the_supervisor_and_reported() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let (mut run, _) = support::stepping(
-        &["scenarios/c-grade-road.toml", "--set", "duration_s=3"],
-        &dir,
-    );
+    let mut run = paced(&dir, 3);
     let plant = support::child_pid(run.pid, &["role", "plant"]).expect("plant");
     support::signal(&plant, "STOP");
     assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
@@ -186,10 +185,7 @@ fn a_role_stopped_by_another_process_is_continued_by_the_supervisor_and_reported
 fn a_stop_longer_than_the_roles_wait_for_a_sample_is_refused_by_the_supervisor() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let (mut run, _) = support::stepping(
-        &["scenarios/c-grade-road.toml", "--set", "duration_s=2"],
-        &dir,
-    );
+    let mut run = paced(&dir, 2);
     let hit = emsus(
         &[
             "fault",
