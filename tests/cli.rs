@@ -721,3 +721,36 @@ fn a_full_disk_fails_the_run_naming_the_file_it_could_not_write() {
     }
     let _ = std::process::Command::new("umount").arg(&mnt).status();
 }
+
+#[test]
+fn layout_json_lists_every_sample_type_with_its_fields() {
+    let r = emsus(&["layout", "--json"], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let types: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
+    let types = types.as_array().expect("a list");
+    let find = |rust: &str| {
+        types
+            .iter()
+            .find(|t| t["rust"] == rust)
+            .unwrap_or_else(|| panic!("{rust} missing"))
+    };
+    let control = find("Control");
+    assert_eq!(control["type_name"], "emsus.Control.v2");
+    assert_eq!(control["size"], 48);
+    assert_eq!(control["align"], 8);
+    let hash = control["fields"]
+        .as_array()
+        .expect("fields")
+        .iter()
+        .find(|f| f["name"] == "scenario_hash")
+        .expect("scenario_hash");
+    assert_eq!((&hash["offset"], &hash["ty"]), (&32.into(), &"u64".into()));
+    let state = find("PlantState");
+    let corners = &state["fields"][8];
+    assert_eq!(corners["name"], "corners");
+    assert_eq!(corners["ty"], "[PlantCorner; 4]");
+    assert_eq!(
+        corners["size"],
+        find("PlantCorner")["size"].as_u64().expect("size") * 4
+    );
+}

@@ -16,6 +16,7 @@ pub mod corner;
 pub mod events;
 pub mod faults;
 pub mod health;
+pub mod layout;
 pub mod link;
 pub mod load;
 pub mod problems;

@@ -89,6 +89,13 @@ pub enum Command {
     Magnet(MagnetCommand),
     /// Remove the shared-memory resources of dead runs (through iceoryx2's dead-node clean-up).
     Clean,
+    /// Print the layout of every sample type on the bus (type name, size, alignment, fields), for
+    /// roles written in other languages.
+    Layout {
+        /// As JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Inject a fault into a running bus run: `process:ROLE kill` or `process:ROLE stop` (other
     /// faults are scheduled in the scenario).
     Fault {
@@ -255,6 +262,15 @@ pub fn run(args: Args) -> ExitCode {
     // iceoryx2's own warnings (the default configuration it uses to clean up a node killed
     // before it wrote its details, say) are not the user's business; IOX2_LOG_LEVEL shows them.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    if matches!(
+        args.command,
+        Command::Layout { .. }
+            | Command::FuzzySurface { .. }
+            | Command::Modes { .. }
+            | Command::Magnet(_)
+    ) {
+        quiet_on_closed_pipe();
+    }
     let result = match args.command {
         Command::Run(a) => run::RunPlan::resolve(&a).and_then(run::execute),
         Command::Validate { scenario, set } => tools::validate(&scenario, &set),
@@ -273,6 +289,7 @@ pub fn run(args: Args) -> ExitCode {
         Command::Modes { scenario } => tools::modes(scenario.as_deref()),
         Command::Magnet(m) => tools::magnet(m),
         Command::Clean => tools::clean(),
+        Command::Layout { json } => tools::layout(json),
         Command::Fault {
             run,
             target,
@@ -298,6 +315,17 @@ pub fn run(args: Args) -> ExitCode {
             }
         },
     }
+}
+
+/// Ends the process quietly, as Unix tools do, when what it prints into is closed (`emsus layout |
+/// head`); Rust ignores SIGPIPE and the next print would panic. Only for commands that just
+/// print: a run keeps going and reports a failed write as an error.
+#[allow(unsafe_code)]
+fn quiet_on_closed_pipe() {
+    use nix::sys::signal::{SigHandler, Signal, signal};
+    // SAFETY: restoring the default disposition installs no handler code, and nothing else in
+    // this process has changed SIGPIPE's.
+    let _ = unsafe { signal(Signal::SIGPIPE, SigHandler::SigDfl) };
 }
 
 /// A run stopped by Ctrl-C or SIGTERM (exit code 130) after writing its outputs.

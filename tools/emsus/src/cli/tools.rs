@@ -70,6 +70,27 @@ pub fn clean() -> anyhow::Result<()> {
     Ok(())
 }
 
+pub fn layout(json: bool) -> anyhow::Result<()> {
+    let types = emsus_bus::layout::all();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&types)?);
+        return Ok(());
+    }
+    for t in &types {
+        println!(
+            "{} ({}): {} bytes, align {}",
+            t.rust, t.type_name, t.size, t.align
+        );
+        for f in &t.fields {
+            println!(
+                "  {:>4} {:<20} {} ({} bytes)",
+                f.offset, f.name, f.ty, f.size
+            );
+        }
+    }
+    Ok(())
+}
+
 pub fn validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
     let loaded = input::load(path, set, None)?;
     input::check_road(&loaded)?;
