@@ -351,54 +351,41 @@ fn a_role_that_never_comes_is_reported_after_the_ready_deadline() {
 #[test]
 fn a_road_that_takes_longer_to_make_than_the_ready_deadline_is_waited_for_while_it_shows_progress()
 {
-    // 100 000 harmonics make a few seconds of synthesis against a 1 s ready deadline.
+    // 100 000 harmonics make a few seconds of synthesis against a 1 s ready deadline; the
+    // in-process run of the same road is the reference.
     let tmp = tempfile::tempdir().expect("temp dir");
-    let dir = tmp.path().join("run");
-    let run = emsus(
-        &[
-            "run",
-            "scenarios/c-grade-road.toml",
-            "--set",
-            "duration_s=4",
-            "--set",
-            "road.harmonics=100000",
-            "--ready-timeout-s",
-            "1",
-            "--no-record",
-            "--csv",
-            "--out",
-            path_arg(&dir),
-        ],
-        DEADLINE,
-    );
-    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let mut csvs = Vec::new();
+    for runner in ["--ready-timeout-s=1", "--in-process"] {
+        let dir = tmp.path().join(runner.trim_start_matches('-'));
+        let run = emsus(
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--set",
+                "duration_s=4",
+                "--set",
+                "road.harmonics=100000",
+                runner,
+                "--no-record",
+                "--csv",
+                "--out",
+                path_arg(&dir),
+            ],
+            DEADLINE,
+        );
+        assert_eq!(run.code, Some(0), "{runner}: {}", run.stderr);
+        assert_eq!(read_csv(&dir.join("timeseries.csv")).rows, 4001);
+        if runner != "--in-process" {
+            assert!(
+                run.stderr.contains("waiting for the road: preparing"),
+                "{}",
+                run.stderr
+            );
+        }
+        csvs.push(std::fs::read(dir.join("timeseries.csv")).expect("csv"));
+    }
     assert!(
-        run.stderr.contains("waiting for the road: preparing"),
-        "{}",
-        run.stderr
-    );
-    assert_eq!(read_csv(&dir.join("timeseries.csv")).rows, 4001);
-    // The same road as in process.
-    let alone = tmp.path().join("alone");
-    let solo = emsus(
-        &[
-            "run",
-            "scenarios/c-grade-road.toml",
-            "--set",
-            "duration_s=4",
-            "--set",
-            "road.harmonics=100000",
-            "--in-process",
-            "--no-record",
-            "--csv",
-            "--out",
-            path_arg(&alone),
-        ],
-        DEADLINE,
-    );
-    assert_eq!(solo.code, Some(0), "{}", solo.stderr);
-    assert_eq!(
-        std::fs::read(dir.join("timeseries.csv")).expect("bus csv"),
-        std::fs::read(alone.join("timeseries.csv")).expect("in-process csv")
+        csvs[0] == csvs[1],
+        "the bus run's road is the in-process run's"
     );
 }
