@@ -110,12 +110,17 @@ pub fn run_alive(prefix: &str) -> bool {
         // Cannot tell: alive, so nothing is removed by hand.
         return true;
     };
-    procs.flatten().any(|p| {
-        std::fs::read(p.path().join("cmdline")).is_ok_and(|c| {
-            let mut args = c.split(|&b| b == 0);
-            args.any(|a| a == b"--run-id") && c.windows(id.len()).any(|w| w == id.as_bytes())
-        })
-    })
+    procs
+        .flatten()
+        .any(|p| is_role_of_run(&p.file_name().to_string_lossy(), id))
+}
+
+/// Whether process `pid` is a role of run `run_id` (hex): its command line holds
+/// `--run-id RUN_ID` (so that a pid reused by another process is not taken for it).
+pub fn is_role_of_run(pid: &str, run_id: &str) -> bool {
+    let cmdline = std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    let args: Vec<&str> = cmdline.split('\0').collect();
+    args.windows(2).any(|w| w == ["--run-id", run_id])
 }
 
 /// Removes by hand every file of the run of `prefix` (no process of it may be left), and the

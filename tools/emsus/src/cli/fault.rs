@@ -44,12 +44,7 @@ pub fn run(run: &Path, target: &str, kind: &str, for_s: f64) -> anyhow::Result<(
         ))
     })?;
     // The pid must still be that role of that run, not a process that reused the number.
-    let of_run = |pid: i64| {
-        let cmdline = std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-        let args: Vec<&str> = cmdline.split('\0').collect();
-        args.windows(2).any(|w| w == ["--run-id", run_id])
-    };
-    if !of_run(pid) {
+    if !crate::clean::is_role_of_run(&pid.to_string(), run_id) {
         anyhow::bail!("{role} of run {run_id} is not running (the run ended, or the role did)");
     }
     // The supervisor carries the fault out (and ends a stop, whatever becomes of this command).

@@ -171,6 +171,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         watcher: Watcher::new(&plan.schedule),
         // Metrics before the first fault and from it on, to see what it did.
         split: plan.schedule.iter().map(|f| f.start_step).min(),
+        manual_faults_possible: !in_process,
         before: MetricsAccumulator::new(s.dt_s),
         after: MetricsAccumulator::new(s.dt_s),
         all: MetricsAccumulator::new(s.dt_s),
@@ -303,6 +304,8 @@ struct Outputs {
     watcher: Watcher,
     /// The first step of the first fault, scheduled or injected by hand.
     split: Option<u64>,
+    /// A bus run: `emsus fault` may inject a fault into it.
+    manual_faults_possible: bool,
     before: MetricsAccumulator,
     after: MetricsAccumulator,
     all: MetricsAccumulator,
@@ -315,10 +318,13 @@ struct Outputs {
 impl supervisor::Collector for Outputs {
     fn row(&mut self, row: &StepRow) {
         self.all.add(row);
-        // Before any fault the rows go to `before` too: a fault injected by hand comes later.
+        // Over the bus the rows before any fault go to `before` too: a fault injected by hand
+        // may come later (in process none can, and the work is saved).
         match self.split {
             Some(at) if row.k >= at => self.after.add(row),
-            _ => self.before.add(row),
+            Some(_) => self.before.add(row),
+            None if self.manual_faults_possible => self.before.add(row),
+            None => {}
         }
         for e in self.watcher.step(row.k, &health::of_sample(&row.output)) {
             tracing::info!(step = row.k, "{}", e.text);

@@ -68,8 +68,11 @@ pub(super) fn write_roles(
         "supervisor_pid": std::process::id(),
         "pids": pids,
     });
+    // Written whole or not at all: `emsus fault` (and a watcher) may read it at any moment.
     let path = dir.join(ROLES_FILE);
-    std::fs::write(&path, format!("{doc:#}\n"))
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, format!("{doc:#}\n"))
+        .and_then(|()| std::fs::rename(&tmp, &path))
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
