@@ -248,6 +248,9 @@ pub fn parse_scenario(
         let base = path.parent().unwrap_or(Path::new("."));
         scenario.road.file = Some(base.join(file));
     }
+    scenario
+        .controller
+        .resolve_paths(path.parent().unwrap_or(Path::new(".")));
     Ok(LoadedScenario {
         scenario,
         path: path.to_path_buf(),

@@ -145,21 +145,42 @@ pub enum Controller {
     },
 }
 
+/// A controller kind emsus does not have built in (`python`): it runs as a process of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "the {corner} controller is of kind `{}`, which runs as a process of its own on the bus, \
+     not in emsus (drop --in-process; `emsus compare` runs only built-in kinds)",
+    kind.name()
+)]
+pub struct NotBuiltin {
+    /// The corner.
+    pub corner: emsus_bus::Corner,
+    /// Its kind.
+    pub kind: ControllerKind,
+}
+
 impl Controller {
     /// A controller of `kind` with parameters `p`, for an actuator of force constant
-    /// `force_constant_n_per_a` and current limit `max_current_a`.
+    /// `force_constant_n_per_a` and current limit `max_current_a`; an error for a kind that is
+    /// not built in.
     pub fn new(
         kind: ControllerKind,
         p: &ControllerParams,
         force_constant_n_per_a: f64,
         max_current_a: f64,
-    ) -> Self {
+    ) -> Result<Self, NotBuiltin> {
         let base = Gains {
             kp: p.kp(),
             ki: p.ki(),
             kd: p.kd(),
         };
-        match kind {
+        Ok(match kind {
+            ControllerKind::Python => {
+                return Err(NotBuiltin {
+                    corner: emsus_bus::Corner::FrontLeft,
+                    kind,
+                });
+            }
             ControllerKind::Passive => Controller::Passive,
             ControllerKind::Pid => Controller::Pid {
                 gains: base,
@@ -181,7 +202,7 @@ impl Controller {
                 a_s_per_m: p.skyhook_n_s_per_m() / force_constant_n_per_a,
                 max_current_a,
             },
-        }
+        })
     }
 
     /// The current command (A) for this step's measurement.
@@ -238,7 +259,7 @@ mod tests {
             ControllerKind::FuzzyPid,
             ControllerKind::Skyhook,
         ] {
-            let mut c = Controller::new(kind, &params(kind), 122.2, 1.8);
+            let mut c = Controller::new(kind, &params(kind), 122.2, 1.8).expect("built in");
             let mut i = 0.0;
             for _ in 0..50 {
                 i = c.next_current(&falling(-1.0), 0.001);
@@ -250,14 +271,15 @@ mod tests {
             &params(ControllerKind::Passive),
             122.2,
             1.8,
-        );
+        )
+        .expect("built in");
         assert_eq!(passive.next_current(&falling(-1.0), 0.001), 0.0);
     }
 
     #[test]
     fn output_is_clamped_and_the_integral_does_not_wind_up() {
         let p = params(ControllerKind::Pid);
-        let mut c = Controller::new(ControllerKind::Pid, &p, 122.2, 1.8);
+        let mut c = Controller::new(ControllerKind::Pid, &p, 122.2, 1.8).expect("built in");
         for _ in 0..5000 {
             assert_eq!(c.next_current(&falling(-10.0), 0.001), 1.8);
         }
@@ -269,7 +291,7 @@ mod tests {
     #[test]
     fn fuzzy_tuning_moves_gains_within_their_weights() {
         let p = params(ControllerKind::FuzzyPid);
-        let mut c = Controller::new(ControllerKind::FuzzyPid, &p, 122.2, 1.8);
+        let mut c = Controller::new(ControllerKind::FuzzyPid, &p, 122.2, 1.8).expect("built in");
         c.next_current(&falling(-3.0), 0.001);
         let Controller::FuzzyPid(f) = &c else {
             panic!("not fuzzy")
@@ -287,7 +309,8 @@ mod tests {
             &params(ControllerKind::Skyhook),
             122.2,
             1.8,
-        );
+        )
+        .expect("built in");
         let m = CornerMeasurement {
             body_m_per_s: -0.05,
             ..Default::default()

@@ -7,7 +7,7 @@ use emsus_bus::scenario::ControllerKind;
 use emsus_bus::topics::stream;
 use emsus_bus::{Corner, Scenario};
 
-use crate::{Controller, CornerMeasurement, measurement};
+use crate::{Controller, CornerMeasurement, NotBuiltin, measurement};
 
 /// One corner's controller as a task: `PlantState{k}` in, `CurrentCommand{k}` out.
 #[derive(Debug, Clone)]
@@ -27,8 +27,16 @@ pub struct ControllerTask {
 }
 
 impl ControllerTask {
-    /// The `kind` controller of `corner` for a validated scenario, stamping `run_id`.
-    pub fn new(corner: Corner, kind: ControllerKind, s: &Scenario, run_id: u64) -> Self {
+    /// The controller of `corner` for a validated scenario, stamping `run_id`: the kind the
+    /// scenario gives that corner ([`emsus_bus::scenario::ControllerParams::at`]), or `kind` at
+    /// every corner. A kind that is not built in (`python`) is an error: it runs as a process
+    /// of its own.
+    pub fn new(
+        corner: Corner,
+        kind: Option<ControllerKind>,
+        s: &Scenario,
+        run_id: u64,
+    ) -> Result<Self, NotBuiltin> {
         let a = &s.actuator;
         let faults = s
             .fault_schedule()
@@ -38,21 +46,23 @@ impl ControllerTask {
                     || f.target == Target::Stream(stream::PLANT_STATE)
             })
             .collect();
-        Self {
+        let params = s.controller.at(corner, kind);
+        Ok(Self {
             corner,
             controller: Controller::new(
-                kind,
-                &s.controller,
+                params.kind,
+                &params,
                 a.force_constant_n_per_a,
                 a.max_current_a,
-            ),
+            )
+            .map_err(|e| NotBuiltin { corner, ..e })?,
             faults,
             limit_a: a.max_current_a,
             dt_s: s.dt_s,
             run_id,
             measured: None,
             last: None,
-        }
+        })
     }
 
     /// The command for `state` (its step may be later than the last one plus one: after a stall

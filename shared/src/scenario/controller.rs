@@ -1,6 +1,10 @@
 //! `[controller]`: the per-corner controller.
 
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
+
+use crate::Corner;
 
 use crate::problems::Problems;
 
@@ -17,15 +21,18 @@ pub enum ControllerKind {
     /// Zero current: the passive car.
     #[default]
     Passive,
+    /// The user's own controller, a Python script on the bus (`script`, `class`, `params`).
+    Python,
 }
 
 impl ControllerKind {
     /// Every kind.
-    pub const ALL: [ControllerKind; 4] = [
+    pub const ALL: [ControllerKind; 5] = [
         ControllerKind::FuzzyPid,
         ControllerKind::Pid,
         ControllerKind::Skyhook,
         ControllerKind::Passive,
+        ControllerKind::Python,
     ];
 
     /// The name used in scenario files and on the command line.
@@ -35,7 +42,13 @@ impl ControllerKind {
             ControllerKind::Pid => "pid",
             ControllerKind::Skyhook => "skyhook",
             ControllerKind::Passive => "passive",
+            ControllerKind::Python => "python",
         }
+    }
+
+    /// Whether emsus has it built in (every kind but `python`).
+    pub fn is_builtin(self) -> bool {
+        self != ControllerKind::Python
     }
 }
 
@@ -99,6 +112,25 @@ pub struct ControllerParams {
     pub derivative_filter_s: Option<f64>,
     /// skyhook: skyhook damping (N s/m). Default 2500.
     pub skyhook_n_s_per_m: Option<f64>,
+    /// python: the controller's script (relative to the scenario file).
+    pub script: Option<PathBuf>,
+    /// python: the class in the script (else the script's own `step` function).
+    pub class: Option<String>,
+    /// python: the table handed to the controller's `reset(params)`.
+    pub params: Option<toml::Table>,
+    /// The controller of one corner, in place of this table's at that corner (a whole
+    /// controller: kind and parameters).
+    #[serde(rename = "FL", skip_serializing_if = "Option::is_none")]
+    pub fl: Option<Box<ControllerParams>>,
+    /// As `FL`, for the front right corner.
+    #[serde(rename = "FR", skip_serializing_if = "Option::is_none")]
+    pub fr: Option<Box<ControllerParams>>,
+    /// As `FL`, for the rear left corner.
+    #[serde(rename = "RL", skip_serializing_if = "Option::is_none")]
+    pub rl: Option<Box<ControllerParams>>,
+    /// As `FL`, for the rear right corner.
+    #[serde(rename = "RR", skip_serializing_if = "Option::is_none")]
+    pub rr: Option<Box<ControllerParams>>,
 }
 
 impl Default for ControllerParams {
@@ -115,6 +147,13 @@ impl Default for ControllerParams {
             integral_leak_s: None,
             derivative_filter_s: None,
             skyhook_n_s_per_m: None,
+            script: None,
+            class: None,
+            params: None,
+            fl: None,
+            fr: None,
+            rl: None,
+            rr: None,
         }
     }
 }
@@ -162,45 +201,138 @@ impl ControllerParams {
         self.skyhook_n_s_per_m.unwrap_or(2500.0)
     }
 
+    /// The controller's own table for `corner`, if it has one.
+    pub fn corner_table(&self, corner: Corner) -> Option<&ControllerParams> {
+        match corner {
+            Corner::FrontLeft => self.fl.as_deref(),
+            Corner::FrontRight => self.fr.as_deref(),
+            Corner::RearLeft => self.rl.as_deref(),
+            Corner::RearRight => self.rr.as_deref(),
+        }
+    }
+
+    fn corner_tables_mut(&mut self) -> [&mut Option<Box<ControllerParams>>; 4] {
+        [&mut self.fl, &mut self.fr, &mut self.rl, &mut self.rr]
+    }
+
+    /// The controller at `corner`: its own table, else this one. With `kind` (`--controller`)
+    /// every corner runs that kind with this table's parameters.
+    pub fn at(&self, corner: Corner, kind: Option<ControllerKind>) -> ControllerParams {
+        let mut c = match (kind, self.corner_table(corner)) {
+            (None, Some(own)) => own.clone(),
+            _ => self.clone(),
+        };
+        if let Some(k) = kind {
+            c.kind = k;
+        }
+        for t in c.corner_tables_mut() {
+            *t = None;
+        }
+        c
+    }
+
+    /// The kinds at the four corners (see [`Self::at`]).
+    pub fn kinds(&self, kind: Option<ControllerKind>) -> [ControllerKind; 4] {
+        Corner::ALL.map(|c| self.at(c, kind).kind)
+    }
+
+    /// A name for the controllers of a run: the kind when every corner has it, else each
+    /// corner's (`FL python, FR fuzzy-pid, ...`).
+    pub fn label(&self, kind: Option<ControllerKind>) -> String {
+        let kinds = self.kinds(kind);
+        if kinds.iter().all(|&k| k == kinds[0]) {
+            return kinds[0].name().to_string();
+        }
+        Corner::ALL
+            .iter()
+            .zip(kinds)
+            .map(|(c, k)| format!("{c} {}", k.name()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Resolves every script path against `base` (the scenario file's folder).
+    pub(crate) fn resolve_paths(&mut self, base: &Path) {
+        if let Some(script) = &self.script
+            && script.is_relative()
+        {
+            let joined = base.join(script);
+            self.script = Some(std::fs::canonicalize(&joined).unwrap_or(joined));
+        }
+        for t in self.corner_tables_mut().into_iter().flatten() {
+            t.resolve_paths(base);
+        }
+    }
+
     pub(crate) fn validate(&self, p: &mut Problems) {
+        self.validate_at(p, "controller");
+        for (c, t) in Corner::ALL.iter().map(|&c| (c, self.corner_table(c))) {
+            let Some(t) = t else { continue };
+            let prefix = format!("controller.{c}");
+            t.validate_at(p, &prefix);
+            for inner in Corner::ALL {
+                if t.corner_table(inner).is_some() {
+                    p.add(
+                        &format!("{prefix}.{inner}"),
+                        "a corner's controller cannot have corner tables of its own".into(),
+                    );
+                }
+            }
+        }
+    }
+
+    fn validate_at(&self, p: &mut Problems, at: &str) {
         use ControllerKind::*;
+        let key = |k: &str| format!("{at}.{k}");
         let kind = self.kind.name();
         let pid_like = matches!(self.kind, Pid | FuzzyPid);
         if !pid_like {
-            p.not_for("controller.kp", &self.kp, kind);
-            p.not_for("controller.ki", &self.ki, kind);
-            p.not_for("controller.kd", &self.kd, kind);
-            p.not_for("controller.integral_leak_s", &self.integral_leak_s, kind);
-            p.not_for(
-                "controller.derivative_filter_s",
-                &self.derivative_filter_s,
-                kind,
-            );
+            p.not_for(&key("kp"), &self.kp, kind);
+            p.not_for(&key("ki"), &self.ki, kind);
+            p.not_for(&key("kd"), &self.kd, kind);
+            p.not_for(&key("integral_leak_s"), &self.integral_leak_s, kind);
+            p.not_for(&key("derivative_filter_s"), &self.derivative_filter_s, kind);
         }
         if self.kind != FuzzyPid {
-            p.not_for("controller.rules", &self.rules, kind);
-            p.not_for("controller.e_scale", &self.e_scale, kind);
-            p.not_for("controller.ec_scale", &self.ec_scale, kind);
-            p.not_for("controller.gain_weights", &self.gain_weights, kind);
+            p.not_for(&key("rules"), &self.rules, kind);
+            p.not_for(&key("e_scale"), &self.e_scale, kind);
+            p.not_for(&key("ec_scale"), &self.ec_scale, kind);
+            p.not_for(&key("gain_weights"), &self.gain_weights, kind);
         }
         if self.kind != Skyhook {
-            p.not_for(
-                "controller.skyhook_n_s_per_m",
-                &self.skyhook_n_s_per_m,
-                kind,
-            );
+            p.not_for(&key("skyhook_n_s_per_m"), &self.skyhook_n_s_per_m, kind);
         }
-        p.non_negative("controller.kp", self.kp());
-        p.non_negative("controller.ki", self.ki());
-        p.non_negative("controller.kd", self.kd());
-        p.positive("controller.e_scale", self.e_scale());
-        p.positive("controller.ec_scale", self.ec_scale());
+        if self.kind == Python {
+            if self.script.is_none() {
+                p.add(
+                    &key("script"),
+                    "is required with kind = \"python\": the controller's Python file, relative to the scenario".into(),
+                );
+            }
+            if let Some(c) = &self.class
+                && (c.is_empty() || !c.chars().all(|ch| ch.is_alphanumeric() || ch == '_'))
+            {
+                p.add(
+                    &key("class"),
+                    format!("must be a Python class name, got `{c}`"),
+                );
+            }
+        } else {
+            p.not_for(&key("script"), &self.script, kind);
+            p.not_for(&key("class"), &self.class, kind);
+            p.not_for(&key("params"), &self.params, kind);
+        }
+        p.non_negative(&key("kp"), self.kp());
+        p.non_negative(&key("ki"), self.ki());
+        p.non_negative(&key("kd"), self.kd());
+        p.positive(&key("e_scale"), self.e_scale());
+        p.positive(&key("ec_scale"), self.ec_scale());
         // Only weights the user wrote: the default ones follow kp, ki, kd, already checked.
         for w in self.gain_weights.iter().flatten() {
-            p.non_negative("controller.gain_weights", *w);
+            p.non_negative(&key("gain_weights"), *w);
         }
-        p.positive("controller.integral_leak_s", self.integral_leak_s());
-        p.non_negative("controller.derivative_filter_s", self.derivative_filter_s());
-        p.non_negative("controller.skyhook_n_s_per_m", self.skyhook_n_s_per_m());
+        p.positive(&key("integral_leak_s"), self.integral_leak_s());
+        p.non_negative(&key("derivative_filter_s"), self.derivative_filter_s());
+        p.non_negative(&key("skyhook_n_s_per_m"), self.skyhook_n_s_per_m());
     }
 }

@@ -73,12 +73,14 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 impl Scenario {
-    /// The hash of this scenario as `kind` controllers run it: of its TOML text, so that every
-    /// value (and a changed default) counts. Two roles with the same fingerprint step the same
-    /// run.
-    pub fn fingerprint(&self, kind: ControllerKind) -> u64 {
+    /// The hash of this scenario as run with `kind` controllers at every corner (`--controller`),
+    /// or with its own: of its TOML text, so that every value (and a changed default) counts.
+    /// Two roles with the same fingerprint step the same run.
+    pub fn fingerprint(&self, kind: Option<ControllerKind>) -> u64 {
         let mut s = self.clone();
-        s.controller.kind = kind;
+        if let Some(kind) = kind {
+            s.controller.kind = kind;
+        }
         fnv1a(toml::to_string(&s).unwrap_or_default().as_bytes())
     }
 

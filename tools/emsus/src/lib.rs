@@ -11,6 +11,7 @@ pub mod input;
 pub mod magnet;
 pub mod metrics;
 pub mod output;
+pub mod python;
 pub mod role;
 pub mod runner;
 pub mod supervisor;

@@ -187,7 +187,7 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
     }
     let loaded = input::load(&a.scenario, &[], None)?;
     let s = &loaded.scenario;
-    let kind = a.controller.unwrap_or(s.controller.kind);
+    let kind = a.controller;
     let ctx = RoleContext {
         run_id,
         config: bus::run_config(&bus::run_prefix(run_id))?,
@@ -213,7 +213,7 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
             emsus_plant::role::run(&ctx, task, &schedule, steps)?
         }
         Role::Controller(c) => {
-            let task = emsus_controller::ControllerTask::new(c, kind, s, run_id);
+            let task = emsus_controller::ControllerTask::new(c, kind, s, run_id)?;
             emsus_controller::role::run(&ctx, task, &schedule, steps)?
         }
         Role::Actuator => {
@@ -227,7 +227,7 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 file: a.record.clone(),
                 viewer: a.viewer,
             };
-            let info = crate::cli::run_info(s, kind, &a.run_id);
+            let info = crate::cli::run_info(s, &s.controller.label(kind), &a.run_id);
             emsus_logger::role::run(&ctx, &sinks, &info, &schedule, steps, &stop)?
         }
     };

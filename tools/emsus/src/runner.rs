@@ -7,7 +7,7 @@ use emsus_actuator::ActuatorTask;
 use emsus_bus::columns::StepRow;
 use emsus_bus::scenario::ControllerKind;
 use emsus_bus::{Corner, Scenario};
-use emsus_controller::ControllerTask;
+use emsus_controller::{ControllerTask, NotBuiltin};
 use emsus_plant::PlantTask;
 use emsus_road::{Road, RoadTask};
 
@@ -25,18 +25,24 @@ pub struct Simulation<'a> {
 }
 
 impl<'a> Simulation<'a> {
-    /// A car at rest at static equilibrium, with `kind` controllers at every corner.
-    pub fn new(scenario: &'a Scenario, road: &'a Road, kind: ControllerKind) -> Self {
+    /// A car at rest at static equilibrium, with the scenario's controllers, or `kind` at every
+    /// corner; an error when a corner's controller is not built in (a Python one).
+    pub fn new(
+        scenario: &'a Scenario,
+        road: &'a Road,
+        kind: Option<ControllerKind>,
+    ) -> Result<Self, NotBuiltin> {
         let (steps, dt_s) = (scenario.steps(), scenario.dt_s);
-        Self {
+        let [fl, fr, rl, rr] =
+            Corner::ALL.map(|c| ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN));
+        Ok(Self {
             steps,
             dt_s,
             road: RoadTask::new(road, dt_s, IN_PROCESS_RUN),
             plant: PlantTask::new(&scenario.vehicle, steps, dt_s, IN_PROCESS_RUN),
-            controllers: Corner::ALL
-                .map(|c| ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN)),
+            controllers: [fl?, fr?, rl?, rr?],
             actuator: ActuatorTask::new(scenario, IN_PROCESS_RUN),
-        }
+        })
     }
 
     /// Runs every step, handing each row to `on_row`, until the last step or until `stop` is set

@@ -71,7 +71,7 @@ fn bench_multi(
     wait: WaitStrategy,
     record: bool,
     runs: u32,
-    kind: ControllerKind,
+    kind: Option<ControllerKind>,
     interrupt: &std::sync::atomic::AtomicBool,
 ) -> anyhow::Result<MultiBench> {
     let mut samples = Vec::new();
@@ -131,7 +131,7 @@ pub fn run(
             .map_err(|e| InputError(e.to_string()))?,
     };
     let s = &loaded.scenario;
-    let kind = s.controller.kind;
+    let kind = None;
     let setup = Instant::now();
     let road = input::road(&loaded)?;
     let setup_s = setup.elapsed().as_secs_f64();
@@ -141,7 +141,7 @@ pub fn run(
     for _ in 0..repeats.max(1) {
         let mut acc = MetricsAccumulator::new(s.dt_s);
         let start = Instant::now();
-        steps = Simulation::new(s, &road, kind).run(&never, |row| acc.add(row)) - 1;
+        steps = Simulation::new(s, &road, kind)?.run(&never, |row| acc.add(row)) - 1;
         let wall = start.elapsed().as_secs_f64();
         std::hint::black_box(acc.finish());
         rates.push(steps as f64 / wall.max(1e-9));
@@ -179,7 +179,7 @@ pub fn run(
     let multi = by_wait.get(default_wait).map(|m| m.steps_per_s);
     let b = Bench {
         scenario: s.name.clone(),
-        controller: kind.name().to_string(),
+        controller: s.controller.label(kind),
         steps,
         repeats: repeats.max(1),
         in_process_steps_per_s: rates[rates.len() - 1],

@@ -9,7 +9,8 @@ use crate::{input, output};
 
 pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let base = input::load(&a.scenario, &a.set, None)?;
-    let kind = a.controller.unwrap_or(base.scenario.controller.kind);
+    let kind = a.controller;
+    let label = base.scenario.controller.label(kind);
     input::check_road(&base)?;
     let dir = output::run_dir(a.out.as_deref(), a.force, &base.scenario.name, "-compare")?;
     init_logging(Some(&dir))?;
@@ -24,8 +25,8 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
             file: Some(dir.join(RECORDING)),
             viewer: a.viewer,
         };
-        let mut info = run_info(&base.scenario, kind, "compare");
-        info.name = format!("{}: passive against {}", base.scenario.name, kind.name());
+        let mut info = run_info(&base.scenario, &label, "compare");
+        info.name = format!("{}: passive against {label}", base.scenario.name);
         Some(emsus_logger::Writer::spawn(
             emsus_logger::Recorder::create(&sinks, &info, &COMPARE_RUNS)?,
         )?)
@@ -42,7 +43,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
             let record = writer.as_mut().filter(|_| first).map(|w| (w, run));
             simulate_metrics(&loaded, &road, kind, &interrupt, record)
         };
-        let Some(passive) = car(ControllerKind::Passive, 0)? else {
+        let Some(passive) = car(Some(ControllerKind::Passive), 0)? else {
             break;
         };
         let Some(active) = car(kind, 1)? else {
@@ -58,7 +59,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let interrupted = done.len() < seeds.len();
     let mut cmp = Comparison::new(
         &base.scenario.name,
-        kind.name(),
+        &label,
         base.scenario.road.kind,
         done.clone(),
         &pairs,

@@ -181,6 +181,10 @@ pub struct RunArgs {
     /// Use this controller instead of the scenario's (any `controller.kind`).
     #[arg(long)]
     pub controller: Option<ControllerKind>,
+    /// Run this Python controller at every corner (`controller.kind = "python"` with this
+    /// `controller.script`).
+    #[arg(long, value_name = "FILE")]
+    pub controller_script: Option<PathBuf>,
     /// Use this seed instead of the scenario's.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -370,13 +374,15 @@ pub(crate) fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
 pub(crate) fn simulate_metrics(
     loaded: &LoadedScenario,
     road: &Road,
-    kind: ControllerKind,
+    kind: Option<ControllerKind>,
     stop: &AtomicBool,
     mut record: Option<(&mut emsus_logger::Writer, usize)>,
 ) -> anyhow::Result<Option<Metrics>> {
     let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
     let mut sent = Ok(());
-    let rows = Simulation::new(&loaded.scenario, road, kind).run(stop, |row| {
+    let sim = Simulation::new(&loaded.scenario, road, kind)
+        .map_err(|e| crate::input::InputError(format!("error: {e}")))?;
+    let rows = sim.run(stop, |row| {
         acc.add(row);
         if let Some((w, run)) = record.as_mut()
             && sent.is_ok()
@@ -394,10 +400,11 @@ pub const COMPARE_RUNS: [&str; 2] = ["passive", "active"];
 /// The recording's file name in a run directory.
 pub const RECORDING: &str = "recording.rrd";
 
-/// The properties of a recording of `s` with `kind` controllers.
-pub(crate) fn run_info(s: &Scenario, kind: ControllerKind, run_id: &str) -> emsus_logger::RunInfo {
+/// The properties of a recording of `s` with the controllers of `label`
+/// ([`emsus_bus::scenario::ControllerParams::label`]).
+pub(crate) fn run_info(s: &Scenario, label: &str, run_id: &str) -> emsus_logger::RunInfo {
     emsus_logger::RunInfo {
-        name: format!("{} ({})", s.name, kind.name()),
+        name: format!("{} ({label})", s.name),
         scenario: s.name.clone(),
         seed: s.seed,
         run_id: run_id.to_string(),

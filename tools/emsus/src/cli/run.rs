@@ -32,8 +32,10 @@ pub struct RunPlan {
     pub loaded: LoadedScenario,
     /// The scenario file as given.
     pub scenario_file: PathBuf,
-    /// The controller at every corner.
-    pub kind: ControllerKind,
+    /// The controller at every corner (`--controller`), else the scenario's own per corner.
+    pub controller: Option<ControllerKind>,
+    /// The controllers' name (one kind, or each corner's).
+    pub label: String,
     /// Where it steps.
     pub runner: Runner,
     /// The run directory, if given.
@@ -77,9 +79,24 @@ impl RunPlan {
                 )));
             }
         }
-        let loaded = input::load(&a.scenario, &a.set, a.seed)?;
+        let mut loaded = input::load(&a.scenario, &a.set, a.seed)?;
+        let controller =
+            crate::python::apply_script(&mut loaded, a.controller, a.controller_script.as_deref())?;
         let s = &loaded.scenario;
-        let kind = a.controller.unwrap_or(s.controller.kind);
+        let label = s.controller.label(controller);
+        if a.in_process
+            && let Some(c) = emsus_bus::Corner::ALL
+                .into_iter()
+                .find(|&c| !s.controller.at(c, controller).kind.is_builtin())
+        {
+            return Err(bad(format!(
+                "the {c} controller is a Python script, which runs as a process of its own on the \
+                 bus; drop --in-process"
+            )));
+        }
+        if !a.in_process {
+            crate::python::check_scripts(&loaded, controller)?;
+        }
         let schedule = s.fault_schedule();
         let not_applied = schedule
             .iter()
@@ -104,7 +121,7 @@ impl RunPlan {
                 sample_timeout: Duration::from_secs(10) + longest_stop(&schedule, s.dt_s),
                 stall: supervisor::stall_limit(a.stall_ms, a.realtime, s.dt_s),
                 progress: true,
-                controller: kind,
+                controller,
                 pin: !a.no_pin,
                 // The run directory is made in `execute`, which sets the recording's sinks.
                 record: emsus_logger::Sinks::default(),
@@ -112,7 +129,8 @@ impl RunPlan {
         };
         Ok(Self {
             scenario_file: a.scenario.clone(),
-            kind,
+            controller,
+            label,
             runner,
             out: a.out.clone(),
             force: a.force,
@@ -129,11 +147,10 @@ impl RunPlan {
 /// Runs a plan: writes the run directory, prints the table.
 pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     let s = &plan.loaded.scenario;
-    let kind = plan.kind;
+    let label = plan.label.clone();
     let dir = output::run_dir(plan.out.as_deref(), plan.force, &s.name, "")?;
     init_logging(Some(&dir))?;
-    let span =
-        tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = kind.name());
+    let span = tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = %label);
     let _guard = span.enter();
     let not_applied = plan.not_applied.clone();
     if !not_applied.is_empty() {
@@ -158,7 +175,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     let in_process = matches!(plan.runner, Runner::InProcess(_));
     let writer = match in_process && (sinks.file.is_some() || sinks.viewer) {
         true => {
-            let info = run_info(s, kind, "in-process");
+            let info = run_info(s, &label, "in-process");
             let mut w =
                 emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
             w.log(0, &Event::run_started(), s.dt_s)?;
@@ -184,7 +201,9 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         Runner::InProcess(road) => {
             tracing::info!(dir = %dir.display(), "in-process run");
             let start = Instant::now();
-            let rows = Simulation::new(s, road, kind).run(&interrupt, |row| outputs.row(row));
+            let sim = Simulation::new(s, road, plan.controller)
+                .map_err(|e| InputError(format!("error: {e}")))?;
+            let rows = sim.run(&interrupt, |row| outputs.row(row));
             (rows, start.elapsed().as_secs_f64(), None)
         }
         Runner::Bus(opts) => {
@@ -236,7 +255,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         scenario: s.name.clone(),
         scenario_file: plan.scenario_file.display().to_string(),
         seed: s.seed,
-        controller: kind.name().to_string(),
+        controller: label.clone(),
         emsus_version: env!("CARGO_PKG_VERSION"),
         mode: if in_process {
             "in-process"
@@ -261,7 +280,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     println!(
         "{} ({}, seed {}, {} steps of {} s, {}, {:.0} steps/s{})",
         s.name,
-        kind.name(),
+        label,
         s.seed,
         summary.steps,
         s.dt_s,

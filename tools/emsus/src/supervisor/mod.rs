@@ -44,7 +44,7 @@ use requests::Mailbox;
 use watchdog::Watchdog;
 
 use services::Services;
-use spawn::{new_run_id, spawn_roles, wait_for_exits, write_resolved_scenario, write_roles};
+use spawn::{Spawn, new_run_id, spawn_roles, wait_for_exits, write_resolved_scenario, write_roles};
 use step::{Parts, supervise};
 use watch::Watch;
 
@@ -65,8 +65,8 @@ pub struct Options {
     pub stall: Duration,
     /// Show a progress bar (on a terminal) or progress lines.
     pub progress: bool,
-    /// Controller kind at every corner.
-    pub controller: emsus_bus::scenario::ControllerKind,
+    /// Controller kind at every corner (`--controller`), else the scenario's own per corner.
+    pub controller: Option<emsus_bus::scenario::ControllerKind>,
     /// Pin roles to CPUs when there are fewer CPUs than critical-path roles.
     pub pin: bool,
     /// Where the logger role records the run; no logger when neither a file nor a viewer.
@@ -271,7 +271,15 @@ pub fn run(
             .scenario
             .fingerprint(opts.controller);
         let mut services = Services::create(&config, run_id, scenario_hash)?;
-        let (children, exits) = spawn_roles(run_id, &scenario_path, &logs, opts)?;
+        let spawn = Spawn {
+            run_id,
+            prefix: &prefix,
+            scenario,
+            scenario_path: &scenario_path,
+            scenario_hash,
+            dir,
+        };
+        let (children, exits) = spawn_roles(&spawn, &logs, opts)?;
         write_roles(dir, run_id, &prefix, &children)?;
         let watch = Watch {
             children: &children,

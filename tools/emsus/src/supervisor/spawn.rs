@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::os::unix::process::CommandExt as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -35,7 +35,7 @@ pub(super) fn role_args(role: Role, run_id: RunId, scenario: &Path, opts: &Optio
     let mut args = RoleArgs::of(role, run_id, scenario);
     // Every role: the controllers step it, the logger names it, and every role's handshake
     // fingerprints the scenario as run with it.
-    args.controller = Some(opts.controller);
+    args.controller = opts.controller;
     args.wait = opts.wait;
     args.sample_timeout_ms = opts.sample_timeout.as_millis() as u64;
     args.stall_us = opts.stall.as_micros() as u64;
@@ -121,42 +121,96 @@ pub(super) fn fifo_wanted(opts: &Options) -> bool {
         })
 }
 
+/// What the roles of a run are spawned from.
+pub(super) struct Spawn<'a> {
+    pub(super) run_id: RunId,
+    /// The run's iceoryx2 prefix.
+    pub(super) prefix: &'a str,
+    /// The resolved scenario and its copy in the run directory.
+    pub(super) scenario: &'a Scenario,
+    pub(super) scenario_path: &'a Path,
+    pub(super) scenario_hash: u64,
+    /// The run directory.
+    pub(super) dir: &'a Path,
+}
+
+/// The program and arguments of a role: the emsus binary, or the Python controller role from its
+/// role file (written here) for a corner whose controller is a script.
+fn role_program(
+    role: Role,
+    args: &RoleArgs,
+    sp: &Spawn,
+    opts: &Options,
+) -> anyhow::Result<(PathBuf, Vec<String>, Option<&'static crate::python::Python>)> {
+    if let Role::Controller(corner) = role
+        && !sp
+            .scenario
+            .controller
+            .at(corner, opts.controller)
+            .kind
+            .is_builtin()
+    {
+        let python = crate::python::Python::find()?;
+        let file = crate::python::write_role_file(
+            &sp.dir.join("roles"),
+            &crate::python::RoleSetup {
+                scenario: sp.scenario,
+                corner,
+                kind: opts.controller,
+                run_id: sp.run_id,
+                prefix: sp.prefix,
+                args,
+                scenario_hash: sp.scenario_hash,
+            },
+        )?;
+        let argv = vec!["-m".into(), "emsus.role".into(), file.display().to_string()];
+        return Ok((python.interpreter.clone(), argv, Some(python)));
+    }
+    let exe = std::env::current_exe().context("cannot find the emsus executable")?;
+    Ok((exe, args.to_args(), None))
+}
+
 pub(super) fn spawn_roles(
-    run_id: RunId,
-    scenario: &Path,
+    sp: &Spawn,
     logs: &Path,
     opts: &Options,
 ) -> anyhow::Result<(Vec<Child>, Receiver<Exit>)> {
-    let exe = std::env::current_exe().context("cannot find the emsus executable")?;
     let fifo = fifo_wanted(opts);
     let (tx, rx) = bounded::<Exit>(16);
     let mut children = Vec::new();
     let logger = opts.logger().then_some(Role::Logger);
     for role in Role::STEPPING.into_iter().chain(logger) {
-        let mut args = role_args(role, run_id, scenario, opts);
+        let mut args = role_args(role, sp.run_id, sp.scenario_path, opts);
         if opts.external.contains(&role) {
+            let (program, argv, python) = role_program(role, &args, sp, opts)?;
+            let line = match python {
+                Some(p) => p.role_line(Path::new(argv.last().map_or("", String::as_str))),
+                None => format!("{} {}", program.display(), argv.join(" ")),
+            };
             println!(
-                "start {role} yourself, within {} s:\n  {} {}",
+                "start {role} yourself, within {} s:\n  {line}",
                 opts.ready_timeout.as_secs(),
-                exe.display(),
-                args.to_args().join(" ")
             );
             continue;
         }
         args.supervisor_pid = Some(std::process::id() as i32);
+        let (program, argv, python) = role_program(role, &args, sp, opts)?;
         let log = logs.join(format!("{}.log", role.to_string().replace(':', "-")));
         let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
         let err = out.try_clone()?;
         // The logger is off the critical path: it never runs under SCHED_FIFO.
         let mut command = if fifo && role != Role::Logger {
             let mut c = Command::new("chrt");
-            c.args(["-f", FIFO_PRIORITY]).arg(&exe);
+            c.args(["-f", FIFO_PRIORITY]).arg(&program);
             c
         } else {
-            Command::new(&exe)
+            Command::new(&program)
         };
+        if let Some(p) = python {
+            p.set_env(&mut command);
+        }
         let mut child = command
-            .args(args.to_args())
+            .args(argv)
             .stdin(Stdio::null())
             .stdout(out)
             .stderr(err)
