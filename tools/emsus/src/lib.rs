@@ -12,6 +12,7 @@ pub mod magnet;
 pub mod metrics;
 pub mod output;
 pub mod python;
+pub mod replay;
 pub mod role;
 pub mod runner;
 pub mod supervisor;

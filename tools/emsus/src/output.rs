@@ -220,6 +220,11 @@ pub struct Summary {
     pub faults: Vec<emsus_bus::faults::FaultRecord>,
     /// The metrics.
     pub metrics: Metrics,
+    /// Per corner, the steps at which the actuator gave zero current for want of a usable
+    /// command: `invalid` (not finite or beyond the limit: a controller fault, or a Python
+    /// controller's return) and `missing` (none came: a dead or stalled controller, a lost
+    /// command).
+    pub commands: std::collections::BTreeMap<&'static str, CommandCounts>,
     /// With faults: the metrics before the first fault's step.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub metrics_before_fault: Option<Metrics>,
@@ -231,6 +236,15 @@ pub struct Summary {
     pub bus: Option<crate::supervisor::BusReport>,
     /// The Rerun recording (`recording.rrd`), unless `--no-record`.
     pub recording: Option<crate::supervisor::RecordingReport>,
+}
+
+/// The steps of one corner without a usable command (see [`Summary::commands`]).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct CommandCounts {
+    /// Not finite or beyond the current limit.
+    pub invalid: u64,
+    /// None came in time.
+    pub missing: u64,
 }
 
 /// Writes `value` as pretty JSON to `path`.

@@ -254,14 +254,43 @@ pub struct RoleSetup<'a> {
     pub scenario_hash: u64,
 }
 
+/// What a Python controller at `corner` needs of the scenario: its script, class and params, its
+/// faults and the actuator's limits.
+fn corner_doc(s: &Scenario, corner: Corner, kind: Option<ControllerKind>) -> serde_json::Value {
+    let p = s.controller.at(corner, kind);
+    let a = &s.actuator;
+    serde_json::json!({
+        "corner": corner.name(),
+        "dt_s": s.dt_s,
+        "max_current_a": a.max_current_a,
+        "force_constant_n_per_a": a.force_constant_n_per_a,
+        "script": p.script,
+        "class": p.class,
+        "params": params_json(&p),
+        "faults": corner_faults(&s.fault_schedule(), corner),
+    })
+}
+
+/// Writes `doc` to `path`, readable by its owner only.
+fn write_private(path: &Path, doc: &serde_json::Value) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    writeln!(f, "{doc:#}").with_context(|| format!("cannot write {}", path.display()))
+}
+
 /// Writes the role file of a Python controller into `dir` (owner-only); returns its path.
 pub fn write_role_file(dir: &Path, r: &RoleSetup) -> anyhow::Result<PathBuf> {
-    let p = r.scenario.controller.at(r.corner, r.kind);
-    let a = &r.scenario.actuator;
     let role = Role::Controller(r.corner);
-    let doc = serde_json::json!({
+    let mut doc = corner_doc(r.scenario, r.corner, r.kind);
+    let more = serde_json::json!({
         "role": role.to_string(),
-        "corner": r.corner.name(),
         "role_code": role.code(),
         "run_id": r.run_id,
         "prefix": r.prefix,
@@ -271,29 +300,63 @@ pub fn write_role_file(dir: &Path, r: &RoleSetup) -> anyhow::Result<PathBuf> {
         "scenario_hash": r.scenario_hash,
         "version": emsus_bus::version::CODE,
         "supervisor_pid": r.args.supervisor_pid,
+        "cpu": r.args.cpu,
         "steps": r.scenario.steps(),
-        "dt_s": r.scenario.dt_s,
-        "max_current_a": a.max_current_a,
-        "force_constant_n_per_a": a.force_constant_n_per_a,
-        "script": p.script,
-        "class": p.class,
-        "params": params_json(&p),
-        "faults": corner_faults(&r.scenario.fault_schedule(), r.corner),
         "layout": emsus_bus::layout::all(),
     });
+    if let (Some(d), serde_json::Value::Object(m)) = (doc.as_object_mut(), more) {
+        d.extend(m);
+    }
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let path = dir.join(format!("{}.json", role.node_name()));
-    {
-        use std::io::Write as _;
-        use std::os::unix::fs::OpenOptionsExt as _;
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .mode(0o600)
-            .open(&path)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        writeln!(f, "{doc:#}").with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    write_private(&path, &doc)?;
     Ok(path)
+}
+
+/// Replays `inputs` (a run's `controller_inputs.bin`) through the Python controllers of
+/// `corners` (`python -m emsus.replay`); the commands of each corner, one per record.
+pub fn replay(
+    s: &Scenario,
+    kind: Option<ControllerKind>,
+    corners: &[Corner],
+    inputs: &Path,
+    records: usize,
+    work: &Path,
+) -> anyhow::Result<Vec<Vec<f64>>> {
+    let python = Python::find()?;
+    let output = work.join("replay-commands.bin");
+    let config = work.join("replay.json");
+    let doc = serde_json::json!({
+        "inputs": inputs,
+        "output": output,
+        "dt_s": s.dt_s,
+        "corners": corners.iter().map(|&c| corner_doc(s, c, kind)).collect::<Vec<_>>(),
+    });
+    write_private(&config, &doc)?;
+    let status = python
+        .command()
+        .args(["-m", "emsus.replay"])
+        .arg(&config)
+        .status()
+        .with_context(|| format!("cannot run {}", python.interpreter.display()))?;
+    if !status.success() {
+        anyhow::bail!("the Python replay failed ({status}); its error is above");
+    }
+    let bytes =
+        std::fs::read(&output).with_context(|| format!("cannot read {}", output.display()))?;
+    let _ = std::fs::remove_file(&output);
+    let _ = std::fs::remove_file(&config);
+    let values: Vec<f64> = bytes
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+        .collect();
+    if values.len() != records * corners.len() {
+        anyhow::bail!(
+            "the Python replay gave {} commands for {} steps at {} corners",
+            values.len(),
+            records,
+            corners.len()
+        );
+    }
+    Ok(values.chunks(records.max(1)).map(<[f64]>::to_vec).collect())
 }

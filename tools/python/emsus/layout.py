@@ -187,3 +187,41 @@ def check(rust_layouts, structures=None):
             "the Python sample layouts differ from this emsus's (`emsus layout --json`):\n  "
             + "\n  ".join(found)
         )
+
+
+_CODES = {ctypes.c_uint64: "Q", ctypes.c_uint32: "I", ctypes.c_double: "d"}
+
+
+def flat(cls, prefix=""):
+    """The scalar fields of a structure in memory order, nested structures and arrays expanded:
+    a list of (dotted name, struct code)."""
+    out = []
+    for name, ctype in cls._fields_:
+        out += _flat_one(ctype, prefix + name)
+    return out
+
+
+def _flat_one(ctype, name):
+    if ctype in _CODES:
+        return [(name, _CODES[ctype])]
+    if issubclass(ctype, ctypes.Array):
+        out = []
+        for i in range(ctype._length_):
+            out += _flat_one(ctype._type_, f"{name}[{i}]")
+        return out
+    return flat(ctype, name + ".")
+
+
+def unpacker(cls):
+    """A `struct.Struct` that reads a whole `cls` in one call, and the index of each scalar field
+    in its tuple (by dotted name, e.g. `corners[0].body_m_per_s`). The structures have no
+    padding, which the size check confirms."""
+    import struct
+
+    fields = flat(cls)
+    s = struct.Struct("<" + "".join(code for _, code in fields))
+    if s.size != ctypes.sizeof(cls):
+        raise LayoutMismatch(f"{cls.__name__}: packed size {s.size} != {ctypes.sizeof(cls)}")
+    return s, {name: i for i, (name, _) in enumerate(fields)}, [
+        i for i, (_, code) in enumerate(fields) if code == "d"
+    ]

@@ -25,6 +25,7 @@ An exception in the user's `step` ends the process with the traceback on stderr 
 import ctypes
 import json
 import math
+import operator
 import os
 import sys
 import time
@@ -166,33 +167,66 @@ class Bus:
         for state in states:
             if isinstance(state, iox.NodeState.Alive):
                 details = state[0].details
-                if details is not None and details.name.to_string() == "plant":
+                if details is not None and details.name.as_str() == "plant":
                     return True
         return False
 
+    def fast_ports(self, corner_index):
+        """The hot path's calls, bound once: the binding's own loan, write and send (the
+        extension's methods under the wrappers, which check the type on every call), and one
+        `struct` read of a whole plant state."""
+        _, publisher, notifier = self.commands
+        self._loan = getattr(publisher, "__loan_uninit")
+        self._notify = notifier.notify if notifier is not None else None
+        self._board_ptr = getattr(self.board, "__get_data_ptr")
+        self._board_update = getattr(self.board, "__update_data_ptr")
+        self._unpack, index, doubles = L.unpacker(L.PlantState)
+        self._doubles = operator.itemgetter(*doubles)
+        self._state_bytes = ctypes.c_char * ctypes.sizeof(L.PlantState)
+        c = f"corners[{corner_index}]."
+        self.fields = tuple(
+            index[c + n]
+            for n in ("body_acc_m_per_s2", "body_m_per_s", "deflection_m", "deflection_m_per_s")
+        )
+        self._run = index["run_id"]
+        self._step = index["step"]
+
+    def send_command(self, cmd, addr, size):
+        u = self._loan()
+        ctypes.memmove(u.payload_ptr, addr, size)
+        getattr(u, "__assume_init")().send()
+        if self._notify is not None:
+            self._notify()
+
+    def board_done(self, done, addr, size, align):
+        ctypes.memmove(self._board_ptr(size, align), addr, size)
+        self._board_update()
+
     def next_state(self, k, timeout_s):
-        """The plant state of step k, or the first later one; None once the plant is gone."""
+        """The plant state of step k, or the first later one, as the tuple of its scalar fields;
+        None once the plant is gone. Older steps, samples of another run and samples with a value
+        that is not finite are counted as rejected and dropped."""
         receive = self.plant.receive
         run_id = self.run_id
         wait = self.wait
+        unpack = self._unpack.unpack_from
+        view = self._state_bytes.from_address
+        doubles = self._doubles
+        isfinite = math.isfinite
         start = None
-        polls = 0
         while True:
             sample = receive()
             if sample is not None:
-                s = sample.payload().contents
-                if s.run_id == run_id and s.step >= k and _finite(s):
-                    state = L.PlantState.from_buffer_copy(s)
-                    del s, sample
-                    return state
-                del s, sample
+                v = unpack(view(sample.payload_ptr))
+                del sample
+                # Finite iff the sum is (a sum of finite values overflows only near 1e308).
+                if v[0] == run_id and v[1] >= k and isfinite(sum(doubles(v))):
+                    return v
                 self.rejected += 1
                 continue
-            polls += 1
             now = time.monotonic()
             if start is None:
-                start = now
-                last_look = now
+                start = last_look = now
             waited = now - start
             if now - last_look >= LIVENESS_SLICE_S:
                 last_look = now
@@ -208,14 +242,6 @@ class Bus:
                 self.listener.timed_wait(self.iox.Duration.from_millis(5))
 
 
-def _finite(s):
-    values = [s.heave_acc_m_per_s2, s.pitch_acc_rad_per_s2, s.roll_acc_rad_per_s2, s.heave_m, s.pitch_rad, s.roll_rad]
-    values += list(s.road_m)
-    for c in s.corners:
-        values += [c.deflection_m, c.deflection_m_per_s, c.body_acc_m_per_s2, c.body_m_per_s, c.tyre_load_n]
-    return all(map(math.isfinite, values))
-
-
 def run(cfg, iox):
     L.check(cfg["layout"])
     corner_name = cfg["corner"]
@@ -226,9 +252,13 @@ def run(cfg, iox):
     reset(user, cfg.get("params", {}), Corner(corner_name, dt, cfg["force_constant_n_per_a"], limit))
     faults = CornerFaults(cfg.get("faults", []), i, limit)
     bus = Bus(cfg, iox)
+    bus.fast_ports(i)
     step_fn = user.step
     out = L.CurrentCommand(run_id=bus.run_id, corner=i)
+    out_addr, out_size = ctypes.addressof(out), ctypes.sizeof(out)
     done = L.StepsDone(run_id=bus.run_id)
+    done_addr, done_size, done_align = ctypes.addressof(done), ctypes.sizeof(done), ctypes.alignment(done)
+    acc, vel, defl, rate = bus.fields
     log(f"controller {corner_name}: {cfg['script']} ready, {cfg['steps']} steps")
     bus.send_status(L.READY)
     bus.wait_for(L.START)
@@ -236,38 +266,38 @@ def run(cfg, iox):
     timeout_s = cfg["sample_timeout_ms"] / 1000.0
     k, last, answered, invalid = 0, None, 0, 0
     while k <= steps:
-        state = bus.next_state(k, timeout_s)
-        if state is None:
+        v = bus.next_state(k, timeout_s)
+        if v is None:
             log(f"step {k}: the plant finished while this controller was away")
             break
-        step = state.step
+        step = v[1]
         if step > k:
             log(f"caught up after a stall: from step {k} to {step}")
         gap = 1 if last is None else step - last
-        c = state.corners[i]
-        m = faults.measurement(
-            step,
-            Measurement(c.body_acc_m_per_s2, c.body_m_per_s, c.deflection_m, c.deflection_m_per_s),
-        )
+        m = Measurement(v[acc], v[vel], v[defl], v[rate])
+        if faults.drops:
+            m = faults.measurement(step, m)
         try:
             value = step_fn(m, dt * gap)
         except Exception:
             log(f"controller {corner_name}: step() raised at step {step}:\n{traceback.format_exc().rstrip()}")
             sys.exit(3)
-        current = command(value, limit)
+        # A float within the limit is the command as it is; anything else is looked at closely.
+        current = value if type(value) is float and -limit <= value <= limit else command(value, limit)
         if current is None:
             invalid += 1
             if invalid <= 3:
                 log(f"step {step}: step() returned {value!r}, not a finite current within +-{limit} A: zero current")
             current = math.nan
         out.step = step
-        out.current_a = faults.command(step, current)
-        delay = faults.delay_s(step)
-        if delay:
-            time.sleep(delay)
-        Bus.send(bus.commands, out)
+        out.current_a = faults.command(step, current) if faults.output else current
+        if faults.delays:
+            delay = faults.delay_s(step)
+            if delay:
+                time.sleep(delay)
+        bus.send_command(out, out_addr, out_size)
         done.steps = step + 1
-        bus.board.update_with_copy(done)
+        bus.board_done(done, done_addr, done_size, done_align)
         last = step
         answered += 1
         k = step + 1
@@ -301,6 +331,9 @@ def main(argv=None):
     with open(argv[0], encoding="utf-8") as f:
         cfg = json.load(f)
     follow_supervisor(cfg.get("supervisor_pid"))
+    if cfg.get("cpu") is not None:
+        # Pinned as the Rust controller of this corner would be (see the supervisor's CPU layout).
+        os.sched_setaffinity(0, {cfg["cpu"]})
     try:
         import iceoryx2 as iox
     except ImportError as e:

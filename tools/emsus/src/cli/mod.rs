@@ -25,6 +25,7 @@ use crate::runner::Simulation;
 mod bench;
 mod compare;
 mod fault;
+mod replay;
 pub mod run;
 mod tools;
 
@@ -109,6 +110,10 @@ pub enum Command {
         #[arg(long, default_value_t = 1.0)]
         for_s: f64,
     },
+    /// Feed a recorded run's controller inputs, step by step and without the bus, to a
+    /// controller (the run's own, --controller KIND or --script FILE) and compare its commands
+    /// with the recorded ones: exit 0 when identical, 1 when not.
+    Replay(replay::ReplayArgs),
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
     Role(crate::role::RoleArgs),
@@ -300,6 +305,7 @@ pub fn run(args: Args) -> ExitCode {
             kind,
             for_s,
         } => fault::run(&run, &target, &kind, for_s),
+        Command::Replay(a) => replay::command(&a),
         Command::Role(a) => crate::role::run(&a),
     };
     match result {

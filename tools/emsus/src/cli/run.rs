@@ -8,13 +8,13 @@ use emsus_bus::columns::StepRow;
 use emsus_bus::events::Event;
 use emsus_bus::faults::{Fault, Kind, Target, Watcher};
 use emsus_bus::scenario::ControllerKind;
-use emsus_bus::{LoadedScenario, health};
+use emsus_bus::{Corner, Health, LoadedScenario, health};
 use emsus_road::Road;
 
 use super::{Interrupted, RECORDING, RunArgs, init_logging, run_info};
 use crate::input::{self, InputError};
 use crate::metrics::MetricsAccumulator;
-use crate::output::{self, CsvWriter, Summary};
+use crate::output::{self, CommandCounts, CsvWriter, Summary};
 use crate::runner::Simulation;
 use crate::supervisor::{self, Collector as _};
 
@@ -193,6 +193,8 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         after: MetricsAccumulator::new(s.dt_s),
         all: MetricsAccumulator::new(s.dt_s),
         csv,
+        inputs: Some(crate::replay::Writer::create(&dir)?),
+        commands: Default::default(),
         writer,
         write_error: None,
     };
@@ -200,6 +202,8 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     let (rows, wall_s, mut bus) = match &plan.runner {
         Runner::InProcess(road) => {
             tracing::info!(dir = %dir.display(), "in-process run");
+            // As a bus run has it: the resolved scenario, for `emsus replay` of this run.
+            supervisor::write_resolved_scenario(s, &dir.join("scenario.toml"))?;
             let start = Instant::now();
             let sim = Simulation::new(s, road, plan.controller)
                 .map_err(|e| InputError(format!("error: {e}")))?;
@@ -220,12 +224,17 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         after,
         all,
         csv,
+        inputs,
+        commands,
         mut writer,
         write_error,
         ..
     } = outputs;
     if let Some(e) = write_error {
         return Err(e);
+    }
+    if let Some(w) = inputs {
+        w.finish()?;
     }
     if let Some(w) = csv {
         w.finish()?;
@@ -273,6 +282,11 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         metrics_before_fault: split.map(|_| before.finish()),
         metrics_after_fault: split.map(|_| after.finish()),
         metrics: all.finish(),
+        commands: Corner::ALL
+            .iter()
+            .zip(commands)
+            .map(|(c, n)| (c.name(), n))
+            .collect(),
         bus,
         recording,
     };
@@ -329,6 +343,10 @@ struct Outputs {
     after: MetricsAccumulator,
     all: MetricsAccumulator,
     csv: Option<CsvWriter>,
+    /// What the controllers were given, for `emsus replay`.
+    inputs: Option<crate::replay::Writer>,
+    /// Per corner, the steps whose command was invalid and missing (zero current there).
+    commands: [CommandCounts; 4],
     writer: Option<emsus_logger::Writer>,
     /// The first write that failed; nothing more is written after it.
     write_error: Option<anyhow::Error>,
@@ -362,6 +380,16 @@ impl supervisor::Collector for Outputs {
             && let Err(e) = w.write(row)
         {
             self.write_error = Some(e.context("timeseries.csv"));
+        }
+        if let Some(w) = self.inputs.as_mut()
+            && self.write_error.is_none()
+            && let Err(e) = w.write(row)
+        {
+            self.write_error = Some(e);
+        }
+        for (n, c) in self.commands.iter_mut().zip(&row.output.corners) {
+            n.invalid += u64::from(c.health == Health::CommandInvalid.code());
+            n.missing += u64::from(c.health == Health::CommandMissing.code());
         }
         if let Some(w) = self.writer.as_mut()
             && self.write_error.is_none()

@@ -44,7 +44,8 @@ use requests::Mailbox;
 use watchdog::Watchdog;
 
 use services::Services;
-use spawn::{Spawn, new_run_id, spawn_roles, wait_for_exits, write_resolved_scenario, write_roles};
+pub(crate) use spawn::write_resolved_scenario;
+use spawn::{Spawn, new_run_id, spawn_roles, wait_for_exits, write_roles};
 use step::{Parts, supervise};
 use watch::Watch;
 

@@ -76,7 +76,7 @@ pub(super) fn write_roles(
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
-pub(super) fn write_resolved_scenario(scenario: &Scenario, path: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_resolved_scenario(scenario: &Scenario, path: &Path) -> anyhow::Result<()> {
     let mut s = scenario.clone();
     if let Some(file) = &s.road.file {
         // The copy lives in the run directory: make the profile path independent of it.

@@ -1,0 +1,141 @@
+//! `emsus replay RUN_DIR`: the measurements a recorded run's controllers were given, fed step by
+//! step to a controller (the run's own, a built-in kind or a Python script) without the bus; its
+//! commands beside the recorded ones. Exit 0 when every compared command is identical, 1 when not.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use emsus_bus::Corner;
+use emsus_bus::scenario::ControllerKind;
+
+use crate::replay::{self, CornerReplay};
+
+/// What to replay.
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The run directory (of `emsus run`).
+    pub run: PathBuf,
+    /// Replay only this corner (repeatable; default: all four).
+    #[arg(long, value_parser = corner)]
+    pub corner: Vec<Corner>,
+    /// Replay this built-in controller instead of the run's own.
+    #[arg(long, conflicts_with = "script")]
+    pub controller: Option<ControllerKind>,
+    /// Replay this Python controller script instead of the run's own.
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// The class in --script (default: its only class with a `step`, or its `step` function).
+    #[arg(long, requires = "script")]
+    pub class: Option<String>,
+    /// Where to write the commands side by side (default RUN_DIR/replay.csv).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn corner(s: &str) -> Result<Corner, String> {
+    Corner::ALL
+        .into_iter()
+        .find(|c| c.name() == s)
+        .ok_or_else(|| format!("unknown corner `{s}`; expected FL, FR, RL or RR"))
+}
+
+/// The controller kind a run's summary names, when it is one kind at every corner.
+fn run_kind(dir: &Path) -> Option<ControllerKind> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v.get("controller")?.as_str()?.parse().ok()
+}
+
+/// Runs a replay; `Ok(true)` when every compared command is identical.
+pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
+    replay::check_run_dir(&a.run)?;
+    let mut loaded = crate::input::load(&a.run.join("scenario.toml"), &[], None)?;
+    let mut kind = a.controller.or_else(|| run_kind(&a.run));
+    if let Some(script) = &a.script {
+        kind = crate::python::apply_script(&mut loaded, None, Some(script))?;
+        loaded.scenario.controller.class = a.class.clone();
+    }
+    let s = &loaded.scenario;
+    let corners: Vec<Corner> = if a.corner.is_empty() {
+        Corner::ALL.to_vec()
+    } else {
+        a.corner.clone()
+    };
+    let records = replay::read(&a.run)?;
+    let python: Vec<Corner> = corners
+        .iter()
+        .copied()
+        .filter(|&c| !s.controller.at(c, kind).kind.is_builtin())
+        .collect();
+    if !python.is_empty() {
+        crate::python::check_scripts(&loaded, kind)?;
+    }
+    let start = Instant::now();
+    let from_python = if python.is_empty() {
+        Vec::new()
+    } else {
+        let inputs = std::fs::canonicalize(a.run.join(replay::FILE))?;
+        crate::python::replay(s, kind, &python, &inputs, records.len(), &a.run)?
+    };
+    let mut replayed = Vec::new();
+    for &c in &corners {
+        match python.iter().position(|&p| p == c) {
+            Some(i) => replayed.push(from_python[i].clone()),
+            None => replayed.push(replay::replay_rust(s, kind, c, &records)?),
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let out = a.out.clone().unwrap_or_else(|| a.run.join("replay.csv"));
+    replay::write_csv(&out, &records, &corners, &replayed)?;
+    let result = replay::compare(s, &records, &corners, &replayed);
+    let steps = records.len() * corners.len();
+    println!(
+        "replayed {} steps at {} ({}) in {:.3} s: {:.0} controller steps/s",
+        records.len(),
+        corners
+            .iter()
+            .map(|c| c.name())
+            .collect::<Vec<_>>()
+            .join(" "),
+        s.controller.label(kind),
+        wall,
+        steps as f64 / wall.max(1e-9)
+    );
+    print_table(&result);
+    println!("wrote {}", out.display());
+    Ok(result.iter().all(|r| r.differing == 0))
+}
+
+fn print_table(result: &[CornerReplay]) {
+    println!(
+        "{:<6} {:>9} {:>9} {:>9} {:>12} {:>16}",
+        "corner", "compared", "skipped", "differ", "first step", "max |diff| (A)"
+    );
+    for r in result {
+        println!(
+            "{:<6} {:>9} {:>9} {:>9} {:>12} {:>16}",
+            r.corner,
+            r.compared,
+            r.skipped,
+            r.differing,
+            r.first_difference_step
+                .map_or("-".to_string(), |k| k.to_string()),
+            format!("{:e}", r.max_abs_difference_a)
+        );
+    }
+}
+
+/// `emsus replay` as a command: exit 1 (an error) when the commands differ.
+pub fn command(a: &ReplayArgs) -> anyhow::Result<()> {
+    if run(a)? {
+        println!("identical: the controller gives the recorded commands");
+        Ok(())
+    } else {
+        Err(Differ.into())
+    }
+}
+
+/// The replayed commands differ from the recorded ones (exit 1).
+#[derive(Debug, thiserror::Error)]
+#[error("the replayed commands differ from the recorded ones")]
+pub struct Differ;

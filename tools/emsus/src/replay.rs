@@ -1,0 +1,289 @@
+//! What a run's controllers were given, recorded for replay (`controller_inputs.bin` in the run
+//! directory), and `emsus replay`: the same measurements fed, step by step and without the bus, to
+//! a controller (Rust or Python), its commands set beside the recorded ones.
+//!
+//! The file: the magic `emsus-ci` and a version (u32) and the record size (u32), then one record
+//! per collected step, little-endian: the step (u64), per corner FL FR RL RR the four measured
+//! quantities a controller sees (body acceleration, body velocity, deflection, deflection rate;
+//! f64), then per corner the command the actuator acted on (f64; NaN where none came). 168 bytes
+//! a step, 10 MB a simulated minute at 1 kHz.
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, bail};
+use emsus_bus::columns::StepRow;
+use emsus_bus::faults::{self, SampleAt};
+use emsus_bus::samples::{PlantCorner, PlantState};
+use emsus_bus::scenario::ControllerKind;
+use emsus_bus::topics::stream;
+use emsus_bus::{Corner, Scenario};
+use emsus_controller::ControllerTask;
+use serde::Serialize;
+
+use crate::input::InputError;
+
+/// The file's name in a run directory.
+pub const FILE: &str = "controller_inputs.bin";
+const MAGIC: &[u8; 8] = b"emsus-ci";
+const VERSION: u32 = 1;
+/// Bytes of one record.
+pub const RECORD: usize = 8 + 16 * 8 + 4 * 8;
+
+/// One step as the controllers saw it and the actuator answered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Record {
+    /// The step.
+    pub step: u64,
+    /// Per corner: body acceleration, body velocity, deflection, deflection rate.
+    pub measured: [[f64; 4]; 4],
+    /// Per corner: the command the actuator acted on (NaN: none came).
+    pub command_a: [f64; 4],
+}
+
+impl Record {
+    /// The record of a collected row.
+    pub fn of(row: &StepRow) -> Self {
+        let measured = row.state.corners.map(|c| {
+            [
+                c.body_acc_m_per_s2,
+                c.body_m_per_s,
+                c.deflection_m,
+                c.deflection_m_per_s,
+            ]
+        });
+        Self {
+            step: row.k,
+            measured,
+            command_a: row.output.corners.map(|c| c.command_a),
+        }
+    }
+
+    fn bytes(&self) -> [u8; RECORD] {
+        let mut b = [0u8; RECORD];
+        b[..8].copy_from_slice(&self.step.to_le_bytes());
+        let values = self.measured.iter().flatten().chain(&self.command_a);
+        for (i, v) in values.enumerate() {
+            b[8 + 8 * i..16 + 8 * i].copy_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+
+    fn from_bytes(b: &[u8]) -> Self {
+        let f = |i: usize| {
+            let mut x = [0u8; 8];
+            x.copy_from_slice(&b[8 + 8 * i..16 + 8 * i]);
+            f64::from_le_bytes(x)
+        };
+        let mut step = [0u8; 8];
+        step.copy_from_slice(&b[..8]);
+        Self {
+            step: u64::from_le_bytes(step),
+            measured: std::array::from_fn(|c| std::array::from_fn(|q| f(4 * c + q))),
+            command_a: std::array::from_fn(|c| f(16 + c)),
+        }
+    }
+
+    /// The plant state a controller task reads these measurements from.
+    fn state(&self) -> PlantState {
+        PlantState {
+            step: self.step,
+            corners: self.measured.map(|m| PlantCorner {
+                body_acc_m_per_s2: m[0],
+                body_m_per_s: m[1],
+                deflection_m: m[2],
+                deflection_m_per_s: m[3],
+                ..PlantCorner::default()
+            }),
+            ..PlantState::default()
+        }
+    }
+}
+
+/// Writes the records of a run as its rows come.
+pub struct Writer {
+    out: BufWriter<File>,
+    path: PathBuf,
+}
+
+impl Writer {
+    /// Creates `dir/controller_inputs.bin`.
+    pub fn create(dir: &Path) -> anyhow::Result<Self> {
+        let path = dir.join(FILE);
+        let file =
+            File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        let mut out = BufWriter::with_capacity(1 << 16, file);
+        out.write_all(MAGIC)?;
+        out.write_all(&VERSION.to_le_bytes())?;
+        out.write_all(&(RECORD as u32).to_le_bytes())?;
+        Ok(Self { out, path })
+    }
+
+    /// Appends the record of a row.
+    pub fn write(&mut self, row: &StepRow) -> anyhow::Result<()> {
+        self.out
+            .write_all(&Record::of(row).bytes())
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+
+    /// Flushes the file.
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.out
+            .flush()
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+}
+
+/// Reads every record of a run directory's file.
+pub fn read(dir: &Path) -> anyhow::Result<Vec<Record>> {
+    let path = dir.join(FILE);
+    let bad = |m: String| InputError(format!("error: {}: {m}", path.display()));
+    let file = File::open(&path).map_err(|e| {
+        bad(format!(
+            "{e}; a run directory of this emsus holds it (runs made before replay existed do not)"
+        ))
+    })?;
+    let mut r = BufReader::new(file);
+    let mut head = [0u8; 16];
+    r.read_exact(&mut head)
+        .map_err(|e| bad(format!("not a controller-inputs file: {e}")))?;
+    if &head[..8] != MAGIC {
+        return Err(bad("not a controller-inputs file (wrong magic)".into()).into());
+    }
+    let version = u32::from_le_bytes([head[8], head[9], head[10], head[11]]);
+    let size = u32::from_le_bytes([head[12], head[13], head[14], head[15]]) as usize;
+    if version != VERSION || size != RECORD {
+        return Err(bad(format!(
+            "version {version} with {size}-byte records; this emsus reads version {VERSION}, {RECORD} bytes"
+        ))
+        .into());
+    }
+    let mut bytes = Vec::new();
+    r.read_to_end(&mut bytes)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(bytes.chunks_exact(RECORD).map(Record::from_bytes).collect())
+}
+
+/// How one corner's replayed commands compare with the recorded ones.
+#[derive(Debug, Clone, Serialize)]
+pub struct CornerReplay {
+    /// The corner.
+    pub corner: &'static str,
+    /// Steps compared.
+    pub compared: u64,
+    /// Steps not compared: the recorded command was lost on its way (a `stream:current-command
+    /// drop` fault), so the actuator never saw one.
+    pub skipped: u64,
+    /// Steps whose commands differ (NaN equals NaN).
+    pub differing: u64,
+    /// The first of them.
+    pub first_difference_step: Option<u64>,
+    /// The largest difference (A); infinite where one is NaN and the other is not.
+    pub max_abs_difference_a: f64,
+}
+
+/// Whether two commands are the same: bit for bit, or both NaN.
+fn same(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+/// Compares replayed commands (per corner, one per record) with the recorded ones.
+pub fn compare(
+    s: &Scenario,
+    records: &[Record],
+    corners: &[Corner],
+    replayed: &[Vec<f64>],
+) -> Vec<CornerReplay> {
+    let schedule = s.fault_schedule();
+    corners
+        .iter()
+        .zip(replayed)
+        .map(|(&corner, commands)| {
+            let mut r = CornerReplay {
+                corner: corner.name(),
+                compared: 0,
+                skipped: 0,
+                differing: 0,
+                first_difference_step: None,
+                max_abs_difference_a: 0.0,
+            };
+            for (rec, &mine) in records.iter().zip(commands) {
+                let lost = faults::dropped(
+                    &schedule,
+                    SampleAt {
+                        stream: stream::CURRENT_COMMAND,
+                        step: rec.step,
+                        corner,
+                    },
+                );
+                if lost {
+                    r.skipped += 1;
+                    continue;
+                }
+                r.compared += 1;
+                let theirs = rec.command_a[corner.index()];
+                if !same(mine, theirs) {
+                    r.differing += 1;
+                    r.first_difference_step.get_or_insert(rec.step);
+                    let d = (mine - theirs).abs();
+                    let d = if d.is_nan() { f64::INFINITY } else { d };
+                    r.max_abs_difference_a = r.max_abs_difference_a.max(d);
+                }
+            }
+            r
+        })
+        .collect()
+}
+
+/// The commands a built-in controller gives for the records at `corner`, as the controller of
+/// the run did: through its task, so that the run's faults (dropped states held, output faults)
+/// apply at the same steps.
+pub fn replay_rust(
+    s: &Scenario,
+    kind: Option<ControllerKind>,
+    corner: Corner,
+    records: &[Record],
+) -> anyhow::Result<Vec<f64>> {
+    let mut task = ControllerTask::new(corner, kind, s, 0)?;
+    Ok(records
+        .iter()
+        .map(|r| task.step(&r.state()).current_a)
+        .collect())
+}
+
+/// Writes `path`: per step the recorded and the replayed command of each corner.
+pub fn write_csv(
+    path: &Path,
+    records: &[Record],
+    corners: &[Corner],
+    replayed: &[Vec<f64>],
+) -> anyhow::Result<()> {
+    let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut out = BufWriter::new(file);
+    let mut head = String::from("step");
+    for c in corners {
+        head += &format!(",recorded_{0},replayed_{0}", c.name());
+    }
+    writeln!(out, "{head}")?;
+    for (i, r) in records.iter().enumerate() {
+        write!(out, "{}", r.step)?;
+        for (c, mine) in corners.iter().zip(replayed) {
+            write!(out, ",{},{}", r.command_a[c.index()], mine[i])?;
+        }
+        writeln!(out)?;
+    }
+    out.flush()
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Checks that a run directory can be replayed: its scenario and its inputs.
+pub fn check_run_dir(dir: &Path) -> anyhow::Result<()> {
+    if !dir.join("scenario.toml").is_file() {
+        bail!(InputError(format!(
+            "error: {}: not a run directory (it has no scenario.toml)",
+            dir.display()
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,79 @@
+"""Replays a recorded run's controller inputs through Python controllers, without the bus
+(`emsus replay RUN_DIR --script FILE` runs it).
+
+    python -m emsus.replay REPLAY.json
+
+REPLAY.json (written by emsus): the inputs file (`controller_inputs.bin` of the run), the output
+file, and per corner the script, class, params, faults and the actuator's limits, as a role file
+has them. The commands are written as little-endian f64, corner after corner, one per record, with
+the same handling as on the bus: the corner's faults, and NaN for a return that is not a finite
+number within the limit.
+"""
+
+import json
+import math
+import struct
+import sys
+
+from .faults import CornerFaults
+from .user import ControllerError, Corner, Measurement, command, load, reset
+
+CORNERS = ("FL", "FR", "RL", "RR")
+MAGIC = b"emsus-ci"
+
+
+def read_records(path):
+    with open(path, "rb") as f:
+        data = f.read()
+    if data[:8] != MAGIC:
+        raise ControllerError(f"{path}: not a controller-inputs file")
+    version, size = struct.unpack_from("<II", data, 8)
+    record = struct.Struct("<Q16d4d")
+    if version != 1 or size != record.size:
+        raise ControllerError(f"{path}: version {version}, {size}-byte records; expected 1, {record.size}")
+    return list(record.iter_unpack(memoryview(data)[16 : 16 + (len(data) - 16) // size * size]))
+
+
+def replay_corner(c, records, dt):
+    i = CORNERS.index(c["corner"])
+    limit = c["max_current_a"]
+    user = load(c["script"], c.get("class"))
+    reset(user, c.get("params", {}), Corner(c["corner"], dt, c["force_constant_n_per_a"], limit))
+    faults = CornerFaults(c.get("faults", []), i, limit)
+    step_fn = user.step
+    out = []
+    last = None
+    base = 1 + 4 * i
+    for r in records:
+        step = r[0]
+        gap = 1 if last is None else step - last
+        m = faults.measurement(step, Measurement(r[base], r[base + 1], r[base + 2], r[base + 3]))
+        value = step_fn(m, dt * gap)
+        current = command(value, limit)
+        out.append(faults.command(step, math.nan if current is None else current))
+        last = step
+    return out
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m emsus.replay REPLAY.json", file=sys.stderr)
+        return 2
+    with open(argv[0], encoding="utf-8") as f:
+        cfg = json.load(f)
+    try:
+        records = read_records(cfg["inputs"])
+        commands = []
+        for c in cfg["corners"]:
+            commands += replay_corner(c, records, cfg["dt_s"])
+    except ControllerError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    with open(cfg["output"], "wb") as f:
+        f.write(struct.pack(f"<{len(commands)}d", *commands))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
