@@ -25,8 +25,12 @@ struct Bench {
     controller: String,
     steps: u64,
     repeats: u32,
-    in_process_steps_per_s: f64,
-    in_process_steps_per_s_median: f64,
+    /// In process, best and median (none when a corner's controller is a Python script: it
+    /// runs on the bus only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    in_process_steps_per_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    in_process_steps_per_s_median: Option<f64>,
     setup_s: f64,
     /// Multi-process, default wait strategy, no logger (timed by the supervisor).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -119,26 +123,54 @@ fn bench_multi(
     Ok(samples.swap_remove(samples.len() / 2))
 }
 
-pub fn run(
-    json: bool,
-    scenario: Option<&Path>,
-    repeats: u32,
-    in_process_only: bool,
-) -> anyhow::Result<()> {
-    let loaded = match scenario {
+/// What `emsus bench` measures.
+pub struct BenchArgs<'a> {
+    /// Print JSON.
+    pub json: bool,
+    /// The scenario (default: the shipped C-grade road).
+    pub scenario: Option<&'a Path>,
+    /// In-process repeats.
+    pub repeats: u32,
+    /// Only the in-process loop.
+    pub in_process_only: bool,
+    /// `--controller`.
+    pub controller: Option<ControllerKind>,
+    /// `--controller-script`.
+    pub controller_script: Option<&'a Path>,
+}
+
+pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
+    let BenchArgs {
+        json,
+        scenario,
+        repeats,
+        in_process_only,
+        ..
+    } = *a;
+    let mut loaded = match scenario {
         Some(path) => input::load(path, &[], None)?,
         None => parse_scenario(Path::new("scenarios/c-grade-road.toml"), C_GRADE_ROAD, &[])
             .map_err(|e| InputError(e.to_string()))?,
     };
+    let kind = crate::python::apply_script(&mut loaded, a.controller, a.controller_script)?;
+    let python = !crate::python::corners(&loaded.scenario, kind).is_empty();
+    if python {
+        if in_process_only {
+            return Err(InputError(
+                "error: a Python controller runs on the bus only; drop --in-process".into(),
+            )
+            .into());
+        }
+        crate::python::check_scripts(&loaded, kind)?;
+    }
     let s = &loaded.scenario;
-    let kind = None;
     let setup = Instant::now();
     let road = input::road(&loaded)?;
     let setup_s = setup.elapsed().as_secs_f64();
     let mut rates = Vec::new();
-    let mut steps = 0;
+    let mut steps = s.steps();
     let never = std::sync::atomic::AtomicBool::new(false);
-    for _ in 0..repeats.max(1) {
+    for _ in 0..if python { 0 } else { repeats.max(1) } {
         let mut acc = MetricsAccumulator::new(s.dt_s);
         let start = Instant::now();
         steps = Simulation::new(s, &road, kind)?.run(&never, |row| acc.add(row)) - 1;
@@ -147,7 +179,7 @@ pub fn run(
         rates.push(steps as f64 / wall.max(1e-9));
     }
     rates.sort_by(f64::total_cmp);
-    let in_process = rates[rates.len() / 2];
+    let in_process = rates.get(rates.len() / 2).copied();
     let mut by_wait = BTreeMap::new();
     let mut with_logger = None;
     if !in_process_only {
@@ -182,12 +214,14 @@ pub fn run(
         controller: s.controller.label(kind),
         steps,
         repeats: repeats.max(1),
-        in_process_steps_per_s: rates[rates.len() - 1],
+        in_process_steps_per_s: rates.last().copied(),
         in_process_steps_per_s_median: in_process,
         setup_s,
         multi_process_steps_per_s: multi,
         multi_process_plant_steps_per_s: by_wait.get(default_wait).map(|m| m.plant_steps_per_s),
-        hop_latency_us: multi.map(|m| (1.0 / m - 1.0 / in_process) / 3.0 * 1e6),
+        hop_latency_us: multi
+            .zip(in_process)
+            .map(|(m, i)| (1.0 / m - 1.0 / i) / 3.0 * 1e6),
         multi_process_by_wait: by_wait,
         logger_ratio: with_logger
             .as_ref()
@@ -198,16 +232,17 @@ pub fn run(
     if json {
         println!("{}", serde_json::to_string_pretty(&b)?);
     } else {
-        println!(
-            "{} ({}), {} steps: in-process {:.0} steps/s best of {}, {:.0} median; road set-up {:.3} s",
-            b.scenario,
-            b.controller,
-            b.steps,
-            b.in_process_steps_per_s,
-            b.repeats,
-            b.in_process_steps_per_s_median,
-            b.setup_s
-        );
+        match (b.in_process_steps_per_s, b.in_process_steps_per_s_median) {
+            (Some(best), Some(median)) => println!(
+                "{} ({}), {} steps: in-process {best:.0} steps/s best of {}, {median:.0} median; \
+                 road set-up {:.3} s",
+                b.scenario, b.controller, b.steps, b.repeats, b.setup_s
+            ),
+            _ => println!(
+                "{} ({}): over the bus only (a Python controller); road set-up {:.3} s",
+                b.scenario, b.controller, b.setup_s
+            ),
+        }
         for (wait, m) in &b.multi_process_by_wait {
             println!(
                 "multi-process, wait {wait:<6}: {:>9.0} steps/s over {} steps ({:.0} by the \

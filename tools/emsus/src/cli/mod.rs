@@ -79,6 +79,13 @@ pub enum Command {
         /// How many times to run it; the best and median are reported.
         #[arg(long, default_value_t = 5)]
         repeats: u32,
+        /// Use this controller instead of the scenario's (`python` needs --controller-script or
+        /// the scenario's `controller.script`).
+        #[arg(long)]
+        controller: Option<ControllerKind>,
+        /// Run this Python controller at every corner.
+        #[arg(long, value_name = "FILE")]
+        controller_script: Option<PathBuf>,
     },
     /// Print the undamped natural modes of a scenario's vehicle (default: the paper's car).
     Modes {
@@ -294,7 +301,16 @@ pub fn run(args: Args) -> ExitCode {
             json,
             scenario,
             repeats,
-        } => bench::run(json, scenario.as_deref(), repeats, in_process),
+            controller,
+            controller_script,
+        } => bench::run(&bench::BenchArgs {
+            json,
+            scenario: scenario.as_deref(),
+            repeats,
+            in_process_only: in_process,
+            controller,
+            controller_script: controller_script.as_deref(),
+        }),
         Command::Modes { scenario } => tools::modes(scenario.as_deref()),
         Command::Magnet(m) => tools::magnet(m),
         Command::Clean => tools::clean(),

@@ -94,6 +94,7 @@ pub fn layout(json: bool) -> anyhow::Result<()> {
 pub fn validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
     let loaded = input::load(path, set, None)?;
     input::check_road(&loaded)?;
+    crate::python::check_scripts(&loaded, None)?;
     let s = &loaded.scenario;
     println!(
         "ok: {} ({}: {} steps of {} s, road {}, controller {}, {} fault{})",
@@ -102,7 +103,7 @@ pub fn validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
         s.steps(),
         s.dt_s,
         s.road.kind.name(),
-        s.controller.kind.name(),
+        s.controller.label(None),
         s.faults.len(),
         if s.faults.len() == 1 { "" } else { "s" }
     );

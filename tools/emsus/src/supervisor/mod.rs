@@ -111,6 +111,9 @@ pub struct BusReport {
     pub failure: Option<String>,
     /// Roles that died while the run went on, with the step collected when they were seen gone.
     pub lost_roles: BTreeMap<String, u64>,
+    /// How each of them ended: the exit and the last line of its log (for a Python controller
+    /// that raised, the exception; the traceback is in that log).
+    pub lost_role_ends: BTreeMap<String, String>,
     /// Plant states not delivered to a stalled controller (its corner was passive meanwhile).
     pub skipped_for_stalled: u64,
     /// Signals of the fault injector that failed (a kill, stop or continue), with the reason.
@@ -260,6 +263,7 @@ pub fn run(
         interrupted: false,
         leftover_resources: Vec::new(),
         lost_roles: BTreeMap::new(),
+        lost_role_ends: BTreeMap::new(),
         skipped_for_stalled: 0,
         signal_failures: Vec::new(),
         continued_stops: Vec::new(),
@@ -289,6 +293,7 @@ pub fn run(
             prefix: &prefix,
             with_logger: opts.logger(),
             lost: std::cell::RefCell::new(BTreeMap::new()),
+            ends: std::cell::RefCell::new(BTreeMap::new()),
             step: std::cell::Cell::new(0),
         };
         let watchdog = Watchdog::spawn(
@@ -339,6 +344,12 @@ pub fn run(
             .borrow()
             .iter()
             .map(|(r, k)| (r.to_string(), *k))
+            .collect();
+        report.lost_role_ends = watch
+            .ends
+            .borrow()
+            .iter()
+            .map(|(r, e)| (r.to_string(), e.clone()))
             .collect();
         outcome
     };

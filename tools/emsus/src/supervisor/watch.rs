@@ -52,6 +52,9 @@ pub(super) struct Watch<'a> {
     /// Roles that died and that the run goes on without (controllers, actuator, logger), with the
     /// step the supervisor had collected when it saw them go.
     pub(super) lost: std::cell::RefCell<BTreeMap<Role, u64>>,
+    /// How each lost role ended: its exit and the last line of its log (a Python controller's
+    /// exception, say).
+    pub(super) ends: std::cell::RefCell<BTreeMap<Role, String>>,
     /// The last step collected.
     pub(super) step: std::cell::Cell<u64>,
 }
@@ -115,6 +118,12 @@ impl Watch<'_> {
             };
             if let Some(consequence) = survivable(exit.role) {
                 self.lost.borrow_mut().insert(exit.role, self.step.get());
+                let last = tail(&log, 1);
+                let name = log.file_name().map(|n| n.to_string_lossy().into_owned());
+                self.ends.borrow_mut().insert(
+                    exit.role,
+                    format!("{how}; logs/{}: {last}", name.unwrap_or_default()),
+                );
                 eprintln!(
                     "warning: the {} ended ({how}) at about step {}; the run goes on: {consequence}; \
                      last lines of {}:\n{}",
