@@ -88,13 +88,14 @@ impl Python {
         c.env("PYTHONDONTWRITEBYTECODE", "1");
     }
 
-    /// The shell line that starts a Python controller role from its role file (`--external`).
-    pub fn role_line(&self, role_file: &Path) -> String {
+    /// The shell line that starts a Python controller role with `args` (its role file and run
+    /// id; `--external`).
+    pub fn role_line(&self, args: &[String]) -> String {
         format!(
             "PYTHONPATH={} {} -m emsus.role {}",
             self.path.display(),
             self.interpreter.display(),
-            role_file.display()
+            args.join(" ")
         )
     }
 }

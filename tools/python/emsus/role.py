@@ -1,7 +1,7 @@
 """The controller role of one corner, in Python, on the bus (the Rust one is
 `processes/controller/src/role.rs`; the protocol is `emsus_bus::protocol` and `link`).
 
-    python -m emsus.role ROLE.json
+    python -m emsus.role ROLE.json [--run-id HEX]
 
 ROLE.json is written by the supervisor (`RUN_DIR/roles/controller-FL.json`): the run's id and
 iceoryx2 prefix, the corner, the timeouts, the scenario's fingerprint, the user's script, class
@@ -325,8 +325,9 @@ def follow_supervisor(pid):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m emsus.role ROLE.json", file=sys.stderr)
+    # The run id is there for `emsus clean`, which tells a run's live roles by their command line.
+    if len(argv) not in (1, 3) or (len(argv) == 3 and argv[1] != "--run-id"):
+        print("usage: python -m emsus.role ROLE.json [--run-id HEX]", file=sys.stderr)
         return 2
     with open(argv[0], encoding="utf-8") as f:
         cfg = json.load(f)

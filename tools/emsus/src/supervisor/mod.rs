@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use emsus_bus::bus::{self, WaitStrategy};
@@ -356,8 +356,18 @@ pub fn run(
     // Every port and service of the supervisor is dropped here; remove what dead roles left,
     // and the segment once this run no longer holds it.
     drop(segment);
-    clean::clean_prefix(&prefix);
-    report.leftover_resources = clean::resources_of(&prefix);
+    // A role killed in the middle of making a port may be reaped a moment after the others (its
+    // process, seen alive, keeps the files it made from being removed by hand): look again until
+    // nothing of the run is left, for a second at most.
+    let until = Instant::now() + Duration::from_secs(1);
+    loop {
+        clean::clean_prefix(&prefix);
+        report.leftover_resources = clean::resources_of(&prefix);
+        if report.leftover_resources.is_empty() || Instant::now() >= until {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
     if !report.leftover_resources.is_empty() {
         tracing::warn!(left = ?report.leftover_resources, "resources of the run were left behind");
     }

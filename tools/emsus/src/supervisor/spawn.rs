@@ -163,7 +163,15 @@ fn role_program(
                 scenario_hash: sp.scenario_hash,
             },
         )?;
-        let argv = vec!["-m".into(), "emsus.role".into(), file.display().to_string()];
+        // The run id on its command line too, as a Rust role has it: `emsus clean` tells a live
+        // role of a run by it.
+        let argv = vec![
+            "-m".into(),
+            "emsus.role".into(),
+            file.display().to_string(),
+            "--run-id".into(),
+            format!("{:016x}", sp.run_id),
+        ];
         return Ok((python.interpreter.clone(), argv, Some(python)));
     }
     let exe = std::env::current_exe().context("cannot find the emsus executable")?;
@@ -184,7 +192,7 @@ pub(super) fn spawn_roles(
         if opts.external.contains(&role) {
             let (program, argv, python) = role_program(role, &args, sp, opts)?;
             let line = match python {
-                Some(p) => p.role_line(Path::new(argv.last().map_or("", String::as_str))),
+                Some(p) => p.role_line(&argv[2..]),
                 None => format!("{} {}", program.display(), argv.join(" ")),
             };
             println!(
