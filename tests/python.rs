@@ -405,7 +405,8 @@ fn replay_of_a_run_with_its_own_controllers_gives_the_recorded_commands() {
 
     // Dropped plant states: the Python skyhook holds the same steps as the Rust one (the bus runs
     // are identical), and the replay of either run holds them too.
-    let drop = "[[fault]]\nat_s = 0.5\nuntil_s = 1.5\ntarget = \"stream:plant-state\"\nkind = \"drop\"\nfraction = 0.3\n";
+    // With an output fault as well: the Python role sends NaN at the same steps.
+    let drop = "[[fault]]\nat_s = 0.5\nuntil_s = 1.5\ntarget = \"stream:plant-state\"\nkind = \"drop\"\nfraction = 0.3\n\n[[fault]]\nat_s = 1.0\nuntil_s = 1.2\ntarget = \"controller:FR\"\nkind = \"nan\"\n";
     let sky = std::fs::read_to_string(root().join(SKYHOOK)).expect("scenario");
     let script = root().join("scenarios/examples/python/skyhook.py");
     let sky = sky.replace(
@@ -436,6 +437,8 @@ fn replay_of_a_run_with_its_own_controllers_gives_the_recorded_commands() {
         &["--controller", "skyhook"],
     );
     assert!(plain != rust, "the dropped states changed nothing");
+    let sum = summary(&t.join("drop-py"));
+    assert_eq!(sum["commands"]["FR"]["invalid"], 200, "{sum}");
 }
 
 #[test]

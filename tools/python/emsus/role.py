@@ -23,6 +23,7 @@ An exception in the user's `step` ends the process with the traceback on stderr 
 """
 
 import ctypes
+import gc
 import json
 import math
 import operator
@@ -259,6 +260,8 @@ def run(cfg, iox):
     done = L.StepsDone(run_id=bus.run_id)
     done_addr, done_size, done_align = ctypes.addressof(done), ctypes.sizeof(done), ctypes.alignment(done)
     acc, vel, defl, rate = bus.fields
+    # Everything made so far lives to the end: the cyclic collector need not look at it again.
+    gc.freeze()
     log(f"controller {corner_name}: {cfg['script']} ready, {cfg['steps']} steps")
     bus.send_status(L.READY)
     bus.wait_for(L.START)
