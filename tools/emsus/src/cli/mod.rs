@@ -284,6 +284,7 @@ pub fn run(args: Args) -> ExitCode {
             | Command::FuzzySurface { .. }
             | Command::Modes { .. }
             | Command::Magnet(_)
+            | Command::Replay(_)
     ) {
         quiet_on_closed_pipe();
     }
