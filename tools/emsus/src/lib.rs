@@ -16,4 +16,5 @@ pub mod replay;
 pub mod role;
 pub mod runner;
 pub mod supervisor;
+pub mod sweep;
 pub mod wk;

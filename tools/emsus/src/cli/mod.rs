@@ -27,6 +27,7 @@ mod compare;
 mod fault;
 mod replay;
 pub mod run;
+mod sweep;
 mod tools;
 
 /// emsus: an electromagnetic active suspension on a 7-DOF full car, simulated step by step.
@@ -121,6 +122,9 @@ pub enum Command {
     /// controller (the run's own, --controller KIND or --script FILE) and compare its commands
     /// with the recorded ones: exit 0 when identical, 1 when not.
     Replay(replay::ReplayArgs),
+    /// Run a sweep: the product (or zip) of a base scenario's axes, in process on a pool of
+    /// workers, resumable; runs.csv and summary.csv (mean, std, 95 % CI per group).
+    Sweep(sweep::SweepArgs),
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
     Role(crate::role::RoleArgs),
@@ -323,6 +327,7 @@ pub fn run(args: Args) -> ExitCode {
             for_s,
         } => fault::run(&run, &target, &kind, for_s),
         Command::Replay(a) => replay::command(&a),
+        Command::Sweep(a) => sweep::run(&a),
         Command::Role(a) => crate::role::run(&a),
     };
     match result {

@@ -1,0 +1,721 @@
+//! Sweeps: the product (or zip) of a base scenario's axes, each run in process on a pool of
+//! workers, every run's result written atomically as it finishes (so a sweep resumes), and the
+//! tables of the whole: `runs.csv` (a row per run) and `summary.csv` (grouped by every axis but
+//! `seed`). The tables are the same whatever the number of workers: each run's result depends on
+//! its scenario only, and the tables are made in run order.
+//!
+//! A sweep file:
+//!
+//! ```toml
+//! scenario = "../c-grade-road.toml"    # relative to the sweep file
+//! zip = [["speed_kmh", "duration_s"]]  # optional: axes that go together instead of crossed
+//!
+//! [axes]
+//! seed = "1..=100"                     # a range "a..=b" or "a..b" of integers, or a list
+//! speed_kmh = [20, 40]
+//! duration_s = [5.0, 2.5]
+//! "road.class" = ["B", "C", "D"]       # any key that --set takes
+//! "controller.kind" = ["passive", "fuzzy-pid"]
+//! ```
+//!
+//! `controller.kind` is applied as `--controller` is (every corner that kind, the scenario's own
+//! parameters kept for the kinds they apply to); `scenario` as an axis is a list of base scenario
+//! files. Every other axis is a `--set KEY=VALUE` of the run.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use anyhow::{Context as _, bail};
+use emsus_bus::LoadedScenario;
+use emsus_bus::scenario::ControllerKind;
+use serde::{Deserialize, Serialize};
+
+use crate::input::{self, InputError};
+use crate::metrics::Metrics;
+
+/// The sweep file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    /// The base scenario, relative to the sweep file (unless `scenario` is an axis).
+    scenario: Option<PathBuf>,
+    /// Groups of axes that vary together (same lengths) instead of being crossed.
+    #[serde(default)]
+    zip: Vec<Vec<String>>,
+    /// The axes: a key and its values, in the file's order.
+    axes: toml::Table,
+}
+
+/// One axis: its key and its values as TOML literals.
+#[derive(Debug, Clone)]
+pub struct Axis {
+    /// The scenario key (`seed`, `road.class`, ...).
+    pub key: String,
+    /// The values, as they go after `KEY=` (TOML).
+    pub values: Vec<String>,
+}
+
+/// One run of a sweep: its index and the value of each axis.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// Its index in the sweep (the product's order).
+    pub index: usize,
+    /// `(key, value)` per axis, in the axes' order.
+    pub values: Vec<(String, String)>,
+}
+
+/// A sweep read and expanded.
+pub struct Sweep {
+    /// The sweep file.
+    pub file: PathBuf,
+    /// FNV-1a of the sweep file's text and of every base scenario's (a changed sweep is refused
+    /// in a directory of the old one).
+    pub hash: u64,
+    /// The axes, in the file's order.
+    pub axes: Vec<Axis>,
+    /// Every run.
+    pub runs: Vec<RunSpec>,
+    base: Option<PathBuf>,
+}
+
+fn bad(file: &Path, message: String) -> anyhow::Error {
+    InputError(format!("error: {}: {message}", file.display())).into()
+}
+
+/// The values of an axis: a list of TOML values, or an integer range `"a..=b"` / `"a..b"`.
+fn axis_values(file: &Path, key: &str, v: &toml::Value) -> anyhow::Result<Vec<String>> {
+    let literal = |v: &toml::Value| match v {
+        toml::Value::String(s) => format!("{s:?}"),
+        other => other.to_string(),
+    };
+    match v {
+        toml::Value::Array(items) if !items.is_empty() => Ok(items.iter().map(literal).collect()),
+        toml::Value::String(s) => {
+            let (a, b, inclusive) = if let Some((a, b)) = s.split_once("..=") {
+                (a, b, true)
+            } else if let Some((a, b)) = s.split_once("..") {
+                (a, b, false)
+            } else {
+                return Err(bad(
+                    file,
+                    format!("axis `{key}`: `{s}` is not a range (`a..=b`) nor a list"),
+                ));
+            };
+            let parse = |x: &str| x.trim().parse::<i64>();
+            match (parse(a), parse(b)) {
+                (Ok(a), Ok(b)) => {
+                    let end = if inclusive { b } else { b - 1 };
+                    if end < a {
+                        return Err(bad(file, format!("axis `{key}`: the range `{s}` is empty")));
+                    }
+                    Ok((a..=end).map(|i| i.to_string()).collect())
+                }
+                _ => Err(bad(
+                    file,
+                    format!("axis `{key}`: the range `{s}` needs integer ends"),
+                )),
+            }
+        }
+        toml::Value::Table(_) => Err(bad(
+            file,
+            format!("axis `{key}`: a table; quote dotted keys (\"road.class\" = [...])"),
+        )),
+        _ => Err(bad(
+            file,
+            format!("axis `{key}`: expected a non-empty list of values or a range \"a..=b\""),
+        )),
+    }
+}
+
+/// Flattens nested tables of `[axes]` into dotted keys (`road.class`), in the file's order.
+fn flatten(
+    file: &Path,
+    prefix: &str,
+    t: &toml_edit::Table,
+    out: &mut Vec<(String, toml::Value)>,
+) -> anyhow::Result<()> {
+    for (k, item) in t.iter() {
+        let key = if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match item {
+            toml_edit::Item::Table(inner) => flatten(file, &key, inner, out)?,
+            toml_edit::Item::Value(toml_edit::Value::InlineTable(inner)) => {
+                flatten(file, &key, &inner.clone().into_table(), out)?
+            }
+            toml_edit::Item::Value(v) => {
+                let parsed: toml::Value = toml::from_str(&format!("x = {v}"))
+                    .ok()
+                    .and_then(|t: toml::Table| t.get("x").cloned())
+                    .ok_or_else(|| bad(file, format!("axis `{key}`: cannot read its value")))?;
+                out.push((key, parsed));
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+impl Sweep {
+    /// Reads a sweep file and expands its runs; every problem is bad input (exit 2).
+    pub fn read(file: &Path) -> anyhow::Result<Sweep> {
+        let text = emsus_bus::load::read_text_file(file, 1 << 20)
+            .map_err(|e| bad(file, format!("cannot read it: {e}")))?;
+        let parsed: SweepFile =
+            toml::from_str(&text).map_err(|e| bad(file, e.message().to_string()))?;
+        let doc: toml_edit::DocumentMut = text
+            .parse()
+            .map_err(|e: toml_edit::TomlError| bad(file, e.to_string()))?;
+        let mut flat = Vec::new();
+        if let Some(axes) = doc.get("axes").and_then(|a| a.as_table()) {
+            flatten(file, "", axes, &mut flat)?;
+        }
+        let _ = parsed.axes;
+        if flat.is_empty() {
+            return Err(bad(file, "`[axes]` names no axis".into()));
+        }
+        let base_dir = file.parent().unwrap_or(Path::new("."));
+        let mut axes = Vec::new();
+        for (key, v) in &flat {
+            let mut values = axis_values(file, key, v)?;
+            if key == "scenario" {
+                values = values
+                    .iter()
+                    .map(|s| {
+                        let p = base_dir.join(s.trim_matches('"'));
+                        format!("{:?}", p.display().to_string())
+                    })
+                    .collect();
+            }
+            axes.push(Axis {
+                key: key.clone(),
+                values,
+            });
+        }
+        if parsed.scenario.is_none() && !axes.iter().any(|a| a.key == "scenario") {
+            return Err(bad(
+                file,
+                "`scenario` is missing: the base scenario file (or a `scenario` axis)".into(),
+            ));
+        }
+        // Zipped groups: one combined axis each, in the place of its first member.
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        let mut zipped = vec![false; axes.len()];
+        for g in &parsed.zip {
+            let mut members = Vec::new();
+            for k in g {
+                let Some(i) = axes.iter().position(|a| &a.key == k) else {
+                    return Err(bad(file, format!("zip: `{k}` is not an axis")));
+                };
+                if zipped[i] {
+                    return Err(bad(file, format!("zip: `{k}` is in two groups")));
+                }
+                zipped[i] = true;
+                members.push(i);
+            }
+            let n = axes[members[0]].values.len();
+            if let Some(&m) = members.iter().find(|&&m| axes[m].values.len() != n) {
+                return Err(bad(
+                    file,
+                    format!(
+                        "zip: `{}` has {} values, `{}` has {}; zipped axes need as many",
+                        axes[members[0]].key,
+                        n,
+                        axes[m].key,
+                        axes[m].values.len()
+                    ),
+                ));
+            }
+            groups.push(members);
+        }
+        // The product's factors, in the axes' order: a lone axis, or a zipped group.
+        let mut factors: Vec<Vec<usize>> = Vec::new();
+        for (i, &z) in zipped.iter().enumerate() {
+            if !z {
+                factors.push(vec![i]);
+            } else if let Some(g) = groups.iter().find(|g| g[0] == i) {
+                factors.push(g.clone());
+            }
+        }
+        let mut runs = Vec::new();
+        let sizes: Vec<usize> = factors.iter().map(|f| axes[f[0]].values.len()).collect();
+        let total: usize = sizes.iter().product();
+        for index in 0..total {
+            // The last factor varies fastest.
+            let mut rest = index;
+            let mut pick = vec![0; factors.len()];
+            for (j, &n) in sizes.iter().enumerate().rev() {
+                pick[j] = rest % n;
+                rest /= n;
+            }
+            let mut values = vec![(String::new(), String::new()); axes.len()];
+            for (f, &p) in factors.iter().zip(&pick) {
+                for &a in f {
+                    values[a] = (axes[a].key.clone(), axes[a].values[p].clone());
+                }
+            }
+            runs.push(RunSpec { index, values });
+        }
+        let base = parsed.scenario.map(|p| base_dir.join(p));
+        let mut hashed = text.clone();
+        let mut bases: Vec<PathBuf> = base.iter().cloned().collect();
+        if let Some(a) = axes.iter().find(|a| a.key == "scenario") {
+            bases.extend(a.values.iter().map(|v| PathBuf::from(v.trim_matches('"'))));
+        }
+        for b in &bases {
+            hashed += &std::fs::read_to_string(b).unwrap_or_default();
+        }
+        Ok(Sweep {
+            file: file.to_path_buf(),
+            hash: emsus_bus::scenario::fnv1a(hashed.as_bytes()),
+            axes,
+            runs,
+            base,
+        })
+    }
+
+    /// The scenario of one run, loaded and validated (its axis values as overrides) with the
+    /// `--controller` kind of its `controller.kind` axis.
+    pub fn load(&self, run: &RunSpec) -> anyhow::Result<(LoadedScenario, Option<ControllerKind>)> {
+        let mut base = self.base.clone();
+        let mut sets = Vec::new();
+        let mut kind = None;
+        for (key, value) in &run.values {
+            match key.as_str() {
+                "scenario" => base = Some(PathBuf::from(value.trim_matches('"'))),
+                "controller.kind" => {
+                    let name = value.trim_matches('"');
+                    kind = Some(name.parse::<ControllerKind>().map_err(|e| {
+                        bad(
+                            &self.file,
+                            format!("axis `controller.kind`, value {value}: {e}"),
+                        )
+                    })?);
+                }
+                _ => sets.push(format!("{key}={value}")),
+            }
+        }
+        let base = base.unwrap_or_default();
+        let loaded = input::load(&base, &sets, None).map_err(|e| {
+            InputError(format!(
+                "{}\n(in run {} of sweep {}: {})",
+                e.0,
+                run.index,
+                self.file.display(),
+                describe(run)
+            ))
+        })?;
+        if let Some(k) = kind.filter(|k| !k.is_builtin()) {
+            return Err(bad(
+                &self.file,
+                format!(
+                    "axis `controller.kind`, value \"{}\": a sweep runs in process, built-in kinds only",
+                    k.name()
+                ),
+            ));
+        }
+        Ok((loaded, kind))
+    }
+}
+
+/// `key=value, ...` of a run.
+pub fn describe(run: &RunSpec) -> String {
+    run.values
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One finished run, as stored in the sweep directory (`runs/NNNNNN.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Its index.
+    pub index: usize,
+    /// Axis values (key, TOML value).
+    pub values: Vec<(String, String)>,
+    /// Its metrics.
+    pub metrics: Metrics,
+}
+
+fn result_path(dir: &Path, index: usize) -> PathBuf {
+    dir.join("runs").join(format!("{index:06}.json"))
+}
+
+/// Runs `sweep` into `dir` on `workers` threads, skipping runs already done; every result is
+/// written atomically when it finishes. Returns the results in run order, or `None` when `stop`
+/// was set before every run was done.
+pub fn execute(
+    sweep: &Sweep,
+    dir: &Path,
+    workers: usize,
+    stop: &AtomicBool,
+    progress: &indicatif::ProgressBar,
+) -> anyhow::Result<Option<Vec<RunResult>>> {
+    std::fs::create_dir_all(dir.join("runs"))
+        .with_context(|| format!("cannot create {}", dir.display()))?;
+    // Every run is checked before the first starts.
+    let mut todo = Vec::new();
+    for run in &sweep.runs {
+        let (loaded, kind) = sweep.load(run)?;
+        input::check_road(&loaded)?;
+        if !result_path(dir, run.index).is_file() {
+            todo.push((run.clone(), loaded, kind));
+        }
+    }
+    progress.set_position((sweep.runs.len() - todo.len()) as u64);
+    // Runs that share a road (the same road parameters, seed, speed and car: only the controller
+    // differs) go to one worker together, which makes the road once for them.
+    let mut by_road: Vec<(u64, Vec<usize>)> = Vec::new();
+    for (i, (_, l, _)) in todo.iter().enumerate() {
+        let k = road_key(l);
+        match by_road.iter_mut().find(|(key, _)| *key == k) {
+            Some((_, runs)) => runs.push(i),
+            None => by_road.push((k, vec![i])),
+        }
+    }
+    let next = AtomicUsize::new(0);
+    let failed: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..workers.max(1) {
+            scope.spawn(|| {
+                loop {
+                    if stop.load(Ordering::Relaxed)
+                        || failed.lock().map(|f| f.is_some()).unwrap_or(true)
+                    {
+                        return;
+                    }
+                    let Some((_, runs)) = by_road.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                        return;
+                    };
+                    let road = input::road(&todo[runs[0]].1).map_err(anyhow::Error::from);
+                    for &i in runs {
+                        let (run, loaded, kind) = &todo[i];
+                        let outcome = match &road {
+                            Ok(r) => run_one(dir, run, loaded, r, *kind, stop),
+                            Err(e) => Err(anyhow::anyhow!("{e:#}")),
+                        };
+                        match outcome {
+                            Ok(_) => progress.inc(1),
+                            Err(e) => {
+                                if let Ok(mut f) = failed.lock() {
+                                    f.get_or_insert(e);
+                                }
+                                return;
+                            }
+                        }
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = failed.into_inner().ok().flatten() {
+        return Err(e);
+    }
+    if stop.load(Ordering::Relaxed) {
+        return Ok(None);
+    }
+    let mut results = Vec::new();
+    for run in &sweep.runs {
+        let path = result_path(dir, run.index);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        results.push(
+            serde_json::from_str(&text)
+                .with_context(|| format!("{} is damaged; run with --restart", path.display()))?,
+        );
+    }
+    Ok(Some(results))
+}
+
+/// One run in process; its result written atomically. `None` when stopped before its end.
+fn run_one(
+    dir: &Path,
+    run: &RunSpec,
+    loaded: &LoadedScenario,
+    road: &emsus_road::Road,
+    kind: Option<ControllerKind>,
+    stop: &AtomicBool,
+) -> anyhow::Result<Option<()>> {
+    let Some(metrics) = crate::cli::simulate_metrics(loaded, road, kind, stop, None)? else {
+        return Ok(None);
+    };
+    let result = RunResult {
+        index: run.index,
+        values: run.values.clone(),
+        metrics,
+    };
+    let path = result_path(dir, run.index);
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, serde_json::to_string(&result)?)
+        .and_then(|()| std::fs::rename(&tmp, &path))
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(Some(()))
+}
+
+/// What a run's road depends on: its scenario but the controller (and the faults).
+fn road_key(loaded: &LoadedScenario) -> u64 {
+    let mut s = loaded.scenario.clone();
+    s.controller = emsus_bus::scenario::ControllerParams::default();
+    s.faults.clear();
+    emsus_bus::scenario::fnv1a(toml::to_string(&s).unwrap_or_default().as_bytes())
+}
+
+/// The metrics of a run as named numbers (arrays per corner: `_fl` ... `_rr`), in a fixed order.
+pub fn metric_columns(m: &Metrics) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    let v = serde_json::to_value(m).unwrap_or_default();
+    fn walk(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, f64)>) {
+        const CORNERS: [&str; 4] = ["fl", "fr", "rl", "rr"];
+        match v {
+            serde_json::Value::Number(n) => {
+                out.push((prefix.to_string(), n.as_f64().unwrap_or(f64::NAN)))
+            }
+            serde_json::Value::Array(items) if items.len() == 4 => {
+                for (c, item) in CORNERS.iter().zip(items) {
+                    walk(&format!("{prefix}_{c}"), item, out);
+                }
+            }
+            serde_json::Value::Object(map) => {
+                for (k, item) in map {
+                    let name = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}_{k}")
+                    };
+                    walk(&name, item, out);
+                }
+            }
+            _ => {}
+        }
+    }
+    walk("", &v, &mut out);
+    out
+}
+
+fn csv_value(v: &str) -> String {
+    let v = v.trim_matches('"');
+    if v.contains(',') || v.contains('"') {
+        format!("\"{}\"", v.replace('"', "\"\""))
+    } else {
+        v.to_string()
+    }
+}
+
+/// `runs.csv`: a row per run, its axis values and every metric.
+pub fn runs_csv(sweep: &Sweep, results: &[RunResult]) -> String {
+    let mut out = String::from("run");
+    for a in &sweep.axes {
+        out += &format!(",{}", a.key);
+    }
+    let names: Vec<String> = results
+        .first()
+        .map(|r| {
+            metric_columns(&r.metrics)
+                .into_iter()
+                .map(|(n, _)| n)
+                .collect()
+        })
+        .unwrap_or_default();
+    for n in &names {
+        out += &format!(",{n}");
+    }
+    out.push('\n');
+    for r in results {
+        out += &r.index.to_string();
+        for (_, v) in &r.values {
+            out += &format!(",{}", csv_value(v));
+        }
+        for (_, x) in metric_columns(&r.metrics) {
+            out += &format!(",{x}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Mean, standard deviation (n - 1), the half-width of the 95 % confidence interval of the mean
+/// (Student's t), min and max.
+pub fn stats(xs: &[f64]) -> [f64; 5] {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let var = if xs.len() > 1 {
+        xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    let std = var.sqrt();
+    let ci = if xs.len() > 1 {
+        t95(xs.len() - 1) * std / n.sqrt()
+    } else {
+        f64::NAN
+    };
+    let min = xs.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    [mean, std, ci, min, max]
+}
+
+/// The two-sided 95 % quantile of Student's t with `dof` degrees of freedom.
+fn t95(dof: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match dof {
+        0 => f64::NAN,
+        1..=30 => T[dof - 1],
+        31..=60 => 2.042 - (dof - 30) as f64 * (2.042 - 2.000) / 30.0,
+        61..=120 => 2.000 - (dof - 60) as f64 * (2.000 - 1.980) / 60.0,
+        _ => 1.960,
+    }
+}
+
+/// A group of runs: its axis values (all but `seed`) and the indices of its runs in `results`.
+pub type Group = (Vec<(String, String)>, Vec<usize>);
+
+/// The groups of a sweep (every axis but `seed`), each with its runs, in first-run order.
+pub fn groups(sweep: &Sweep, results: &[RunResult]) -> Vec<Group> {
+    let mut order: Vec<Vec<(String, String)>> = Vec::new();
+    let mut members: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    let _ = sweep;
+    for (i, r) in results.iter().enumerate() {
+        let key: Vec<(String, String)> = r
+            .values
+            .iter()
+            .filter(|(k, _)| k != "seed")
+            .cloned()
+            .collect();
+        let g = match order.iter().position(|k| *k == key) {
+            Some(g) => g,
+            None => {
+                order.push(key);
+                order.len() - 1
+            }
+        };
+        members.entry(g).or_default().push(i);
+    }
+    order
+        .into_iter()
+        .enumerate()
+        .map(|(g, k)| (k, members.remove(&g).unwrap_or_default()))
+        .collect()
+}
+
+/// `summary.csv`: per group, the runs and mean, std, ci95, min, max of every metric.
+pub fn summary_csv(sweep: &Sweep, results: &[RunResult]) -> String {
+    let axes: Vec<&str> = sweep
+        .axes
+        .iter()
+        .map(|a| a.key.as_str())
+        .filter(|k| *k != "seed")
+        .collect();
+    let names: Vec<String> = results
+        .first()
+        .map(|r| {
+            metric_columns(&r.metrics)
+                .into_iter()
+                .map(|(n, _)| n)
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut out = axes.join(",");
+    if !out.is_empty() {
+        out.push(',');
+    }
+    out += "runs";
+    for n in &names {
+        for s in ["mean", "std", "ci95", "min", "max"] {
+            out += &format!(",{n}_{s}");
+        }
+    }
+    out.push('\n');
+    let columns: Vec<Vec<f64>> = results
+        .iter()
+        .map(|r| {
+            metric_columns(&r.metrics)
+                .into_iter()
+                .map(|(_, x)| x)
+                .collect()
+        })
+        .collect();
+    for (key, runs) in groups(sweep, results) {
+        let mut row: Vec<String> = key.iter().map(|(_, v)| csv_value(v)).collect();
+        row.push(runs.len().to_string());
+        for m in 0..names.len() {
+            let xs: Vec<f64> = runs
+                .iter()
+                .map(|&i| columns[i].get(m).copied().unwrap_or(f64::NAN))
+                .collect();
+            row.extend(stats(&xs).iter().map(|x| x.to_string()));
+        }
+        out += &row.join(",");
+        out.push('\n');
+    }
+    out
+}
+
+/// The printed table: per group, body acceleration RMS (mean +- ci95) and a few more.
+pub fn table(sweep: &Sweep, results: &[RunResult]) -> String {
+    let pick = [
+        "heave_acc_rms",
+        "roll_acc_rms",
+        "pitch_acc_rms",
+        "heave_acc_wk_rms",
+    ];
+    let columns: Vec<Vec<(String, f64)>> =
+        results.iter().map(|r| metric_columns(&r.metrics)).collect();
+    let mut out = format!("{:<48} {:>5}", "group", "runs");
+    for p in pick {
+        out += &format!(" {:>22}", p);
+    }
+    out.push('\n');
+    for (key, runs) in groups(sweep, results) {
+        let name = if key.is_empty() {
+            "all".to_string()
+        } else {
+            describe(&RunSpec {
+                index: 0,
+                values: key,
+            })
+        };
+        out += &format!("{name:<48} {:>5}", runs.len());
+        for p in pick {
+            let xs: Vec<f64> = runs
+                .iter()
+                .filter_map(|&i| columns[i].iter().find(|(n, _)| n == p).map(|(_, x)| *x))
+                .collect();
+            let [mean, _, ci, _, _] = stats(&xs);
+            out += &format!(" {:>22}", format!("{mean:.4} +- {ci:.4}"));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Checks (or records) the sweep's hash in `dir`: a directory of another sweep file is refused
+/// unless `restart`, which empties its results (of this sweep too: it starts again).
+pub fn claim_dir(sweep: &Sweep, dir: &Path, restart: bool) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let stamp = dir.join("sweep.hash");
+    let ours = format!("{:016x}\n", sweep.hash);
+    match std::fs::read_to_string(&stamp) {
+        Ok(theirs) if theirs == ours && !restart => {}
+        Ok(theirs) if !restart => bail!(InputError(format!(
+            "error: {} holds the results of another version of the sweep (hash {}, this file's is {}); \
+             use --restart to start it again there, or another --out",
+            dir.display(),
+            theirs.trim(),
+            ours.trim()
+        ))),
+        _ => {
+            let _ = std::fs::remove_dir_all(dir.join("runs"));
+            std::fs::write(&stamp, ours)
+                .with_context(|| format!("cannot write {}", stamp.display()))?;
+        }
+    }
+    Ok(())
+}
