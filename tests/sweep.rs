@@ -1,0 +1,174 @@
+//! `emsus sweep` with the real binary: the tables do not depend on the number of workers, a sweep
+//! resumes, and bad sweeps are refused before anything runs.
+
+mod support;
+
+use std::path::Path;
+
+use support::{DEADLINE, emsus, path_arg, root};
+
+fn sweep_file(dir: &Path, axes: &str) -> std::path::PathBuf {
+    let scenario = root().join("scenarios/c-grade-road.toml");
+    let p = dir.join("sweep.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "scenario = {:?}\nzip = [[\"speed_kmh\", \"duration_s\"]]\n\n[axes]\n{axes}",
+            scenario.display().to_string()
+        ),
+    )
+    .expect("write sweep");
+    p
+}
+
+const AXES: &str = "\"controller.kind\" = [\"passive\", \"skyhook\"]\nspeed_kmh = [20, 40]\nduration_s = [1.0, 0.5]\nseed = \"1..=3\"\n";
+
+fn run(file: &Path, out: &Path, extra: &[&str]) -> support::Run {
+    let mut args = vec!["sweep", path_arg(file), "--out", path_arg(out)];
+    args.extend(extra);
+    emsus(&args, DEADLINE)
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn a_sweeps_tables_are_the_same_on_one_worker_and_on_two_and_it_resumes() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let file = sweep_file(t, AXES);
+    let one = t.join("one");
+    let two = t.join("two");
+    let r = run(&file, &one, &["--workers", "1"]);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+    let r = run(&file, &two, &["--workers", "2"]);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+    assert!(r.stdout.contains("12 runs on 2 workers"), "{}", r.stdout);
+    for table in ["runs.csv", "summary.csv", "summary.txt"] {
+        assert_eq!(read(&one.join(table)), read(&two.join(table)), "{table}");
+    }
+    let runs = read(&one.join("runs.csv"));
+    let lines: Vec<&str> = runs.lines().collect();
+    assert_eq!(lines.len(), 13);
+    assert!(
+        lines[0].starts_with("run,controller.kind,speed_kmh,duration_s,seed,"),
+        "{}",
+        lines[0]
+    );
+    // The product's order, the zipped axes together, the last axis fastest.
+    assert!(lines[1].starts_with("0,passive,20,1.0,1,"), "{}", lines[1]);
+    assert!(lines[4].starts_with("3,passive,40,0.5,1,"), "{}", lines[4]);
+    assert!(lines[7].starts_with("6,skyhook,20,1.0,1,"), "{}", lines[7]);
+    // Grouped by every axis but the seed: four groups of three runs.
+    let summary = read(&one.join("summary.csv"));
+    assert_eq!(summary.lines().count(), 5);
+    assert!(
+        summary
+            .lines()
+            .nth(1)
+            .is_some_and(|l| l.starts_with("passive,20,1.0,3,"))
+    );
+    // A run matches the same scenario run by itself.
+    let single = t.join("single");
+    let r = emsus(
+        &[
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--in-process",
+            "--no-record",
+            "--controller",
+            "skyhook",
+            "--set",
+            "speed_kmh=40",
+            "--set",
+            "duration_s=0.5",
+            "--seed",
+            "2",
+            "--out",
+            path_arg(&single),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let s = support::summary(&single);
+    let row: Vec<&str> = lines[11].split(',').collect();
+    assert_eq!(row[..5], ["10", "skyhook", "40", "0.5", "2"]);
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == "heave_acc_rms")
+        .expect("column");
+    assert_eq!(
+        row[col].parse::<f64>().expect("number"),
+        s["metrics"]["heave_acc_rms"].as_f64().expect("metric")
+    );
+
+    // Resumes: a lost result is run again, the others are kept, the tables are the same.
+    std::fs::remove_file(two.join("runs/000005.json")).expect("remove a result");
+    let kept = std::fs::metadata(two.join("runs/000004.json"))
+        .and_then(|m| m.modified())
+        .expect("mtime");
+    let r = run(&file, &two, &["--workers", "2"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(two.join("runs/000005.json").is_file());
+    let after = std::fs::metadata(two.join("runs/000004.json"))
+        .and_then(|m| m.modified())
+        .expect("mtime");
+    assert_eq!(kept, after, "a finished run was run again");
+    assert_eq!(read(&one.join("runs.csv")), read(&two.join("runs.csv")));
+
+    // A changed sweep file is refused in the old directory, unless --restart.
+    let file = sweep_file(t, &AXES.replace("1..=3", "1..=2"));
+    let r = run(&file, &two, &[]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("--restart"), "{}", r.stderr);
+    let r = run(&file, &two, &["--restart"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert_eq!(read(&two.join("runs.csv")).lines().count(), 9);
+}
+
+#[test]
+fn a_bad_sweep_is_refused_before_anything_runs() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let cases = [
+        (
+            "\"road.class\" = [\"C\", \"Q\"]\nseed = \"1..=2\"\nspeed_kmh = [20]\nduration_s = [1.0]\n",
+            "road.class",
+        ),
+        (
+            "\"controller.kind\" = [\"passive\", \"fuzzy\"]\nspeed_kmh = [20]\nduration_s = [1.0]\n",
+            "fuzzy",
+        ),
+        (
+            "speed_kmh = [20, 40]\nduration_s = [1.0]\n",
+            "zipped axes need as many",
+        ),
+        (
+            "seed = \"5..=1\"\nspeed_kmh = [20]\nduration_s = [1.0]\n",
+            "is empty",
+        ),
+        (
+            "\"vehicle.body_mass_kgg\" = [1.0]\nspeed_kmh = [20]\nduration_s = [1.0]\n",
+            "body_mass_kgg",
+        ),
+    ];
+    for (axes, expected) in cases {
+        let file = sweep_file(t, axes);
+        let out = t.join("out");
+        let r = run(&file, &out, &[]);
+        assert_eq!(r.code, Some(2), "{axes}: {}\n{}", r.stdout, r.stderr);
+        assert!(r.stderr.contains(expected), "{axes}: {}", r.stderr);
+        assert!(!out.exists(), "{axes}: the sweep directory was made");
+    }
+    let file = t.join("unknown.toml");
+    std::fs::write(
+        &file,
+        "scenario = \"x.toml\"\nrepeat = 2\n[axes]\nseed = [1]\n",
+    )
+    .expect("write");
+    let r = run(&file, &t.join("out"), &[]);
+    assert_eq!(r.code, Some(2));
+    assert!(r.stderr.contains("repeat"), "{}", r.stderr);
+}
