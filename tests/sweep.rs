@@ -172,3 +172,57 @@ fn a_bad_sweep_is_refused_before_anything_runs() {
     assert_eq!(r.code, Some(2));
     assert!(r.stderr.contains("repeat"), "{}", r.stderr);
 }
+
+#[test]
+fn the_shares_of_a_sweeps_tasks_collect_to_the_local_sweeps_tables() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let file = sweep_file(t, AXES);
+    let local = t.join("local");
+    assert_eq!(run(&file, &local, &[]).code, Some(0));
+    let tasks = t.join("tasks");
+    for task in ["0", "1", "2"] {
+        let r = run(
+            &file,
+            &tasks,
+            &["--task", task, "--of", "3", "--workers", "1"],
+        );
+        assert_eq!(r.code, Some(0), "{}", r.stderr);
+        assert!(
+            r.stdout
+                .contains(&format!("task {task} of 3: its 4 runs done")),
+            "{}",
+            r.stdout
+        );
+        assert!(!tasks.join("runs.csv").exists(), "a task made the tables");
+    }
+    let r = emsus(&["sweep", "collect", path_arg(&tasks)], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    for table in ["runs.csv", "summary.csv"] {
+        assert_eq!(
+            read(&local.join(table)),
+            read(&tasks.join(table)),
+            "{table}"
+        );
+    }
+    // A lost result is named, and the tables hold the others.
+    std::fs::remove_file(tasks.join("runs/000007.json")).expect("remove");
+    let r = emsus(&["sweep", "collect", path_arg(&tasks)], DEADLINE);
+    assert_eq!(r.code, Some(1), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("1 runs are missing (runs 7)"),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(read(&tasks.join("runs.csv")).lines().count(), 12);
+    // Task 7 mod 3 = 1 does it again.
+    assert_eq!(
+        run(&file, &tasks, &["--task", "1", "--of", "3"]).code,
+        Some(0)
+    );
+    let r = emsus(&["sweep", "collect", path_arg(&tasks)], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert_eq!(read(&local.join("runs.csv")), read(&tasks.join("runs.csv")));
+    let r = run(&file, &tasks, &["--task", "3", "--of", "3"]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+}

@@ -352,6 +352,7 @@ pub fn execute(
     sweep: &Sweep,
     dir: &Path,
     workers: usize,
+    share: Share,
     stop: &AtomicBool,
     progress: &indicatif::ProgressBar,
 ) -> anyhow::Result<Option<Vec<RunResult>>> {
@@ -359,23 +360,26 @@ pub fn execute(
         .with_context(|| format!("cannot create {}", dir.display()))?;
     // Every run is checked before the first starts.
     let mut todo = Vec::new();
-    for run in &sweep.runs {
+    let mine: Vec<&RunSpec> = sweep.runs.iter().filter(|r| share.has(r.index)).collect();
+    for &run in &mine {
         let (loaded, kind) = sweep.load(run)?;
         input::check_road(&loaded)?;
         if !result_path(dir, run.index).is_file() {
             todo.push((run.clone(), loaded, kind));
         }
     }
-    progress.set_position((sweep.runs.len() - todo.len()) as u64);
+    progress.set_length(mine.len() as u64);
+    progress.set_position((mine.len() - todo.len()) as u64);
     // Runs that share a road (the same road parameters, seed, speed and car: only the controller
     // differs) go to one worker together, which makes the road once for them.
-    let mut by_road: Vec<(u64, Vec<usize>)> = Vec::new();
+    let mut by_road: Vec<Vec<usize>> = Vec::new();
+    let mut slot: BTreeMap<u64, usize> = BTreeMap::new();
     for (i, (_, l, _)) in todo.iter().enumerate() {
-        let k = road_key(l);
-        match by_road.iter_mut().find(|(key, _)| *key == k) {
-            Some((_, runs)) => runs.push(i),
-            None => by_road.push((k, vec![i])),
-        }
+        let at = *slot.entry(road_key(l)).or_insert_with(|| {
+            by_road.push(Vec::new());
+            by_road.len() - 1
+        });
+        by_road[at].push(i);
     }
     let next = AtomicUsize::new(0);
     let failed: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
@@ -388,7 +392,7 @@ pub fn execute(
                     {
                         return;
                     }
-                    let Some((_, runs)) = by_road.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                    let Some(runs) = by_road.get(next.fetch_add(1, Ordering::Relaxed)) else {
                         return;
                     };
                     let road = input::road(&todo[runs[0]].1).map_err(anyhow::Error::from);
@@ -418,17 +422,45 @@ pub fn execute(
     if stop.load(Ordering::Relaxed) {
         return Ok(None);
     }
+    let (results, missing) = collect(sweep, dir)?;
+    Ok(missing.iter().all(|&i| !share.has(i)).then_some(results))
+}
+
+/// Which runs a process of a sweep does: run i is task `i mod of`'s (all of them by default).
+#[derive(Debug, Clone, Copy)]
+pub struct Share {
+    /// This task.
+    pub task: usize,
+    /// The number of tasks.
+    pub of: usize,
+}
+
+impl Share {
+    /// Every run.
+    pub const ALL: Share = Share { task: 0, of: 1 };
+
+    /// Whether run `index` is this task's.
+    pub fn has(self, index: usize) -> bool {
+        index % self.of.max(1) == self.task
+    }
+}
+
+/// The results found in `dir` (in run order) and the indices of the runs without one.
+pub fn collect(sweep: &Sweep, dir: &Path) -> anyhow::Result<(Vec<RunResult>, Vec<usize>)> {
     let mut results = Vec::new();
+    let mut missing = Vec::new();
     for run in &sweep.runs {
         let path = result_path(dir, run.index);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            missing.push(run.index);
+            continue;
+        };
         results.push(
             serde_json::from_str(&text)
                 .with_context(|| format!("{} is damaged; run with --restart", path.display()))?,
         );
     }
-    Ok(Some(results))
+    Ok((results, missing))
 }
 
 /// One run in process; its result written atomically. `None` when stopped before its end.
@@ -702,6 +734,10 @@ pub fn claim_dir(sweep: &Sweep, dir: &Path, restart: bool) -> anyhow::Result<()>
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let stamp = dir.join("sweep.hash");
     let ours = format!("{:016x}\n", sweep.hash);
+    // Which sweep file the directory is of, for `emsus sweep collect DIR`.
+    let file = std::fs::canonicalize(&sweep.file).unwrap_or_else(|_| sweep.file.clone());
+    std::fs::write(dir.join("sweep.file"), format!("{}\n", file.display()))
+        .with_context(|| format!("cannot write {}", dir.display()))?;
     match std::fs::read_to_string(&stamp) {
         Ok(theirs) if theirs == ours && !restart => {}
         Ok(theirs) if !restart => bail!(InputError(format!(
