@@ -35,6 +35,28 @@ pub struct SweepArgs {
     /// The number of tasks (with --task).
     #[arg(long, requires = "task")]
     pub of: Option<usize>,
+    /// Write `slurm.sbatch` into the sweep directory: a job array whose task I runs
+    /// `emsus sweep SWEEP.toml --task I --of N` (and, with --submit, submit it).
+    #[arg(long)]
+    pub slurm: bool,
+    /// The array's tasks (with --slurm; default 4).
+    #[arg(long, requires = "slurm")]
+    pub tasks: Option<usize>,
+    /// The Slurm partition (with --slurm).
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// The time limit of each task, as sbatch takes it (with --slurm).
+    #[arg(long, requires = "slurm")]
+    pub time: Option<String>,
+    /// Submit the array with sbatch (with --slurm).
+    #[arg(long, requires = "slurm")]
+    pub submit: bool,
+    /// Wait for the array and collect its tables (with --submit).
+    #[arg(long, requires = "submit")]
+    pub wait: bool,
+    /// Submit only the tasks whose runs are missing (with --submit).
+    #[arg(long, requires = "submit")]
+    pub missing: bool,
 }
 
 fn write_tables(sweep: &Sweep, dir: &Path, results: &[RunResult]) -> anyhow::Result<String> {
@@ -47,6 +69,128 @@ fn write_tables(sweep: &Sweep, dir: &Path, results: &[RunResult]) -> anyhow::Res
     let table = sweep::table(sweep, results);
     write("summary.txt", table.clone())?;
     Ok(table)
+}
+
+/// The file that records the array's number of tasks (for `collect` to name the failed tasks).
+const TASKS_FILE: &str = "slurm.tasks";
+
+/// `--slurm`: writes `slurm.sbatch`; with `--submit`, submits it (`--missing`: only the tasks with
+/// missing runs), and with `--wait` waits for the array and collects.
+fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
+    let tasks = a.tasks.unwrap_or(4).max(1);
+    if a.missing && a.restart {
+        bail!(InputError(
+            "error: --missing keeps what is done; it cannot be combined with --restart".into()
+        ));
+    }
+    sweep::claim_dir(sweep, dir, a.restart)?;
+    let dir =
+        std::fs::canonicalize(dir).with_context(|| format!("cannot resolve {}", dir.display()))?;
+    let file = std::fs::canonicalize(&sweep.file)
+        .with_context(|| format!("cannot resolve {}", sweep.file.display()))?;
+    let exe = std::env::current_exe().context("cannot find the emsus executable")?;
+    let logs = dir.join("slurm");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let (_, missing) = sweep::collect(sweep, &dir)?;
+    let wanted: Vec<usize> = if a.missing {
+        let mut t: Vec<usize> = missing.iter().map(|i| i % tasks).collect();
+        t.sort_unstable();
+        t.dedup();
+        t
+    } else {
+        (0..tasks).collect()
+    };
+    if wanted.is_empty() {
+        println!("no run is missing in {}", dir.display());
+        return if a.wait { collect(&dir) } else { Ok(()) };
+    }
+    let array = wanted
+        .iter()
+        .map(|t| t.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
+    let mut script = String::from("#!/bin/bash\n");
+    script += &format!("#SBATCH --job-name=emsus-sweep\n#SBATCH --array={array}\n");
+    script += &format!(
+        "#SBATCH --output={}/task-%a.log\n#SBATCH --cpus-per-task=1\n",
+        logs.display()
+    );
+    if let Some(p) = &a.partition {
+        script += &format!("#SBATCH --partition={p}\n");
+    }
+    if let Some(t) = &a.time {
+        script += &format!("#SBATCH --time={t}\n");
+    }
+    script += &format!(
+        "# Task I runs the sweep's runs i with i mod {tasks} = I; `emsus sweep collect {}` makes the tables.\n\
+         exec {} sweep {} --task \"$SLURM_ARRAY_TASK_ID\" --of {tasks} --out {} --workers 1\n",
+        dir.display(),
+        exe.display(),
+        file.display(),
+        dir.display()
+    );
+    let path = dir.join("slurm.sbatch");
+    std::fs::write(&path, script).with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::write(dir.join(TASKS_FILE), format!("{tasks}\n"))
+        .with_context(|| format!("cannot write {}", dir.display()))?;
+    println!(
+        "wrote {} ({} task{} of {tasks})",
+        path.display(),
+        wanted.len(),
+        if wanted.len() == 1 { "" } else { "s" }
+    );
+    if !a.submit {
+        return Ok(());
+    }
+    let out = std::process::Command::new("sbatch")
+        .arg("--parsable")
+        .arg(&path)
+        .output()
+        .context(
+            "cannot run sbatch (is Slurm installed and SLURM_CONF set? tools/slurm-local.sh start)",
+        )?;
+    if !out.status.success() {
+        bail!(
+            "sbatch failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let job = String::from_utf8_lossy(&out.stdout)
+        .trim()
+        .split(';')
+        .next()
+        .unwrap_or_default()
+        .to_string();
+    println!("submitted job array {job}");
+    if !a.wait {
+        return Ok(());
+    }
+    // Until the array has left the queue (squeue is asked five times a second: sbatch --wait
+    // looks only every ten seconds, which was most of a small sweep's time).
+    let stop = crate::supervisor::interrupt_flag()?;
+    loop {
+        let q = std::process::Command::new("squeue")
+            .args(["-h", "-o", "%i", "-j", &job])
+            .output()
+            .context("cannot run squeue")?;
+        let listed = String::from_utf8_lossy(&q.stdout);
+        if q.status.success() && listed.trim().is_empty() {
+            break;
+        }
+        if !q.status.success() && String::from_utf8_lossy(&q.stderr).contains("Invalid job id") {
+            break;
+        }
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            eprintln!(
+                "interrupted: job array {job} goes on; `emsus sweep collect {}` when it is done",
+                dir.display()
+            );
+            return Err(Interrupted.into());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    collect(&dir)
 }
 
 /// `emsus sweep collect DIR`: the tables of the results in DIR; exit 1 naming the missing runs.
@@ -76,6 +220,23 @@ fn collect(dir: &Path) -> anyhow::Result<()> {
         dir.display()
     );
     if !missing.is_empty() {
+        if let Some(tasks) = std::fs::read_to_string(dir.join(TASKS_FILE))
+            .ok()
+            .and_then(|t| t.trim().parse::<usize>().ok())
+        {
+            let mut failed: Vec<usize> = missing.iter().map(|i| i % tasks.max(1)).collect();
+            failed.sort_unstable();
+            failed.dedup();
+            for t in failed {
+                eprintln!(
+                    "task {t} of {tasks} did not finish its runs: {}",
+                    dir.join("slurm").join(format!("task-{t}.log")).display()
+                );
+            }
+            eprintln!(
+                "`emsus sweep SWEEP.toml --slurm --tasks {tasks} --submit --missing` resubmits them"
+            );
+        }
         let shown: Vec<String> = missing.iter().take(20).map(|i| i.to_string()).collect();
         bail!(
             "{} runs are missing (runs {}{}); run the sweep again into {} (or its tasks) to do them",
@@ -122,6 +283,9 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
     for run in &sweep.runs {
         let (loaded, _) = sweep.load(run)?;
         crate::input::check_road(&loaded)?;
+    }
+    if a.slurm {
+        return slurm(a, &sweep, &dir);
     }
     sweep::claim_dir(&sweep, &dir, a.restart)?;
     let workers = a
