@@ -48,6 +48,14 @@ fn a_sweeps_tables_are_the_same_on_one_worker_and_on_two_and_it_resumes() {
     for table in ["runs.csv", "summary.csv", "summary.txt"] {
         assert_eq!(read(&one.join(table)), read(&two.join(table)), "{table}");
     }
+    // The plot (body acceleration against speed_kmh, a line per controller): a PNG, the same too.
+    let png = std::fs::read(one.join("plot.png")).expect("plot.png");
+    assert!(
+        png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000,
+        "{} bytes",
+        png.len()
+    );
+    assert!(png == std::fs::read(two.join("plot.png")).expect("plot.png"));
     let runs = read(&one.join("runs.csv"));
     let lines: Vec<&str> = runs.lines().collect();
     assert_eq!(lines.len(), 13);

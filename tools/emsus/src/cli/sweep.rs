@@ -68,6 +68,7 @@ fn write_tables(sweep: &Sweep, dir: &Path, results: &[RunResult]) -> anyhow::Res
     write("summary.csv", sweep::summary_csv(sweep, results))?;
     let table = sweep::table(sweep, results);
     write("summary.txt", table.clone())?;
+    sweep::plot(sweep, results, &dir.join("plot.png"))?;
     Ok(table)
 }
 
