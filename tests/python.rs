@@ -46,25 +46,9 @@ const PID: &str = "scenarios/examples/python/pid.toml";
 
 /// A bus run of `scenario` with `extra` arguments, 2 s, its timeseries.csv as bytes.
 fn csv_run(scenario: &Path, dir: &Path, extra: &[&str]) -> Vec<u8> {
-    let mut args = vec![
-        "run",
-        path_arg(scenario),
-        "--set",
-        "duration_s=2.0",
-        "--csv",
-        "--no-record",
-        "--out",
-        path_arg(dir),
-    ];
+    let mut args = vec!["--set", "duration_s=2.0"];
     args.extend(extra);
-    let run = emsus(&args, DEADLINE);
-    assert_eq!(
-        run.code,
-        Some(0),
-        "{args:?}\n{}\n{}",
-        run.stdout,
-        run.stderr
-    );
+    support::faults::run_csv(scenario, dir, &args);
     std::fs::read(dir.join("timeseries.csv")).expect("timeseries.csv")
 }
 
@@ -164,18 +148,7 @@ fn a_python_controller_that_raises_at_step_1000_is_a_dead_controller_and_its_cor
         "",
     );
     let dir = t.join("run");
-    let run = emsus(
-        &[
-            "run",
-            path_arg(&s),
-            "--csv",
-            "--no-record",
-            "--out",
-            path_arg(&dir),
-        ],
-        DEADLINE,
-    );
-    assert_eq!(run.code, Some(0), "{}\n{}", run.stdout, run.stderr);
+    let csv = support::faults::run_csv(&s, &dir, &[]);
     let sum = summary(&dir);
     assert!(sum["bus"]["lost_roles"]["controller:FL"].is_u64(), "{sum}");
     let end = sum["bus"]["lost_role_ends"]["controller:FL"]
@@ -190,7 +163,6 @@ fn a_python_controller_that_raises_at_step_1000_is_a_dead_controller_and_its_cor
     );
     assert!(log.contains("step() raised at step 1000"), "{log}");
 
-    let csv = support::read_csv(&dir.join("timeseries.csv"));
     let force = &csv.columns["force_fl"];
     let command = &csv.columns["command_fl"];
     assert_eq!(force.len(), 2001);
@@ -234,24 +206,12 @@ fn returns_that_are_not_a_current_within_the_limit_give_zero_current_and_are_cou
         "",
     );
     let dir = t.join("run");
-    let run = emsus(
-        &[
-            "run",
-            path_arg(&s),
-            "--csv",
-            "--no-record",
-            "--out",
-            path_arg(&dir),
-        ],
-        DEADLINE,
-    );
-    assert_eq!(run.code, Some(0), "{}\n{}", run.stdout, run.stderr);
+    let csv = support::faults::run_csv(&s, &dir, &[]);
     let sum = summary(&dir);
     for corner in ["FL", "FR", "RL", "RR"] {
         assert_eq!(sum["commands"][corner]["invalid"], 5, "{corner}: {sum}");
         assert_eq!(sum["commands"][corner]["missing"], 0, "{corner}: {sum}");
     }
-    let csv = support::read_csv(&dir.join("timeseries.csv"));
     for k in [100, 200, 300, 400, 500] {
         assert!(csv.columns["command_fl"][k].is_nan(), "step {k}");
         // The step's mean current: it decays from 0.5 A with the coil's 0.16 ms (to 0.08 A).

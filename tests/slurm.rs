@@ -9,7 +9,7 @@ mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use support::{DEADLINE, path_arg, root};
 
@@ -181,15 +181,12 @@ fn a_cancelled_array_task_shows_up_as_missing_and_missing_completes_it() {
     assert_eq!(code, Some(0), "{err}");
     let (code, _, err) = run_with(&conf, "scontrol", &["release", &job]);
     assert_eq!(code, Some(0), "{err}");
-    let until = Instant::now() + DEADLINE;
-    loop {
-        let (_, queued, _) = run_with(&conf, "squeue", &["-h", "-j", &job]);
-        if queued.trim().is_empty() {
-            break;
-        }
-        assert!(Instant::now() < until, "the array did not end: {queued}");
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    support::wait_until(DEADLINE, "the array leaves the queue", || {
+        run_with(&conf, "squeue", &["-h", "-j", &job])
+            .1
+            .trim()
+            .is_empty()
+    });
     let (code, out, err) = emsus(&conf, &["sweep", "collect", path_arg(&dir)]);
     assert_eq!(code, Some(1), "{out}\n{err}");
     assert!(out.contains("collected 30 of 40 runs"), "{out}");

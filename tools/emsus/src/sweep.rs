@@ -537,13 +537,9 @@ fn csv_value(v: &str) -> String {
     }
 }
 
-/// `runs.csv`: a row per run, its axis values and every metric.
-pub fn runs_csv(sweep: &Sweep, results: &[RunResult]) -> String {
-    let mut out = String::from("run");
-    for a in &sweep.axes {
-        out += &format!(",{}", a.key);
-    }
-    let names: Vec<String> = results
+/// The metric columns' names (those of the first result; every run has the same).
+fn metric_names(results: &[RunResult]) -> Vec<String> {
+    results
         .first()
         .map(|r| {
             metric_columns(&r.metrics)
@@ -551,7 +547,16 @@ pub fn runs_csv(sweep: &Sweep, results: &[RunResult]) -> String {
                 .map(|(n, _)| n)
                 .collect()
         })
-        .unwrap_or_default();
+        .unwrap_or_default()
+}
+
+/// `runs.csv`: a row per run, its axis values and every metric.
+pub fn runs_csv(sweep: &Sweep, results: &[RunResult]) -> String {
+    let mut out = String::from("run");
+    for a in &sweep.axes {
+        out += &format!(",{}", a.key);
+    }
+    let names = metric_names(results);
     for n in &names {
         out += &format!(",{n}");
     }
@@ -645,15 +650,7 @@ pub fn summary_csv(sweep: &Sweep, results: &[RunResult]) -> String {
         .map(|a| a.key.as_str())
         .filter(|k| *k != "seed")
         .collect();
-    let names: Vec<String> = results
-        .first()
-        .map(|r| {
-            metric_columns(&r.metrics)
-                .into_iter()
-                .map(|(n, _)| n)
-                .collect()
-        })
-        .unwrap_or_default();
+    let names = metric_names(results);
     let mut out = axes.join(",");
     if !out.is_empty() {
         out.push(',');
