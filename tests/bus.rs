@@ -351,7 +351,8 @@ fn a_role_that_never_comes_is_reported_after_the_ready_deadline() {
 #[test]
 fn a_road_that_takes_longer_to_make_than_the_ready_deadline_is_waited_for_while_it_shows_progress()
 {
-    // 100 000 harmonics make a few seconds of synthesis against a 1 s ready deadline; the
+    // 100 000 harmonics summed one by one make a few seconds of synthesis against a 1 s ready
+    // deadline; the
     // in-process run of the same road is the reference.
     let tmp = tempfile::tempdir().expect("temp dir");
     let mut csvs = Vec::new();
@@ -365,6 +366,8 @@ fn a_road_that_takes_longer_to_make_than_the_ready_deadline_is_waited_for_while_
                 "duration_s=4",
                 "--set",
                 "road.harmonics=100000",
+                "--set",
+                "road.synthesis=sum",
                 runner,
                 "--no-record",
                 "--csv",

@@ -1,10 +1,20 @@
 //! ISO 8608 random road by harmonic superposition.
 //!
 //! G_d(n) = G_d(n0) (n / n0)^-2 with n0 = 0.1 cycle/m (waviness 2). The band is split into
-//! `harmonics` log-spaced intervals; each interval contributes one cosine at a seeded random
-//! frequency inside it, with the interval's exact power (amplitude sqrt(2 * integral of G_d)) and a
-//! seeded random phase. So the variance over the band is exact for every seed, while the
-//! frequencies do not repeat (no periodic road).
+//! intervals; each contributes one cosine with the interval's exact power (amplitude
+//! sqrt(2 * integral of G_d)) and a seeded random phase, so the variance over the band is exact for
+//! every seed. Two ways to make the sum ([`Synthesis`]):
+//!
+//! - `ifft` (default): the intervals are the bins of a uniform grid of spectral lines k / P, and one
+//!   inverse FFT of length N = P / dx gives the whole grid at once (O(N log N), milliseconds). The
+//!   period P is at least 1 / ((high - low) / harmonics) and at least the road's length, so the road
+//!   never repeats within a run; lines are phased from s = 0, so a seed's road does not depend on
+//!   where the grid starts, nor on the run's length while the road is shorter than P (709 m by
+//!   default). Both tracks come out of one complex transform (left real part, right imaginary).
+//!   The transform is rustfft's scalar one: the same bits on every CPU.
+//! - `sum`: `harmonics` log-spaced intervals, each a cosine at a seeded random frequency inside it,
+//!   evaluated point by point (O(harmonics x points), seconds for a long road): the roads of
+//!   earlier emsus.
 //!
 //! Left and right: the right track's harmonic j is `gamma_j * left_j + sqrt(1 - gamma_j^2) *
 //! independent_j` at the same frequency, so the tracks have the same PSD and coherence gamma_j^2:
@@ -14,7 +24,9 @@
 //! The sum is evaluated once onto a grid (default 5 mm, 70 points per wavelength at 2.83 cycle/m)
 //! and linearly interpolated, so a step costs a lookup instead of thousands of cosines.
 
-use emsus_bus::scenario::Tracks;
+use emsus_bus::scenario::{Synthesis, Tracks};
+use rustfft::FftPlannerScalar;
+use rustfft::num_complex::Complex64;
 
 use crate::track_correlation;
 use emsus_bus::rng::SplitMix64;
@@ -36,6 +48,8 @@ pub struct IsoSpec {
     pub band_cycles_per_m: [f64; 2],
     /// Number of harmonics.
     pub harmonics: usize,
+    /// How to sum them.
+    pub synthesis: Synthesis,
     /// Left/right relation.
     pub tracks: Tracks,
     /// Coherence length for correlated tracks (m).
@@ -65,48 +79,14 @@ impl IsoRoad {
         Self::generate_with_progress(spec, &mut |_| {})
     }
 
-    /// Generates both tracks for `spec`, telling `progress` the fraction done (0 to 1) after
-    /// every harmonic: a long road takes tens of seconds.
+    /// Generates both tracks for `spec`, telling `progress` the fraction done (0 to 1): a long
+    /// road summed harmonic by harmonic takes tens of seconds.
     pub fn generate_with_progress(spec: &IsoSpec, progress: &mut dyn FnMut(f64)) -> Self {
         let points = ((spec.to_m - spec.from_m) / spec.grid_step_m).ceil() as usize + 1;
-        let mut left_m = vec![0.0; points];
-        let mut right_m = vec![0.0; points];
-        let mut freq_rng = SplitMix64::stream(spec.seed, 0);
-        let mut left_rng = SplitMix64::stream(spec.seed, 1);
-        let mut right_rng = SplitMix64::stream(spec.seed, 2);
-        let [lo, hi] = spec.band_cycles_per_m;
-        let ratio = hi / lo;
-        let tau = 2.0 * std::f64::consts::PI;
-        for j in 0..spec.harmonics {
-            let n_lo = lo * ratio.powf(j as f64 / spec.harmonics as f64);
-            let n_hi = lo * ratio.powf((j + 1) as f64 / spec.harmonics as f64);
-            let n = n_lo + freq_rng.next_f64() * (n_hi - n_lo);
-            let amplitude_m = (2.0 * iso_band_variance_m2(spec.gd_n0_m3, n_lo, n_hi)).sqrt();
-            let phase_left = tau * left_rng.next_f64();
-            let phase_right = tau * right_rng.next_f64();
-            let gamma = track_correlation(spec.tracks, spec.coherence_length_m, n);
-            let own = (1.0 - gamma * gamma).max(0.0).sqrt();
-            let theta0_left = tau * n * spec.from_m + phase_left;
-            let theta0_right = tau * n * spec.from_m + phase_right;
-            let delta = tau * n * spec.grid_step_m;
-            let (sin_d, cos_d) = delta.sin_cos();
-            let (mut sl, mut cl, mut sr, mut cr) = (0.0, 0.0, 0.0, 0.0);
-            for m in 0..points {
-                // Rotate the phasors point by point, re-anchoring exactly every 256 points so that
-                // round-off cannot build up over a long grid.
-                if m % 256 == 0 {
-                    let mm = m as f64;
-                    (sl, cl) = (theta0_left + mm * delta).sin_cos();
-                    (sr, cr) = (theta0_right + mm * delta).sin_cos();
-                } else {
-                    (sl, cl) = (sl * cos_d + cl * sin_d, cl * cos_d - sl * sin_d);
-                    (sr, cr) = (sr * cos_d + cr * sin_d, cr * cos_d - sr * sin_d);
-                }
-                left_m[m] += amplitude_m * cl;
-                right_m[m] += amplitude_m * (gamma * cl + own * cr);
-            }
-            progress((j + 1) as f64 / spec.harmonics as f64);
-        }
+        let (left_m, right_m) = match spec.synthesis {
+            Synthesis::Ifft => ifft(spec, points, progress),
+            Synthesis::Sum => sum(spec, points, progress),
+        };
         Self {
             from_m: spec.from_m,
             per_step_m: 1.0 / spec.grid_step_m,
@@ -130,16 +110,218 @@ impl IsoRoad {
     }
 }
 
+/// The smallest 2^a 3^b 5^c at least `n`: lengths the FFT does fastest.
+fn smooth_length(n: usize) -> usize {
+    let mut best = n.next_power_of_two();
+    let mut p5 = 1;
+    while p5 < best {
+        let mut p35 = p5;
+        while p35 < best {
+            let mut p = p35;
+            while p < n {
+                p *= 2;
+            }
+            best = best.min(p);
+            p35 *= 3;
+        }
+        p5 *= 5;
+    }
+    best
+}
+
+/// Transform length for `spec`: a period of at least 1 / line spacing, at least half the band's
+/// low end in spacing (so no line falls on zero frequency), and no shorter than the road.
+fn ifft_length(spec: &IsoSpec, points: usize) -> usize {
+    let [lo, hi] = spec.band_cycles_per_m;
+    let spacing = ((hi - lo) / spec.harmonics.max(1) as f64).min(0.5 * lo);
+    let period_points = (1.0 / (spacing * spec.grid_step_m)).ceil() as usize;
+    smooth_length(points.max(period_points).max(2))
+}
+
+/// One spectral line of the `ifft` road: track heights are Re(c e^(i 2 pi k (s - from_m) / P)).
+#[derive(Debug, Clone, Copy)]
+struct Line {
+    k: usize,
+    left: Complex64,
+    right: Complex64,
+}
+
+/// The lines of the `ifft` road of length `n`, seeded phases drawn in order of k.
+fn lines(spec: &IsoSpec, n: usize) -> Vec<Line> {
+    let spacing = 1.0 / (n as f64 * spec.grid_step_m);
+    let [lo, hi] = spec.band_cycles_per_m;
+    let mut left_rng = SplitMix64::stream(spec.seed, 1);
+    let mut right_rng = SplitMix64::stream(spec.seed, 2);
+    let tau = 2.0 * std::f64::consts::PI;
+    let first = ((lo / spacing + 0.5).floor() as usize).max(1);
+    let last = ((hi / spacing + 0.5).floor() as usize).min(n.div_ceil(2) - 1);
+    let mut out = Vec::with_capacity(last + 1 - first);
+    for k in first..=last {
+        let line = k as f64 * spacing;
+        let (a, b) = (
+            (line - 0.5 * spacing).max(lo),
+            (line + 0.5 * spacing).min(hi),
+        );
+        // Draw the phases even for an empty edge bin, so a line's phases depend only on k.
+        let phase_left = tau * left_rng.next_f64();
+        let phase_right = tau * right_rng.next_f64();
+        if b <= a {
+            continue;
+        }
+        let amplitude_m = (2.0 * iso_band_variance_m2(spec.gd_n0_m3, a, b)).sqrt();
+        let gamma = track_correlation(spec.tracks, spec.coherence_length_m, line);
+        let own = (1.0 - gamma * gamma).max(0.0).sqrt();
+        // Phased from s = 0: the grid's first point is at from_m.
+        let anchor = tau * line * spec.from_m;
+        let left = Complex64::from_polar(amplitude_m, phase_left + anchor);
+        let right = left * gamma + Complex64::from_polar(amplitude_m * own, phase_right + anchor);
+        out.push(Line { k, left, right });
+    }
+    out
+}
+
+fn ifft(spec: &IsoSpec, points: usize, progress: &mut dyn FnMut(f64)) -> (Vec<f64>, Vec<f64>) {
+    let n = ifft_length(spec, points);
+    let mut z = vec![Complex64::new(0.0, 0.0); n];
+    let i = Complex64::new(0.0, 1.0);
+    for Line { k, left, right } in lines(spec, n) {
+        // z = left + i right with both real: line k carries (cL + i cR) / 2 and its mirror
+        // N - k the conjugates' (conj cL + i conj cR) / 2.
+        z[k] += 0.5 * (left + i * right);
+        z[n - k] += 0.5 * (left.conj() + i * right.conj());
+    }
+    progress(0.5);
+    FftPlannerScalar::new().plan_fft_inverse(n).process(&mut z);
+    progress(1.0);
+    z.truncate(points);
+    let (left, right): (Vec<f64>, Vec<f64>) = z.into_iter().map(|c| (c.re, c.im)).unzip();
+    if spec.tracks == Tracks::Identical {
+        // The same bits, not the same values through two rounding paths.
+        return (left.clone(), left);
+    }
+    (left, right)
+}
+
+fn sum(spec: &IsoSpec, points: usize, progress: &mut dyn FnMut(f64)) -> (Vec<f64>, Vec<f64>) {
+    let mut left_m = vec![0.0; points];
+    let mut right_m = vec![0.0; points];
+    let mut freq_rng = SplitMix64::stream(spec.seed, 0);
+    let mut left_rng = SplitMix64::stream(spec.seed, 1);
+    let mut right_rng = SplitMix64::stream(spec.seed, 2);
+    let [lo, hi] = spec.band_cycles_per_m;
+    let ratio = hi / lo;
+    let tau = 2.0 * std::f64::consts::PI;
+    for j in 0..spec.harmonics {
+        let n_lo = lo * ratio.powf(j as f64 / spec.harmonics as f64);
+        let n_hi = lo * ratio.powf((j + 1) as f64 / spec.harmonics as f64);
+        let n = n_lo + freq_rng.next_f64() * (n_hi - n_lo);
+        let amplitude_m = (2.0 * iso_band_variance_m2(spec.gd_n0_m3, n_lo, n_hi)).sqrt();
+        let phase_left = tau * left_rng.next_f64();
+        let phase_right = tau * right_rng.next_f64();
+        let gamma = track_correlation(spec.tracks, spec.coherence_length_m, n);
+        let own = (1.0 - gamma * gamma).max(0.0).sqrt();
+        let theta0_left = tau * n * spec.from_m + phase_left;
+        let theta0_right = tau * n * spec.from_m + phase_right;
+        let delta = tau * n * spec.grid_step_m;
+        let (sin_d, cos_d) = delta.sin_cos();
+        let (mut sl, mut cl, mut sr, mut cr) = (0.0, 0.0, 0.0, 0.0);
+        for m in 0..points {
+            // Rotate the phasors point by point, re-anchoring exactly every 256 points so that
+            // round-off cannot build up over a long grid.
+            if m % 256 == 0 {
+                let mm = m as f64;
+                (sl, cl) = (theta0_left + mm * delta).sin_cos();
+                (sr, cr) = (theta0_right + mm * delta).sin_cos();
+            } else {
+                (sl, cl) = (sl * cos_d + cl * sin_d, cl * cos_d - sl * sin_d);
+                (sr, cr) = (sr * cos_d + cr * sin_d, cr * cos_d - sr * sin_d);
+            }
+            left_m[m] += amplitude_m * cl;
+            right_m[m] += amplitude_m * (gamma * cl + own * cr);
+        }
+        progress((j + 1) as f64 / spec.harmonics as f64);
+    }
+    (left_m, right_m)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use emsus_bus::scenario::IsoClass;
+
+    #[test]
+    fn the_ifft_road_is_the_sum_of_its_lines() {
+        let mut s = spec(3, 60.0, 0.01);
+        s.from_m = -3.7;
+        s.tracks = Tracks::Correlated;
+        let points = ((s.to_m - s.from_m) / s.grid_step_m).ceil() as usize + 1;
+        let n = ifft_length(&s, points);
+        let lines = lines(&s, n);
+        assert!(lines.len() > 1000, "{} lines", lines.len());
+        let road = IsoRoad::generate(&s);
+        let tau = 2.0 * std::f64::consts::PI;
+        for m in [0, 1, 17, 999, points / 2, points - 1] {
+            let (mut l, mut r) = (0.0, 0.0);
+            for line in &lines {
+                let e = Complex64::from_polar(1.0, tau * (line.k * m) as f64 / n as f64);
+                l += (line.left * e).re;
+                r += (line.right * e).re;
+            }
+            assert!((road.grid_m(true)[m] - l).abs() < 1e-12, "left at {m}");
+            assert!((road.grid_m(false)[m] - r).abs() < 1e-12, "right at {m}");
+        }
+    }
+
+    #[test]
+    fn over_one_period_the_ifft_road_has_exactly_the_bands_variance() {
+        for seed in [1, 2] {
+            let s = spec(seed, 100.0, 0.005);
+            let n = ifft_length(&s, 1);
+            let mut whole = s.clone();
+            whole.to_m = (n - 1) as f64 * s.grid_step_m;
+            let road = IsoRoad::generate(&whole);
+            assert_eq!(road.grid_m(true).len(), n);
+            let variance = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64;
+            let expected = iso_band_variance_m2(s.gd_n0_m3, 0.011, 2.83);
+            for left in [true, false] {
+                let v = variance(road.grid_m(left));
+                assert!((v / expected - 1.0).abs() < 1e-9, "{v} against {expected}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_seeds_ifft_road_does_not_depend_on_where_the_grid_starts_or_ends() {
+        let a = IsoRoad::generate(&spec(4, 30.0, 0.005));
+        let mut later = spec(4, 200.0, 0.005);
+        later.from_m = -3.5;
+        let b = IsoRoad::generate(&later);
+        for s_m in [0.0, 1.234, 29.5] {
+            for left in [true, false] {
+                let (ha, hb) = (a.height_m(left, s_m), b.height_m(left, s_m));
+                assert!((ha - hb).abs() < 1e-9, "{s_m} m: {ha} against {hb}");
+            }
+        }
+    }
+
+    #[test]
+    fn transform_lengths_are_smooth_and_long_enough() {
+        assert_eq!(smooth_length(1), 1);
+        assert_eq!(smooth_length(7), 8);
+        assert_eq!(smooth_length(141_900), 144_000);
+        assert_eq!(smooth_length(1 << 20), 1 << 20);
+        // The default road: a 709 m period at 5 mm.
+        let n = ifft_length(&spec(1, 30.0, 0.005), 6000);
+        assert!(n as f64 * 0.005 >= 2000.0 / 2.819, "{n}");
+        assert_eq!(ifft_length(&spec(1, 30.0, 0.005), 500_000), 500_000);
+    }
 
     fn spec(seed: u64, to_m: f64, grid_step_m: f64) -> IsoSpec {
         IsoSpec {
             gd_n0_m3: IsoClass::C.gd_n0_m3(),
             band_cycles_per_m: [0.011, 2.83],
             harmonics: 2000,
+            synthesis: Synthesis::Ifft,
             tracks: Tracks::Independent,
             coherence_length_m: 1.61,
             from_m: 0.0,
@@ -184,37 +366,41 @@ mod tests {
             .map(|w| (w[0], w[1]))
             .chain([(1.0, 2.0)])
             .collect();
-        let mut measured = vec![0.0; octaves.len()];
-        let seeds = 8;
-        for seed in 0..seeds {
-            let road = IsoRoad::generate(&spec(100 + seed, length, dx));
-            let x = &road.grid_m(seed % 2 == 0)[..n];
-            let top_bin = (2.0 * length) as usize + 1;
-            for bin in (0.05 * length) as usize..=top_bin {
-                let f = bin as f64 / length;
-                let w = 2.0 * std::f64::consts::PI * bin as f64 / n as f64;
-                let (mut re, mut im) = (0.0, 0.0);
-                for (m, (xm, wm)) in x.iter().zip(&window).enumerate() {
-                    let (s, c) = (w * m as f64).sin_cos();
-                    re += xm * wm * c;
-                    im -= xm * wm * s;
-                }
-                let power = 2.0 * (re * re + im * im) / (n as f64 * n as f64) / window_power;
-                for (b, &(lo, hi)) in octaves.iter().enumerate() {
-                    if f >= lo && f < hi {
-                        measured[b] += power / seeds as f64;
+        for synthesis in [Synthesis::Ifft, Synthesis::Sum] {
+            let mut measured = vec![0.0; octaves.len()];
+            let seeds = 8;
+            for seed in 0..seeds {
+                let mut s = spec(100 + seed, length, dx);
+                s.synthesis = synthesis;
+                let road = IsoRoad::generate(&s);
+                let x = &road.grid_m(seed % 2 == 0)[..n];
+                let top_bin = (2.0 * length) as usize + 1;
+                for bin in (0.05 * length) as usize..=top_bin {
+                    let f = bin as f64 / length;
+                    let w = 2.0 * std::f64::consts::PI * bin as f64 / n as f64;
+                    let (mut re, mut im) = (0.0, 0.0);
+                    for (m, (xm, wm)) in x.iter().zip(&window).enumerate() {
+                        let (s, c) = (w * m as f64).sin_cos();
+                        re += xm * wm * c;
+                        im -= xm * wm * s;
+                    }
+                    let power = 2.0 * (re * re + im * im) / (n as f64 * n as f64) / window_power;
+                    for (b, &(lo, hi)) in octaves.iter().enumerate() {
+                        if f >= lo && f < hi {
+                            measured[b] += power / seeds as f64;
+                        }
                     }
                 }
             }
-        }
-        for (b, &(lo, hi)) in octaves.iter().enumerate() {
-            let expected = iso_band_variance_m2(IsoClass::C.gd_n0_m3(), lo, hi);
-            let ratio = measured[b] / expected;
-            assert!(
-                (0.75..=1.25).contains(&ratio),
-                "band {lo}-{hi} cycle/m: measured {:.3e} m^2, ISO {expected:.3e} m^2 (ratio {ratio:.3})",
-                measured[b]
-            );
+            for (b, &(lo, hi)) in octaves.iter().enumerate() {
+                let expected = iso_band_variance_m2(IsoClass::C.gd_n0_m3(), lo, hi);
+                let ratio = measured[b] / expected;
+                assert!(
+                    (0.75..=1.25).contains(&ratio),
+                    "{synthesis:?}, band {lo}-{hi} cycle/m: measured {:.3e} m^2, ISO {expected:.3e} m^2 (ratio {ratio:.3})",
+                    measured[b]
+                );
+            }
         }
     }
 

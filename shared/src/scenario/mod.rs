@@ -16,7 +16,7 @@ mod vehicle;
 
 pub use actuator::{ActuatorParams, CoilModel};
 pub use controller::{ControllerKind, ControllerParams, RuleTable};
-pub use road::{IsoClass, RoadKind, RoadParams, Tracks};
+pub use road::{IsoClass, RoadKind, RoadParams, Synthesis, Tracks};
 pub use vehicle::VehicleParams;
 
 /// The longest scenario name (characters): it names the run directory.

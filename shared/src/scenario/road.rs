@@ -6,8 +6,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::problems::Problems;
 
-/// The most harmonics an ISO 8608 road may have: each is a pass over the whole road's grid.
+/// The most harmonics an ISO 8608 road may have: with `synthesis = "sum"` each is a pass over the
+/// whole road's grid; with `ifft` they set the spectrum's resolution, so the transform's length.
 pub const MAX_HARMONICS: u32 = 100_000;
+
+/// How an ISO 8608 road is synthesised from its spectrum.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Synthesis {
+    /// One inverse FFT over a uniform grid of spectral lines (default): milliseconds for any road.
+    #[default]
+    Ifft,
+    /// A cosine per log-spaced harmonic at a random frequency, summed over the grid: the roads of
+    /// earlier emsus (a seed's road differs between the two); seconds for a long road.
+    Sum,
+}
 
 /// Kind of road.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -86,8 +99,11 @@ pub struct RoadParams {
     pub coherence_length_m: Option<f64>,
     /// iso8608: spatial frequency band [low, high] (cycle/m). Default [0.011, 2.83].
     pub band_cycles_per_m: Option<[f64; 2]>,
-    /// iso8608: number of harmonics. Default 2000.
+    /// iso8608: number of harmonics. Default 2000. With `synthesis = "ifft"` the spectral lines
+    /// are spaced (high - low) / harmonics apart (finer when the road is longer than one period).
     pub harmonics: Option<u32>,
+    /// iso8608: `ifft` (default) or `sum`, see [`Synthesis`].
+    pub synthesis: Option<Synthesis>,
     /// bump: road distance of the bump's start (m); profile: profile distance under the front axle
     /// at t = 0 (default: the profile's first distance plus the wheelbase). Bump default 8.0.
     pub start_m: Option<f64>,
@@ -122,6 +138,10 @@ impl RoadParams {
     pub fn harmonics(&self) -> u32 {
         self.harmonics.unwrap_or(2000)
     }
+    /// Synthesis, default ifft.
+    pub fn synthesis(&self) -> Synthesis {
+        self.synthesis.unwrap_or_default()
+    }
     /// Bump start (m), default 8.0.
     pub fn bump_start_m(&self) -> f64 {
         self.start_m.unwrap_or(8.0)
@@ -150,6 +170,7 @@ impl RoadParams {
             p.not_for("road.tracks", &self.tracks, kind);
             p.not_for("road.band_cycles_per_m", &self.band_cycles_per_m, kind);
             p.not_for("road.harmonics", &self.harmonics, kind);
+            p.not_for("road.synthesis", &self.synthesis, kind);
         }
         if !iso || self.tracks() != Tracks::Correlated {
             p.not_for(
