@@ -137,6 +137,42 @@ fn a_sweeps_tables_are_the_same_on_one_worker_and_on_two_and_it_resumes() {
 }
 
 #[test]
+fn a_sweep_with_record_writes_every_runs_whole_recording_and_without_it_none() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let file = sweep_file(
+        t,
+        "\"controller.kind\" = [\"passive\", \"skyhook\"]\nspeed_kmh = [20]\nduration_s = [0.3]\nseed = \"1..=2\"\n",
+    );
+    let plain = t.join("plain");
+    let r = run(&file, &plain, &["--workers", "2"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(!plain.join("recordings").exists());
+    let recorded = t.join("recorded");
+    let r = run(&file, &recorded, &["--workers", "2", "--record"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    // Recording changes no result.
+    assert_eq!(
+        read(&plain.join("runs.csv")),
+        read(&recorded.join("runs.csv"))
+    );
+    let mut names: Vec<String> = std::fs::read_dir(recorded.join("recordings"))
+        .expect("recordings")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["000000.rrd", "000001.rrd", "000002.rrd", "000003.rrd"]
+    );
+    for name in &names {
+        let rec = emsus_logger::read(&recorded.join("recordings").join(name)).expect("decodes");
+        assert!(rec.closed, "{name}");
+        assert_eq!(rec.frames(), 301, "{name}");
+    }
+}
+
+#[test]
 fn a_bad_sweep_is_refused_before_anything_runs() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();

@@ -345,42 +345,55 @@ fn result_path(dir: &Path, index: usize) -> PathBuf {
     dir.join("runs").join(format!("{index:06}.json"))
 }
 
+/// Where a run's recording goes with `--record`.
+pub fn recording_path(dir: &Path, index: usize) -> PathBuf {
+    dir.join("recordings").join(format!("{index:06}.rrd"))
+}
+
 /// Runs `sweep` into `dir` on `workers` threads, skipping runs already done; every result is
-/// written atomically when it finishes. Returns the results in run order, or `None` when `stop`
+/// written atomically when it finishes, and with `record` its recording
+/// (`recordings/NNNNNN.rrd`) before it. Returns the results in run order, or `None` when `stop`
 /// was set before every run was done.
 pub fn execute(
     sweep: &Sweep,
     dir: &Path,
     workers: usize,
     share: Share,
+    record: bool,
     stop: &AtomicBool,
     progress: &indicatif::ProgressBar,
 ) -> anyhow::Result<Option<Vec<RunResult>>> {
-    std::fs::create_dir_all(dir.join("runs"))
-        .with_context(|| format!("cannot create {}", dir.display()))?;
-    // Every run is checked before the first starts.
-    let mut todo = Vec::new();
-    let mine: Vec<&RunSpec> = sweep.runs.iter().filter(|r| share.has(r.index)).collect();
-    for &run in &mine {
-        let (loaded, kind) = sweep.load(run)?;
-        input::check_road(&loaded)?;
-        if !result_path(dir, run.index).is_file() {
-            todo.push((run.clone(), loaded, kind));
-        }
+    let mut made = vec![dir.join("runs")];
+    if record {
+        made.push(dir.join("recordings"));
     }
-    progress.set_length(mine.len() as u64);
-    progress.set_position((mine.len() - todo.len()) as u64);
+    for d in made {
+        std::fs::create_dir_all(&d).with_context(|| format!("cannot create {}", d.display()))?;
+    }
+    // Every run is checked before the first starts; only its road's key is kept (a worker loads
+    // its scenario again when it runs it), so memory does not grow with the sweep.
+    let mine: Vec<&RunSpec> = sweep.runs.iter().filter(|r| share.has(r.index)).collect();
+    let mut done = 0;
     // Runs that share a road (the same road parameters, seed, speed and car: only the controller
     // differs) go to one worker together, which makes the road once for them.
-    let mut by_road: Vec<Vec<usize>> = Vec::new();
+    let mut by_road: Vec<Vec<&RunSpec>> = Vec::new();
     let mut slot: BTreeMap<u64, usize> = BTreeMap::new();
-    for (i, (_, l, _)) in todo.iter().enumerate() {
-        let at = *slot.entry(road_key(l)).or_insert_with(|| {
+    for &run in &mine {
+        let (loaded, _) = sweep.load(run)?;
+        input::check_road(&loaded)?;
+        if result_path(dir, run.index).is_file() {
+            done += 1;
+            continue;
+        }
+        let at = *slot.entry(road_key(&loaded)).or_insert_with(|| {
             by_road.push(Vec::new());
             by_road.len() - 1
         });
-        by_road[at].push(i);
+        by_road[at].push(run);
     }
+    drop(slot);
+    progress.set_length(mine.len() as u64);
+    progress.set_position(done);
     let next = AtomicUsize::new(0);
     let failed: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
     std::thread::scope(|scope| {
@@ -395,13 +408,19 @@ pub fn execute(
                     let Some(runs) = by_road.get(next.fetch_add(1, Ordering::Relaxed)) else {
                         return;
                     };
-                    let road = input::road(&todo[runs[0]].1).map_err(anyhow::Error::from);
-                    for &i in runs {
-                        let (run, loaded, kind) = &todo[i];
-                        let outcome = match &road {
-                            Ok(r) => run_one(dir, run, loaded, r, *kind, stop),
-                            Err(e) => Err(anyhow::anyhow!("{e:#}")),
-                        };
+                    let mut road = None;
+                    for &run in runs {
+                        let outcome = sweep.load(run).and_then(|(loaded, kind)| {
+                            // The first run of the group makes the road the others share.
+                            if road.is_none() {
+                                road = Some(input::road(&loaded).map_err(anyhow::Error::from));
+                            }
+                            match road.as_ref() {
+                                Some(Ok(r)) => run_one(dir, run, &loaded, r, kind, record, stop),
+                                Some(Err(e)) => Err(anyhow::anyhow!("{e:#}")),
+                                None => Ok(None),
+                            }
+                        });
                         match outcome {
                             Ok(_) => progress.inc(1),
                             Err(e) => {
@@ -463,16 +482,55 @@ pub fn collect(sweep: &Sweep, dir: &Path) -> anyhow::Result<(Vec<RunResult>, Vec
     Ok((results, missing))
 }
 
-/// One run in process; its result written atomically. `None` when stopped before its end.
+/// One run in process; its result written atomically (after its recording, with `record`: a run
+/// with a result has its whole recording). `None` when stopped before its end.
 fn run_one(
     dir: &Path,
     run: &RunSpec,
     loaded: &LoadedScenario,
     road: &emsus_road::Road,
     kind: Option<ControllerKind>,
+    record: bool,
     stop: &AtomicBool,
 ) -> anyhow::Result<Option<()>> {
-    let Some(metrics) = crate::cli::simulate_metrics(loaded, road, kind, stop, None)? else {
+    let mut writer = match record {
+        true => {
+            let s = &loaded.scenario;
+            let sinks = emsus_logger::Sinks {
+                file: Some(recording_path(dir, run.index)),
+                viewer: false,
+            };
+            let mut info = crate::cli::run_info(s, &s.controller.label(kind), "sweep");
+            let values: Vec<String> = run.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            info.name = format!("{} run {}: {}", s.name, run.index, values.join(", "));
+            let mut w =
+                emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
+            w.log(0, &emsus_bus::events::Event::run_started(), s.dt_s)?;
+            Some(w)
+        }
+        false => None,
+    };
+    let metrics = crate::cli::simulate_metrics(
+        loaded,
+        road,
+        kind,
+        stop,
+        writer.as_mut().map(|w| (w, 0)),
+        None,
+    )?;
+    if let Some(mut w) = writer {
+        let s = &loaded.scenario;
+        let rows = if metrics.is_some() { s.steps() + 1 } else { 0 };
+        if metrics.is_some() {
+            w.log(
+                0,
+                &emsus_bus::events::Event::run_end(rows, s.steps()),
+                s.dt_s,
+            )?;
+        }
+        w.finish()?;
+    }
+    let Some(metrics) = metrics else {
         return Ok(None);
     };
     let result = RunResult {
@@ -551,27 +609,31 @@ fn metric_names(results: &[RunResult]) -> Vec<String> {
 }
 
 /// `runs.csv`: a row per run, its axis values and every metric.
-pub fn runs_csv(sweep: &Sweep, results: &[RunResult]) -> String {
-    let mut out = String::from("run");
+pub fn write_runs_csv(
+    sweep: &Sweep,
+    results: &[RunResult],
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
+    // Row by row into the writer: a table of 10 000 runs is 9 MB of text.
+    write!(out, "run")?;
     for a in &sweep.axes {
-        out += &format!(",{}", a.key);
+        write!(out, ",{}", a.key)?;
     }
-    let names = metric_names(results);
-    for n in &names {
-        out += &format!(",{n}");
+    for n in metric_names(results) {
+        write!(out, ",{n}")?;
     }
-    out.push('\n');
+    writeln!(out)?;
     for r in results {
-        out += &r.index.to_string();
+        write!(out, "{}", r.index)?;
         for (_, v) in &r.values {
-            out += &format!(",{}", csv_value(v));
+            write!(out, ",{}", csv_value(v))?;
         }
         for (_, x) in metric_columns(&r.metrics) {
-            out += &format!(",{x}");
+            write!(out, ",{x}")?;
         }
-        out.push('\n');
+        writeln!(out)?;
     }
-    out
+    Ok(())
 }
 
 /// Mean, standard deviation (n - 1), the half-width of the 95 % confidence interval of the mean
@@ -746,6 +808,7 @@ pub fn claim_dir(sweep: &Sweep, dir: &Path, restart: bool) -> anyhow::Result<()>
         ))),
         _ => {
             let _ = std::fs::remove_dir_all(dir.join("runs"));
+            let _ = std::fs::remove_dir_all(dir.join("recordings"));
             std::fs::write(&stamp, ours)
                 .with_context(|| format!("cannot write {}", stamp.display()))?;
         }
@@ -809,6 +872,15 @@ pub fn plot_lines(sweep: &Sweep, results: &[RunResult]) -> Option<(String, Vec<L
     Some((axis.key.clone(), lines))
 }
 
+/// Registers the bundled font as plotters' "sans-serif" (once per process).
+pub(crate) fn register_font() {
+    static FONT_SET: std::sync::Once = std::sync::Once::new();
+    FONT_SET.call_once(|| {
+        let _ =
+            plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT);
+    });
+}
+
 /// Draws `plot.png`: body acceleration RMS against the first numeric axis, a line per controller
 /// with its 95 % confidence band. `Ok(false)` when the sweep has no such axis.
 pub fn plot(sweep: &Sweep, results: &[RunResult], path: &Path) -> anyhow::Result<bool> {
@@ -816,10 +888,7 @@ pub fn plot(sweep: &Sweep, results: &[RunResult], path: &Path) -> anyhow::Result
     let Some((axis, lines)) = plot_lines(sweep, results) else {
         return Ok(false);
     };
-    static FONT_SET: std::sync::Once = std::sync::Once::new();
-    FONT_SET.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
+    register_font();
     let all: Vec<&(f64, f64, f64)> = lines.iter().flat_map(|(_, p)| p).collect();
     let (x0, x1) = all
         .iter()

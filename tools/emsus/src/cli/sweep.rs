@@ -35,6 +35,10 @@ pub struct SweepArgs {
     /// The number of tasks (with --task).
     #[arg(long, requires = "task")]
     pub of: Option<usize>,
+    /// Also write each run's recording, `recordings/NNNNNN.rrd` in the sweep directory (a few MB per
+    /// run of 5 s: mind the disk for a large sweep).
+    #[arg(long)]
+    pub record: bool,
     /// Write `slurm.sbatch` into the sweep directory: a job array whose task I runs
     /// `emsus sweep SWEEP.toml --task I --of N` (and, with --submit, submit it).
     #[arg(long)]
@@ -64,7 +68,14 @@ fn write_tables(sweep: &Sweep, dir: &Path, results: &[RunResult]) -> anyhow::Res
         let path = dir.join(name);
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
     };
-    write("runs.csv", sweep::runs_csv(sweep, results))?;
+    let runs = dir.join("runs.csv");
+    std::fs::File::create(&runs)
+        .map(std::io::BufWriter::new)
+        .and_then(|mut w| {
+            sweep::write_runs_csv(sweep, results, &mut w)?;
+            std::io::Write::flush(&mut w)
+        })
+        .with_context(|| format!("cannot write {}", runs.display()))?;
     write("summary.csv", sweep::summary_csv(sweep, results))?;
     let table = sweep::table(sweep, results);
     write("summary.txt", table.clone())?;
@@ -124,11 +135,12 @@ fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
     }
     script += &format!(
         "# Task I runs the sweep's runs i with i mod {tasks} = I; `emsus sweep collect {}` makes the tables.\n\
-         exec {} sweep {} --task \"$SLURM_ARRAY_TASK_ID\" --of {tasks} --out {} --workers 1\n",
+         exec {} sweep {} --task \"$SLURM_ARRAY_TASK_ID\" --of {tasks} --out {} --workers 1{}\n",
         dir.display(),
         exe.display(),
         file.display(),
-        dir.display()
+        dir.display(),
+        if a.record { " --record" } else { "" }
     );
     let path = dir.join("slurm.sbatch");
     std::fs::write(&path, script).with_context(|| format!("cannot write {}", path.display()))?;
@@ -300,7 +312,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
     );
     let stop = crate::supervisor::interrupt_flag()?;
     let start = Instant::now();
-    let results = sweep::execute(&sweep, &dir, workers, share, &stop, &bar)?;
+    let results = sweep::execute(&sweep, &dir, workers, share, a.record, &stop, &bar)?;
     bar.finish_and_clear();
     let Some(results) = results else {
         eprintln!(
