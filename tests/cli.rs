@@ -339,6 +339,93 @@ fn compare_reports_every_paper_quantity_with_the_papers_claims() {
         "fuzzy PID must reduce body acceleration"
     );
     assert!(out.join("compare.txt").is_file());
+    // The frequency picture: 2001 rows give Welch segments of 512 samples, 257 bins to 500 Hz.
+    assert!(run.stdout.contains("512 samples"), "{}", run.stdout);
+    let psd = read_csv(&out.join("psd.csv"));
+    assert_eq!(psd.rows, 257);
+    for col in [
+        "passive_heave_acc",
+        "active_heave_acc",
+        "ratio_heave_acc",
+        "ratio_tyre_load_rr",
+    ] {
+        assert!(
+            psd.header.iter().any(|h| h == col),
+            "{col}: {:?}",
+            psd.header
+        );
+    }
+    // Around the body modes (1-2.5 Hz) the controller takes power off the body.
+    let f = &psd.columns["f_hz"];
+    let band = |col: &str| -> f64 {
+        f.iter()
+            .zip(&psd.columns[col])
+            .filter(|(f, _)| (0.9..=2.5).contains(*f))
+            .map(|(_, p)| p)
+            .sum()
+    };
+    assert!(
+        band("active_heave_acc") < 0.9 * band("passive_heave_acc"),
+        "active {} passive {}",
+        band("active_heave_acc"),
+        band("passive_heave_acc")
+    );
+    let bands = read_csv(&out.join("bands.csv"));
+    assert_eq!(bands.rows, 23);
+    assert!((bands.columns["centre_hz"][0] - 0.5012).abs() < 1e-3);
+    let png = std::fs::read(out.join("psd.png")).expect("psd.png");
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 20_000,
+        "{} bytes",
+        png.len()
+    );
+}
+
+#[test]
+fn the_heave_spectrum_of_a_sine_road_run_peaks_at_the_sines_frequency() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("sine");
+    // 2 m waves at 20 km/h: 2.78 Hz, away from the body (about 1.2 Hz) and wheel (12 Hz) modes.
+    let run = emsus(
+        &[
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--in-process",
+            "--no-record",
+            "--controller",
+            "passive",
+            "--set",
+            "road={kind=\"sine\",amplitude_m=0.01,wavelength_m=2.0}",
+            "--set",
+            "duration_s=8",
+            "--out",
+            path_arg(&out),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let psd = read_csv(&out.join("psd.csv"));
+    let (f, p) = (&psd.columns["f_hz"], &psd.columns["heave_acc"]);
+    let peak = (0..p.len())
+        .max_by(|&a, &b| p[a].total_cmp(&p[b]))
+        .expect("bins");
+    let df = f[1] - f[0];
+    let sine_hz = 20.0 / 3.6 / 2.0;
+    assert!(
+        (f[peak] - sine_hz).abs() <= df,
+        "peak at {} Hz, df {df}",
+        f[peak]
+    );
+    // The road under the wheel too.
+    let r = &psd.columns["road_fl"];
+    let peak = (0..r.len())
+        .max_by(|&a, &b| r[a].total_cmp(&r[b]))
+        .expect("bins");
+    assert!(
+        (f[peak] - sine_hz).abs() <= df,
+        "road peak at {} Hz",
+        f[peak]
+    );
 }
 
 #[test]

@@ -11,6 +11,7 @@ pub mod input;
 pub mod magnet;
 pub mod metrics;
 pub mod output;
+pub mod psd;
 pub mod python;
 pub mod replay;
 pub mod role;

@@ -34,14 +34,26 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let interrupt = crate::supervisor::interrupt_flag()?;
     let mut pairs = Vec::new();
     let mut done = Vec::new();
+    // The spectra of every seed, averaged: [passive, active].
+    let mut spectra: [Option<crate::psd::Spectra>; 2] = [None, None];
     for (i, &seed) in seeds.iter().enumerate() {
         let mut loaded = base.clone();
         loaded.scenario.seed = seed;
         let road = input::road(&loaded)?;
         let first = i == 0;
-        let mut car = |kind, run| {
+        let mut car = |kind, run: usize| {
             let record = writer.as_mut().filter(|_| first).map(|w| (w, run));
-            simulate_metrics(&loaded, &road, kind, &interrupt, record)
+            let rows = loaded.scenario.steps() as usize + 1;
+            let mut series = crate::psd::Series::new(loaded.scenario.dt_s, rows);
+            let m = simulate_metrics(&loaded, &road, kind, &interrupt, record, Some(&mut series))?;
+            if m.is_some() {
+                let s = series.spectra();
+                match &mut spectra[run] {
+                    Some(mean) => mean.average_in(&s),
+                    None => spectra[run] = Some(s),
+                }
+            }
+            anyhow::Ok(m)
         };
         let Some(passive) = car(Some(ControllerKind::Passive), 0)? else {
             break;
@@ -67,6 +79,16 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     cmp.interrupted = interrupted;
     let table = cmp.table();
     output::write_json(&dir.join("compare.json"), &cmp)?;
+    if let [Some(passive), Some(active)] = &spectra {
+        let spectra = crate::psd::write(
+            &dir,
+            active,
+            Some(passive),
+            &emsus_plant::natural_modes(&base.scenario.vehicle),
+            &format!("{}: passive against {label}", base.scenario.name),
+        )?;
+        println!("{spectra}");
+    }
     std::fs::write(dir.join("compare.txt"), &table)
         .with_context(|| format!("cannot write {}", dir.display()))?;
     print!("{table}");

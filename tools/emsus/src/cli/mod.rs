@@ -405,6 +405,7 @@ pub(crate) fn simulate_metrics(
     kind: Option<ControllerKind>,
     stop: &AtomicBool,
     mut record: Option<(&mut emsus_logger::Writer, usize)>,
+    mut series: Option<&mut crate::psd::Series>,
 ) -> anyhow::Result<Option<Metrics>> {
     let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
     let mut sent = Ok(());
@@ -412,6 +413,9 @@ pub(crate) fn simulate_metrics(
         .map_err(|e| crate::input::InputError(format!("error: {e}")))?;
     let rows = sim.run(stop, |row| {
         acc.add(row);
+        if let Some(s) = series.as_mut() {
+            s.add(row);
+        }
         if let Some((w, run)) = record.as_mut()
             && sent.is_ok()
         {

@@ -185,6 +185,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     };
     let mut outputs = Outputs {
         dt_s: s.dt_s,
+        series: crate::psd::Series::new(s.dt_s, s.steps() as usize + 1),
         watcher: Watcher::new(&plan.schedule),
         // Metrics before the first fault and from it on, to see what it did.
         split: plan.schedule.iter().map(|f| f.start_step).min(),
@@ -218,6 +219,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     };
     let steps = rows.saturating_sub(1);
     let Outputs {
+        series,
         watcher,
         split,
         before,
@@ -291,6 +293,13 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         recording,
     };
     output::write_json(&dir.join("summary.json"), &summary)?;
+    let spectra = crate::psd::write(
+        &dir,
+        &series.spectra(),
+        None,
+        &emsus_plant::natural_modes(&s.vehicle),
+        &format!("{} ({label})", s.name),
+    )?;
     println!(
         "{} ({}, seed {}, {} steps of {} s, {}, {:.0} steps/s{})",
         s.name,
@@ -311,6 +320,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         );
     }
     print!("{}", output::metrics_table(&summary.metrics));
+    println!("{spectra}");
     println!("wrote {}", dir.display());
     tracing::info!(
         steps = summary.steps,
@@ -334,6 +344,8 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
 /// watcher, the CSV and, in process, the recording.
 struct Outputs {
     dt_s: f64,
+    /// The signals' spectra, estimated as the rows come.
+    series: crate::psd::Series,
     watcher: Watcher,
     /// The first step of the first fault, scheduled or injected by hand.
     split: Option<u64>,
@@ -355,6 +367,7 @@ struct Outputs {
 impl supervisor::Collector for Outputs {
     fn row(&mut self, row: &StepRow) {
         self.all.add(row);
+        self.series.add(row);
         // Over the bus the rows before any fault go to `before` too: a fault injected by hand
         // may come later (in process none can, and the work is saved).
         match self.split {
