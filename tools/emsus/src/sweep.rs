@@ -341,6 +341,58 @@ pub struct RunResult {
     pub metrics: Metrics,
 }
 
+/// A finished run as the tables use it: its index, its axis values and its metrics in column order
+/// ([`metric_columns`]), about 1 KB: a sweep's tables hold one per run.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// Its index.
+    pub index: usize,
+    /// Axis values (key, TOML value).
+    pub values: Vec<(String, String)>,
+    /// Its metrics, in the order of [`Results::names`].
+    pub metrics: Vec<f64>,
+}
+
+/// The results of a sweep for its tables, in run order.
+#[derive(Debug, Clone, Default)]
+pub struct Results {
+    /// The metric columns' names (those of the first run; every run has the same).
+    pub names: Vec<String>,
+    /// A row per run.
+    pub rows: Vec<Row>,
+}
+
+impl Results {
+    /// Adds a run's result (its metrics turned into a column vector).
+    pub fn push(&mut self, r: &RunResult) {
+        let columns = metric_columns(&r.metrics);
+        if self.rows.is_empty() {
+            self.names = columns.iter().map(|(n, _)| n.clone()).collect();
+        }
+        self.rows.push(Row {
+            index: r.index,
+            values: r.values.clone(),
+            metrics: columns.into_iter().map(|(_, x)| x).collect(),
+        });
+    }
+
+    /// Runs.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Whether there is none.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// A run's metric by name.
+    pub fn metric(&self, row: &Row, name: &str) -> Option<f64> {
+        let i = self.names.iter().position(|n| n == name)?;
+        row.metrics.get(i).copied()
+    }
+}
+
 fn result_path(dir: &Path, index: usize) -> PathBuf {
     dir.join("runs").join(format!("{index:06}.json"))
 }
@@ -362,7 +414,7 @@ pub fn execute(
     record: bool,
     stop: &AtomicBool,
     progress: &indicatif::ProgressBar,
-) -> anyhow::Result<Option<Vec<RunResult>>> {
+) -> anyhow::Result<Option<Results>> {
     let mut made = vec![dir.join("runs")];
     if record {
         made.push(dir.join("recordings"));
@@ -465,8 +517,8 @@ impl Share {
 }
 
 /// The results found in `dir` (in run order) and the indices of the runs without one.
-pub fn collect(sweep: &Sweep, dir: &Path) -> anyhow::Result<(Vec<RunResult>, Vec<usize>)> {
-    let mut results = Vec::new();
+pub fn collect(sweep: &Sweep, dir: &Path) -> anyhow::Result<(Results, Vec<usize>)> {
+    let mut results = Results::default();
     let mut missing = Vec::new();
     for run in &sweep.runs {
         let path = result_path(dir, run.index);
@@ -474,10 +526,9 @@ pub fn collect(sweep: &Sweep, dir: &Path) -> anyhow::Result<(Vec<RunResult>, Vec
             missing.push(run.index);
             continue;
         };
-        results.push(
-            serde_json::from_str(&text)
-                .with_context(|| format!("{} is damaged; run with --restart", path.display()))?,
-        );
+        let r: RunResult = serde_json::from_str(&text)
+            .with_context(|| format!("{} is damaged; run with --restart", path.display()))?;
+        results.push(&r);
     }
     Ok((results, missing))
 }
@@ -595,23 +646,10 @@ fn csv_value(v: &str) -> String {
     }
 }
 
-/// The metric columns' names (those of the first result; every run has the same).
-fn metric_names(results: &[RunResult]) -> Vec<String> {
-    results
-        .first()
-        .map(|r| {
-            metric_columns(&r.metrics)
-                .into_iter()
-                .map(|(n, _)| n)
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
 /// `runs.csv`: a row per run, its axis values and every metric.
 pub fn write_runs_csv(
     sweep: &Sweep,
-    results: &[RunResult],
+    results: &Results,
     out: &mut impl std::io::Write,
 ) -> std::io::Result<()> {
     // Row by row into the writer: a table of 10 000 runs is 9 MB of text.
@@ -619,16 +657,16 @@ pub fn write_runs_csv(
     for a in &sweep.axes {
         write!(out, ",{}", a.key)?;
     }
-    for n in metric_names(results) {
+    for n in &results.names {
         write!(out, ",{n}")?;
     }
     writeln!(out)?;
-    for r in results {
+    for r in &results.rows {
         write!(out, "{}", r.index)?;
         for (_, v) in &r.values {
             write!(out, ",{}", csv_value(v))?;
         }
-        for (_, x) in metric_columns(&r.metrics) {
+        for x in &r.metrics {
             write!(out, ",{x}")?;
         }
         writeln!(out)?;
@@ -677,11 +715,11 @@ fn t95(dof: usize) -> f64 {
 pub type Group = (Vec<(String, String)>, Vec<usize>);
 
 /// The groups of a sweep (every axis but `seed`), each with its runs, in first-run order.
-pub fn groups(sweep: &Sweep, results: &[RunResult]) -> Vec<Group> {
+pub fn groups(sweep: &Sweep, results: &Results) -> Vec<Group> {
     let mut order: Vec<Vec<(String, String)>> = Vec::new();
     let mut members: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     let _ = sweep;
-    for (i, r) in results.iter().enumerate() {
+    for (i, r) in results.rows.iter().enumerate() {
         let key: Vec<(String, String)> = r
             .values
             .iter()
@@ -705,41 +743,32 @@ pub fn groups(sweep: &Sweep, results: &[RunResult]) -> Vec<Group> {
 }
 
 /// `summary.csv`: per group, the runs and mean, std, ci95, min, max of every metric.
-pub fn summary_csv(sweep: &Sweep, results: &[RunResult]) -> String {
+pub fn summary_csv(sweep: &Sweep, results: &Results) -> String {
     let axes: Vec<&str> = sweep
         .axes
         .iter()
         .map(|a| a.key.as_str())
         .filter(|k| *k != "seed")
         .collect();
-    let names = metric_names(results);
+    let names = &results.names;
     let mut out = axes.join(",");
     if !out.is_empty() {
         out.push(',');
     }
     out += "runs";
-    for n in &names {
+    for n in names {
         for s in ["mean", "std", "ci95", "min", "max"] {
             out += &format!(",{n}_{s}");
         }
     }
     out.push('\n');
-    let columns: Vec<Vec<f64>> = results
-        .iter()
-        .map(|r| {
-            metric_columns(&r.metrics)
-                .into_iter()
-                .map(|(_, x)| x)
-                .collect()
-        })
-        .collect();
     for (key, runs) in groups(sweep, results) {
         let mut row: Vec<String> = key.iter().map(|(_, v)| csv_value(v)).collect();
         row.push(runs.len().to_string());
         for m in 0..names.len() {
             let xs: Vec<f64> = runs
                 .iter()
-                .map(|&i| columns[i].get(m).copied().unwrap_or(f64::NAN))
+                .map(|&i| results.rows[i].metrics.get(m).copied().unwrap_or(f64::NAN))
                 .collect();
             row.extend(stats(&xs).iter().map(|x| x.to_string()));
         }
@@ -750,15 +779,13 @@ pub fn summary_csv(sweep: &Sweep, results: &[RunResult]) -> String {
 }
 
 /// The printed table: per group, body acceleration RMS (mean +- ci95) and a few more.
-pub fn table(sweep: &Sweep, results: &[RunResult]) -> String {
+pub fn table(sweep: &Sweep, results: &Results) -> String {
     let pick = [
         "heave_acc_rms",
         "roll_acc_rms",
         "pitch_acc_rms",
         "heave_acc_wk_rms",
     ];
-    let columns: Vec<Vec<(String, f64)>> =
-        results.iter().map(|r| metric_columns(&r.metrics)).collect();
     let mut out = format!("{:<48} {:>5}", "group", "runs");
     for p in pick {
         out += &format!(" {:>22}", p);
@@ -777,7 +804,7 @@ pub fn table(sweep: &Sweep, results: &[RunResult]) -> String {
         for p in pick {
             let xs: Vec<f64> = runs
                 .iter()
-                .filter_map(|&i| columns[i].iter().find(|(n, _)| n == p).map(|(_, x)| *x))
+                .filter_map(|&i| results.metric(&results.rows[i], p))
                 .collect();
             let [mean, _, ci, _, _] = stats(&xs);
             out += &format!(" {:>22}", format!("{mean:.4} +- {ci:.4}"));
@@ -825,11 +852,11 @@ type Line = (String, Vec<(f64, f64, f64)>);
 /// The lines of the plot: body acceleration RMS against the first numeric axis (not `seed`),
 /// one line per `controller.kind` value (one line without that axis). `None` without a numeric
 /// axis of two values or more.
-pub fn plot_lines(sweep: &Sweep, results: &[RunResult]) -> Option<(String, Vec<Line>)> {
+pub fn plot_lines(sweep: &Sweep, results: &Results) -> Option<(String, Vec<Line>)> {
     let axis = sweep.axes.iter().find(|a| {
         a.key != "seed" && a.values.len() > 1 && a.values.iter().all(|v| v.parse::<f64>().is_ok())
     })?;
-    let value_of = |r: &RunResult, key: &str| {
+    let value_of = |r: &Row, key: &str| {
         r.values
             .iter()
             .find(|(k, _)| k == key)
@@ -844,13 +871,14 @@ pub fn plot_lines(sweep: &Sweep, results: &[RunResult]) -> Option<(String, Vec<L
         let mut points = Vec::new();
         for x in &axis.values {
             let xs: Vec<f64> = results
+                .rows
                 .iter()
                 .filter(|r| value_of(r, &axis.key).as_deref() == Some(x.as_str()))
                 .filter(|r| {
                     kind.is_empty()
                         || value_of(r, "controller.kind").as_deref() == Some(kind.as_str())
                 })
-                .map(|r| r.metrics.heave_acc_rms)
+                .filter_map(|r| results.metric(r, "heave_acc_rms"))
                 .collect();
             if xs.is_empty() {
                 continue;
@@ -883,7 +911,7 @@ pub(crate) fn register_font() {
 
 /// Draws `plot.png`: body acceleration RMS against the first numeric axis, a line per controller
 /// with its 95 % confidence band. `Ok(false)` when the sweep has no such axis.
-pub fn plot(sweep: &Sweep, results: &[RunResult], path: &Path) -> anyhow::Result<bool> {
+pub fn plot(sweep: &Sweep, results: &Results, path: &Path) -> anyhow::Result<bool> {
     use plotters::prelude::*;
     let Some((axis, lines)) = plot_lines(sweep, results) else {
         return Ok(false);

@@ -9,7 +9,7 @@ use anyhow::{Context as _, bail};
 
 use super::Interrupted;
 use crate::input::InputError;
-use crate::sweep::{self, RunResult, Share, Sweep};
+use crate::sweep::{self, Results, Share, Sweep};
 
 /// Arguments of `emsus sweep`.
 #[derive(Debug, clap::Args)]
@@ -63,7 +63,7 @@ pub struct SweepArgs {
     pub missing: bool,
 }
 
-fn write_tables(sweep: &Sweep, dir: &Path, results: &[RunResult]) -> anyhow::Result<String> {
+fn write_tables(sweep: &Sweep, dir: &Path, results: &Results) -> anyhow::Result<String> {
     let write = |name: &str, text: String| {
         let path = dir.join(name);
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
