@@ -3,6 +3,7 @@
 mod support;
 
 use std::path::PathBuf;
+use std::process::Command;
 use std::time::Duration;
 
 use support::{DEADLINE, emsus, path_arg, read_csv, root, summary, toml_files};
@@ -308,24 +309,29 @@ fn bad_command_lines_are_rejected_with_exit_code_2() {
     }
 }
 
+/// `emsus compare` of the C road, two seeds of 2 s, into `out`.
+fn compare_two_short_seeds(out: &std::path::Path, extra: &[&str]) -> support::Run {
+    let mut args = vec![
+        "compare",
+        "scenarios/c-grade-road.toml",
+        "--seeds",
+        "2",
+        "--set",
+        "duration_s=2",
+        "--out",
+        path_arg(out),
+    ];
+    args.extend(extra);
+    let run = emsus(&args, DEADLINE);
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    run
+}
+
 #[test]
 fn compare_reports_every_paper_quantity_with_the_papers_claims() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let out = tmp.path().join("cmp");
-    let run = emsus(
-        &[
-            "compare",
-            "scenarios/c-grade-road.toml",
-            "--seeds",
-            "2",
-            "--set",
-            "duration_s=2",
-            "--out",
-            path_arg(&out),
-        ],
-        DEADLINE,
-    );
-    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let run = compare_two_short_seeds(&out, &[]);
     assert!(run.stdout.contains("over 2 seeds"), "{}", run.stdout);
     let cmp: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(out.join("compare.json")).expect("compare.json"),
@@ -840,4 +846,79 @@ fn layout_json_lists_every_sample_type_with_its_fields() {
         corners["size"],
         find("PlantCorner")["size"].as_u64().expect("size") * 4
     );
+}
+
+#[test]
+fn a_compare_report_is_one_page_that_a_real_browser_renders_with_its_table_and_plot() {
+    let Some(chromium) = support::tool(
+        "EMSUS_CHROMIUM",
+        "chromium.sh",
+        &["--headless", "--no-sandbox", "--version"],
+        "EMSUS_REQUIRE_CHROMIUM",
+        "headless Chromium",
+    ) else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("cmp");
+    compare_two_short_seeds(&out, &["--no-record", "--report"]);
+    let page = out.join("report.html");
+    let html = std::fs::read_to_string(&page).expect("report.html");
+    // Self-contained: the plot inside, nothing fetched, no script.
+    assert!(
+        html.contains("src=\"data:image/png;base64,"),
+        "no embedded image"
+    );
+    assert!(!html.contains("<script") && !html.contains("http://") && !html.contains("https://"));
+    assert!(
+        html.contains("compare scenarios/c-grade-road.toml --seeds 2"),
+        "no command"
+    );
+    let url = format!("file://{}", page.display());
+    let browser = |args: &[&str]| {
+        let o = Command::new("timeout")
+            .arg("120")
+            .arg(&chromium)
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--hide-scrollbars",
+            ])
+            .args(args)
+            .arg(&url)
+            .output()
+            .expect("run chromium");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o
+    };
+    // The page as the browser loaded it: the table with its 13 quantities and the paper's claim.
+    let dom = String::from_utf8_lossy(&browser(&["--dump-dom"]).stdout).into_owned();
+    let table = dom
+        .split("id=\"comparison-table\"")
+        .nth(1)
+        .and_then(|t| t.split("</table>").next())
+        .expect("the comparison table in the loaded page");
+    assert_eq!(table.matches("<tr>").count(), 14, "header and 13 rows");
+    assert!(table.contains("-59.08"));
+    // Rendered: a picture holding the plot's red lines (the active car's PSD), so the embedded
+    // image decoded and was drawn.
+    let shot = tmp.path().join("report.png");
+    browser(&[
+        &format!("--screenshot={}", shot.display()),
+        "--window-size=1280,3000",
+    ]);
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&shot).expect("screenshot"),
+    ));
+    let mut reader = decoder.read_info().expect("png");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("frame");
+    assert_eq!((info.width, info.height), (1280, 3000));
+    let channels = info.line_size / info.width as usize;
+    let red = buf[..info.buffer_size()]
+        .chunks(channels)
+        .filter(|p| p[0] > 180 && p[1] < 90 && p[2] < 60)
+        .count();
+    assert!(red > 2000, "{red} red pixels: the plot is not on the page");
 }

@@ -130,32 +130,13 @@ fn no_record_writes_no_recording_and_starts_no_logger() {
 /// installs into a cached virtual environment. With `EMSUS_REQUIRE_RERUN=1` (CI) a CLI that cannot
 /// be had fails the test instead of skipping it.
 fn rerun_cli() -> Option<PathBuf> {
-    let candidate = match std::env::var_os("EMSUS_RERUN") {
-        Some(path) => Some(PathBuf::from(path)),
-        None => std::process::Command::new("bash")
-            .arg(support::root().join("tools/rerun-cli.sh"))
-            .stderr(std::process::Stdio::inherit())
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())),
-    };
-    let works = |cli: &PathBuf| {
-        std::process::Command::new(cli)
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    if let Some(cli) = candidate.filter(works) {
-        return Some(cli);
-    }
-    assert!(
-        std::env::var("EMSUS_REQUIRE_RERUN").as_deref() != Ok("1"),
-        "EMSUS_REQUIRE_RERUN=1 but no Rerun CLI: set EMSUS_RERUN or let tools/rerun-cli.sh install \
-         rerun-sdk==0.36.3"
-    );
-    eprintln!("skipped: no Rerun CLI (tools/rerun-cli.sh could not install rerun-sdk==0.36.3)");
-    None
+    support::tool(
+        "EMSUS_RERUN",
+        "rerun-cli.sh",
+        &["--version"],
+        "EMSUS_REQUIRE_RERUN",
+        "Rerun CLI (rerun-sdk==0.36.3)",
+    )
 }
 
 #[test]

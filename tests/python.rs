@@ -13,32 +13,13 @@ use support::{DEADLINE, emsus, path_arg, root, summary};
 /// The Python of the controllers, or `None` (skip) when it cannot be had and CI does not
 /// require it.
 fn python() -> Option<PathBuf> {
-    let candidate = match std::env::var_os("EMSUS_PYTHON") {
-        Some(p) => Some(PathBuf::from(p)),
-        None => std::process::Command::new("bash")
-            .arg(root().join("tools/python-env.sh"))
-            .stderr(std::process::Stdio::inherit())
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())),
-    };
-    let works = |p: &PathBuf| {
-        std::process::Command::new(p)
-            .args(["-c", "import iceoryx2"])
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if let Some(p) = candidate.filter(works) {
-        return Some(p);
-    }
-    assert!(
-        std::env::var("EMSUS_REQUIRE_PYTHON").as_deref() != Ok("1"),
-        "EMSUS_REQUIRE_PYTHON=1 but no Python with iceoryx2==0.10.0: let tools/python-env.sh \
-         install it or set EMSUS_PYTHON"
-    );
-    eprintln!("skipped: no Python with iceoryx2 (tools/python-env.sh could not install it)");
-    None
+    support::tool(
+        "EMSUS_PYTHON",
+        "python-env.sh",
+        &["-c", "import iceoryx2"],
+        "EMSUS_REQUIRE_PYTHON",
+        "Python with iceoryx2==0.10.0",
+    )
 }
 
 const SKYHOOK: &str = "scenarios/examples/python/skyhook.toml";

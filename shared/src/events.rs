@@ -34,6 +34,8 @@ pub enum EventKind {
     FaultRecovered,
     /// A corner's actuator health changed.
     HealthChanged,
+    /// A comparison's result for one seed (`emsus compare`).
+    SeedSummary,
 }
 
 impl EventKind {
@@ -48,7 +50,8 @@ impl EventKind {
             EventKind::RunStarted
             | EventKind::RoleDone
             | EventKind::RunFinished
-            | EventKind::HealthChanged => Level::Info,
+            | EventKind::HealthChanged
+            | EventKind::SeedSummary => Level::Info,
         }
     }
 

@@ -331,3 +331,37 @@ pub fn stepping(args: &[&str], dir: &Path) -> (Spawned, String) {
     (run, format!("emsus_{run_id}_"))
 }
 pub mod faults;
+
+/// An external program a test needs (the Rerun CLI, the controllers' Python, a headless browser):
+/// `$env` if set, else the path that `bash tools/<script>` prints (the script installs it, pinned,
+/// where it can); it must run `check`. When it cannot be had the test is skipped, unless
+/// `$require` is 1 (CI), which fails it.
+pub fn tool(env: &str, script: &str, check: &[&str], require: &str, what: &str) -> Option<PathBuf> {
+    let candidate = match std::env::var_os(env) {
+        Some(p) => Some(PathBuf::from(p)),
+        None => Command::new("bash")
+            .arg(root().join("tools").join(script))
+            .stderr(Stdio::inherit())
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())),
+    };
+    let works = |p: &PathBuf| {
+        Command::new(p)
+            .args(check)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if let Some(p) = candidate.filter(works) {
+        return Some(p);
+    }
+    assert!(
+        std::env::var(require).as_deref() != Ok("1"),
+        "{require}=1 but no {what}: let tools/{script} install it or set {env}"
+    );
+    eprintln!("skipped: no {what} (tools/{script} could not provide it)");
+    None
+}

@@ -14,6 +14,7 @@ pub mod output;
 pub mod psd;
 pub mod python;
 pub mod replay;
+pub mod report;
 pub mod role;
 pub mod runner;
 pub mod supervisor;

@@ -61,6 +61,32 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
         let Some(active) = car(kind, 1)? else {
             break;
         };
+        // The seed's result in the recording's event log, at the end of the active run.
+        if let Some(w) = writer.as_mut() {
+            let s = &loaded.scenario;
+            let change = |p: f64, a: f64| 100.0 * (a - p) / p;
+            let text = format!(
+                "seed {seed}: body acceleration RMS {:.4} -> {:.4} m/s^2 ({:+.1} %), W_k {:.4} -> {:.4} ({:+.1} %){}",
+                passive.heave_acc_rms,
+                active.heave_acc_rms,
+                change(passive.heave_acc_rms, active.heave_acc_rms),
+                passive.heave_acc_wk_rms,
+                active.heave_acc_wk_rms,
+                change(passive.heave_acc_wk_rms, active.heave_acc_wk_rms),
+                if first {
+                    " (the seed recorded here)"
+                } else {
+                    ""
+                }
+            );
+            let e = emsus_bus::events::Event::new(
+                emsus_bus::events::EventKind::SeedSummary,
+                s.steps(),
+                None,
+                text,
+            );
+            w.log(1, &e, s.dt_s)?;
+        }
         pairs.push((passive, active));
         done.push(seed);
     }
@@ -79,6 +105,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     cmp.interrupted = interrupted;
     let table = cmp.table();
     output::write_json(&dir.join("compare.json"), &cmp)?;
+    let mut spectra_line = None;
     if let [Some(passive), Some(active)] = &spectra {
         let spectra = crate::psd::write(
             &dir,
@@ -88,6 +115,37 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
             &format!("{}: passive against {label}", base.scenario.name),
         )?;
         println!("{spectra}");
+        spectra_line = Some(spectra);
+    }
+    if a.report {
+        let bands = std::fs::read_to_string(dir.join("bands.csv")).ok();
+        let psd = dir.join("psd.png");
+        // As typed, but the program by its name rather than the path it was started from.
+        let args: Vec<String> = std::iter::once("emsus".to_string())
+            .chain(std::env::args().skip(1))
+            .collect();
+        crate::report::write(
+            &dir,
+            &crate::report::Report {
+                comparison: &cmp,
+                scenario_toml: &toml::to_string(&base.scenario)
+                    .context("cannot write the scenario as TOML")?,
+                bands_csv: bands.as_deref(),
+                spectra: spectra_line.as_deref(),
+                images: if psd.is_file() {
+                    vec![(
+                        psd.as_path(),
+                        "Power spectral densities, passive (grey) and active (red), the car's \
+                         modes marked"
+                            .to_string(),
+                    )]
+                } else {
+                    Vec::new()
+                },
+                command: crate::report::command_line(&args),
+            },
+        )?;
+        println!("wrote {}", dir.join("report.html").display());
     }
     std::fs::write(dir.join("compare.txt"), &table)
         .with_context(|| format!("cannot write {}", dir.display()))?;

@@ -251,6 +251,10 @@ pub struct CompareArgs {
     /// Empty an existing --out directory first.
     #[arg(long)]
     pub force: bool,
+    /// Also write report.html: the scenario, the table, the plots and how to reproduce it, in one
+    /// self-contained page.
+    #[arg(long)]
+    pub report: bool,
 }
 
 /// Rule tables `fuzzy-surface` can evaluate.
