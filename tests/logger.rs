@@ -309,6 +309,19 @@ fn compare_records_the_passive_and_the_active_car_side_by_side() {
     assert_eq!(peak("passive"), 0.0);
     assert!(peak("active") > 10.0);
     assert!(rec.has_blueprint);
+    // The frequency picture is in the recording, and the seed's result in its event log.
+    assert!(
+        rec.images.contains(emsus_logger::SPECTRA),
+        "{:?}",
+        rec.images
+    );
+    let events = rec.events.get("active/events").expect("events");
+    assert!(
+        events
+            .iter()
+            .any(|(_, t)| t.starts_with("seed ") && t.contains(": body acceleration RMS")),
+        "{events:?}"
+    );
 }
 
 #[test]

@@ -15,6 +15,6 @@ pub mod series;
 pub mod writer;
 
 pub use read::{Recording, read};
-pub use recorder::{Level, Recorder, RecordingReport, RunInfo, Sinks};
+pub use recorder::{Level, Recorder, RecordingReport, RunInfo, SPECTRA, Sinks};
 pub use series::{Frame, Series, series};
 pub use writer::{Item, Writer};

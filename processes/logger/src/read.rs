@@ -26,6 +26,8 @@ pub struct Recording {
     pub closed: bool,
     /// A blueprint is stored in the file.
     pub has_blueprint: bool,
+    /// Entity paths that hold an encoded image (a comparison's `spectra`).
+    pub images: std::collections::BTreeSet<String>,
 }
 
 /// Why a recording cannot be read.
@@ -151,6 +153,10 @@ fn add_chunk(chunk: &Chunk, out: &mut Recording) {
             }
         }
         return;
+    }
+    let blob = rerun::EncodedImage::descriptor_blob().component;
+    if chunk.component_descriptors().any(|d| d.component == blob) {
+        out.images.insert(entity.clone());
     }
     let steps: Vec<i64> = chunk
         .timelines()

@@ -5,11 +5,15 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Grid, SelectionPanel, TextLogView, TimePanel, TimeSeriesView,
+    Blueprint, ContainerLike, Grid, SelectionPanel, Spatial2DView, TextLogView, TimePanel,
+    TimeSeriesView,
 };
 use rerun::{RecordingStream, RecordingStreamBuilder, TimeColumn};
 
 use crate::series::{EVENTS, Entity, Frame, PANELS, SERIES, entities};
+
+/// Entity path of a comparison's frequency picture (its `psd.png`).
+pub const SPECTRA: &str = "spectra";
 
 /// Rows per `send_columns` call.
 pub const BATCH_ROWS: usize = 2048;
@@ -137,6 +141,14 @@ pub fn blueprint(prefixes: &[&str]) -> Blueprint {
                 .into()
         })
         .collect();
+    if prefixes.len() > 1 {
+        // A comparison: its frequency picture (psd.png, logged when the seeds are done).
+        views.push(
+            Spatial2DView::new("Frequency picture: PSD, passive (grey) against active (red)")
+                .with_origin(format!("/{SPECTRA}"))
+                .into(),
+        );
+    }
     let events: Vec<String> = prefixes.iter().map(|r| under(r, EVENTS)).collect();
     views.push(
         TextLogView::new("Events")
@@ -199,9 +211,15 @@ impl Recorder {
                         format!("{} {}", run.prefix, s.name)
                     }
                 });
+                let colours = e.series.iter().map(|s| {
+                    let [r, g, b] = crate::series::colour(&run.prefix, s);
+                    rerun::components::Color::from_rgb(r, g, b)
+                });
                 rec.log_static(
                     run.path(&e.path),
-                    &rerun::SeriesLines::new().with_names(names),
+                    &rerun::SeriesLines::new()
+                        .with_names(names)
+                        .with_colors(colours),
                 )
                 .map_err(|e| err(Box::new(e)))?;
             }
@@ -248,6 +266,13 @@ impl Recorder {
         };
         self.rec
             .log(path, &rerun::TextLog::new(text).with_level(level))
+            .map_err(|e| rerun_err(&self.file)(Box::new(e)))
+    }
+
+    /// Logs a PNG image once (static) at `path`, e.g. [`SPECTRA`].
+    pub fn image(&mut self, path: &str, png: Vec<u8>) -> Result<(), RecordError> {
+        self.rec
+            .log_static(path, &rerun::EncodedImage::from_file_contents(png))
             .map_err(|e| rerun_err(&self.file)(Box::new(e)))
     }
 

@@ -67,6 +67,47 @@ pub fn series() -> Vec<Series> {
     entities().into_iter().flat_map(|e| e.series).collect()
 }
 
+/// Each corner's colour, the same in every panel, in `run` and `compare` alike (FL blue, FR orange,
+/// RL green, RR purple).
+pub const CORNER_COLOURS: [[u8; 3]; 4] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [148, 103, 189],
+];
+
+/// Colours of the body's series (heave, pitch, roll and their kin), by their place in the entity.
+const BODY_COLOURS: [[u8; 3]; 3] = [[214, 39, 40], [23, 190, 207], [140, 86, 75]];
+
+/// The recording prefix of the passive car of a comparison, drawn muted.
+pub const PASSIVE: &str = "passive";
+
+/// The colour of a series of the run under `prefix`: a corner's series in the corner's colour (a
+/// command lighter than the current it asks for), a body series in its own; the passive car of a
+/// comparison in grey, the command lighter, so the active car stands out in every panel.
+pub fn colour(prefix: &str, s: &Series) -> [u8; 3] {
+    let corner = ["FL", "FR", "RL", "RR"]
+        .iter()
+        .position(|c| s.name.starts_with(&format!("{c} ")));
+    let base = match corner {
+        Some(c) => CORNER_COLOURS[c],
+        None => BODY_COLOURS[s.index % BODY_COLOURS.len()],
+    };
+    let toward = |c: [u8; 3], to: [u8; 3], f: f64| {
+        std::array::from_fn(|i| (c[i] as f64 + (to[i] as f64 - c[i] as f64) * f).round() as u8)
+    };
+    let base = if prefix == PASSIVE {
+        toward(base, [150, 150, 150], 0.8)
+    } else {
+        base
+    };
+    if s.name.contains("command") {
+        toward(base, [255, 255, 255], 0.45)
+    } else {
+        base
+    }
+}
+
 /// A panel of the default layout: a title and the entity subtrees it shows.
 #[derive(Debug, Clone)]
 pub struct Panel {
@@ -157,6 +198,38 @@ mod tests {
                 e.path
             );
         }
+    }
+
+    #[test]
+    fn a_corner_has_one_colour_in_every_panel_and_the_passive_car_is_grey() {
+        let s = series();
+        let of = |csv: &str| s.iter().find(|x| x.csv == csv).expect(csv);
+        for (c, corner) in ["fl", "fr", "rl", "rr"].iter().enumerate() {
+            for q in ["defl", "tyre", "force", "road", "current"] {
+                assert_eq!(
+                    colour("", of(&format!("{q}_{corner}"))),
+                    CORNER_COLOURS[c],
+                    "{q}_{corner}"
+                );
+            }
+            assert_eq!(
+                colour("active", of(&format!("defl_{corner}"))),
+                CORNER_COLOURS[c]
+            );
+            // Passive: muted, a grey with a fifth of the corner's saturation left.
+            let spread = |p: [u8; 3]| p.iter().max().unwrap_or(&0) - p.iter().min().unwrap_or(&0);
+            let p = colour(PASSIVE, of(&format!("defl_{corner}")));
+            assert!(4 * spread(p) <= spread(CORNER_COLOURS[c]), "{p:?}");
+        }
+        // A command is lighter than its current.
+        let (cmd, cur) = (colour("", of("command_fl")), colour("", of("current_fl")));
+        assert!(cmd.iter().zip(cur).all(|(a, b)| *a >= b) && cmd != cur);
+        // The body's three accelerations are told apart.
+        let body: std::collections::BTreeSet<_> = ["heave_acc", "pitch_acc", "roll_acc"]
+            .iter()
+            .map(|q| colour("", of(q)))
+            .collect();
+        assert_eq!(body.len(), 3);
     }
 
     #[test]

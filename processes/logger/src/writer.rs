@@ -34,6 +34,13 @@ pub enum Item {
         /// Text.
         text: String,
     },
+    /// A PNG logged once (static) at an entity path, e.g. a comparison's spectra.
+    Image {
+        /// Entity path.
+        path: String,
+        /// The PNG file's bytes.
+        png: Vec<u8>,
+    },
 }
 
 /// The sending end of a writer thread.
@@ -72,6 +79,7 @@ impl Writer {
                             level,
                             text,
                         } => recorder.event(run, step, t_s, level, &text)?,
+                        Item::Image { path, png } => recorder.image(&path, png)?,
                     }
                 }
                 recorder.finish()
@@ -125,6 +133,14 @@ impl Writer {
     }
 
     /// Hands over an event (after the frames before it), waiting while the channel is full.
+    /// Logs a PNG image (static) at `path`.
+    pub fn image(&mut self, path: &str, png: Vec<u8>) -> Result<(), WriterGone> {
+        self.event(Item::Image {
+            path: path.to_string(),
+            png,
+        })
+    }
+
     pub fn event(&mut self, item: Item) -> Result<(), WriterGone> {
         self.flush(false)?;
         self.tx.send(item).map_err(|_| WriterGone)

@@ -90,10 +90,6 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
         pairs.push((passive, active));
         done.push(seed);
     }
-    // Closed either way: an interrupted recording holds every step run before the signal.
-    if let Some(w) = writer {
-        w.finish()?;
-    }
     let interrupted = done.len() < seeds.len();
     let mut cmp = Comparison::new(
         &base.scenario.name,
@@ -116,6 +112,14 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
         )?;
         println!("{spectra}");
         spectra_line = Some(spectra);
+        if let Some(w) = writer.as_mut() {
+            let png = std::fs::read(dir.join("psd.png")).context("cannot read psd.png")?;
+            w.image(emsus_logger::SPECTRA, png)?;
+        }
+    }
+    // Closed either way: an interrupted recording holds every step run before the signal.
+    if let Some(w) = writer {
+        w.finish()?;
     }
     if a.report {
         let bands = std::fs::read_to_string(dir.join("bands.csv")).ok();
