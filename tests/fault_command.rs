@@ -6,7 +6,9 @@ use std::path::Path;
 
 use support::{DEADLINE, emsus, path_arg, read_csv, summary};
 
-/// A paced bus run of the C road for `seconds`, in `dir`, once it is stepping.
+/// A paced bus run of the C road for `seconds`, in `dir`, once it is stepping. Long enough that a
+/// fault requested once it steps lands while it runs on a loaded 2-core machine (2 s was not:
+/// a request still waiting in the mailbox at the run's end is refused).
 fn paced(dir: &Path, seconds: u32) -> support::Spawned {
     let duration = format!("duration_s={seconds}");
     support::stepping(&["scenarios/c-grade-road.toml", "--set", &duration], dir).0
@@ -16,7 +18,7 @@ fn paced(dir: &Path, seconds: u32) -> support::Spawned {
 fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = paced(&dir, 2);
+    let mut run = paced(&dir, 5);
     let hit = emsus(
         &["fault", path_arg(&dir), "process:controller:FL", "kill"],
         DEADLINE,
@@ -185,7 +187,7 @@ fn a_role_stopped_by_another_process_is_continued_by_the_supervisor_and_reported
 fn a_stop_longer_than_the_roles_wait_for_a_sample_is_refused_by_the_supervisor() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("run");
-    let mut run = paced(&dir, 2);
+    let mut run = paced(&dir, 5);
     let hit = emsus(
         &[
             "fault",
