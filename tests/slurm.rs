@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use support::{DEADLINE, path_arg, root};
+use support::{DEADLINE, path_arg, read_text as read, root};
 
 /// The cluster's configuration file, or `None` (skip).
 fn cluster() -> Option<String> {
@@ -77,24 +77,10 @@ fn emsus(conf: &str, args: &[&str]) -> (Option<i32>, String, String) {
 
 /// A 40-run sweep: two controllers x 20 seeds, 0.5 s each.
 fn sweep_file(dir: &Path, axes: &str) -> PathBuf {
-    let p = dir.join("sweep.toml");
-    let scenario = root().join("scenarios/c-grade-road.toml");
-    std::fs::write(
-        &p,
-        format!(
-            "scenario = {:?}\n\n[axes]\nduration_s = [0.5]\n{axes}",
-            scenario.display().to_string()
-        ),
-    )
-    .expect("write sweep");
-    p
+    support::sweep_file(dir, "", &format!("duration_s = [0.5]\n{axes}"))
 }
 
 const AXES: &str = "\"controller.kind\" = [\"passive\", \"fuzzy-pid\"]\nseed = \"1..=20\"\n";
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 #[test]
 fn a_sweep_through_sbatch_as_four_array_tasks_collects_to_the_local_sweeps_tables() {

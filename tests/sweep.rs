@@ -5,20 +5,10 @@ mod support;
 
 use std::path::Path;
 
-use support::{DEADLINE, emsus, path_arg, root};
+use support::{DEADLINE, emsus, path_arg, read_text as read};
 
 fn sweep_file(dir: &Path, axes: &str) -> std::path::PathBuf {
-    let scenario = root().join("scenarios/c-grade-road.toml");
-    let p = dir.join("sweep.toml");
-    std::fs::write(
-        &p,
-        format!(
-            "scenario = {:?}\nzip = [[\"speed_kmh\", \"duration_s\"]]\n\n[axes]\n{axes}",
-            scenario.display().to_string()
-        ),
-    )
-    .expect("write sweep");
-    p
+    support::sweep_file(dir, "zip = [[\"speed_kmh\", \"duration_s\"]]\n", axes)
 }
 
 const AXES: &str = "\"controller.kind\" = [\"passive\", \"skyhook\"]\nspeed_kmh = [20, 40]\nduration_s = [1.0, 0.5]\nseed = \"1..=3\"\n";
@@ -27,10 +17,6 @@ fn run(file: &Path, out: &Path, extra: &[&str]) -> support::Run {
     let mut args = vec!["sweep", path_arg(file), "--out", path_arg(out)];
     args.extend(extra);
     emsus(&args, DEADLINE)
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 #[test]

@@ -365,3 +365,24 @@ pub fn tool(env: &str, script: &str, check: &[&str], require: &str, what: &str) 
     eprintln!("skipped: no {what} (tools/{script} could not provide it)");
     None
 }
+
+/// A file's text; a missing one fails the test naming it.
+pub fn read_text(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// `dir/sweep.toml`: a sweep of the C road with the top-level lines `head` (a `zip`, say) and the
+/// `[axes]` lines `axes`.
+pub fn sweep_file(dir: &Path, head: &str, axes: &str) -> PathBuf {
+    let p = dir.join("sweep.toml");
+    let scenario = root().join("scenarios/c-grade-road.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "scenario = {:?}\n{head}\n[axes]\n{axes}",
+            scenario.display().to_string()
+        ),
+    )
+    .expect("write sweep");
+    p
+}

@@ -443,7 +443,6 @@ pub fn execute(
         });
         by_road[at].push(run);
     }
-    drop(slot);
     progress.set_length(mine.len() as u64);
     progress.set_position(done);
     let next = AtomicUsize::new(0);
@@ -464,13 +463,9 @@ pub fn execute(
                     for &run in runs {
                         let outcome = sweep.load(run).and_then(|(loaded, kind)| {
                             // The first run of the group makes the road the others share.
-                            if road.is_none() {
-                                road = Some(input::road(&loaded).map_err(anyhow::Error::from));
-                            }
-                            match road.as_ref() {
-                                Some(Ok(r)) => run_one(dir, run, &loaded, r, kind, record, stop),
-                                Some(Err(e)) => Err(anyhow::anyhow!("{e:#}")),
-                                None => Ok(None),
+                            match road.get_or_insert_with(|| input::road(&loaded)) {
+                                Ok(r) => run_one(dir, run, &loaded, r, kind, record, stop),
+                                Err(e) => Err(anyhow::anyhow!("{e:#}")),
                             }
                         });
                         match outcome {
@@ -554,10 +549,7 @@ fn run_one(
             let mut info = crate::cli::run_info(s, &s.controller.label(kind), "sweep");
             let values: Vec<String> = run.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
             info.name = format!("{} run {}: {}", s.name, run.index, values.join(", "));
-            let mut w =
-                emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
-            w.log(0, &emsus_bus::events::Event::run_started(), s.dt_s)?;
-            Some(w)
+            Some(crate::cli::start_recording(&sinks, &info, s.dt_s)?)
         }
         false => None,
     };

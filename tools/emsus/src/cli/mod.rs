@@ -430,6 +430,17 @@ pub(crate) fn simulate_metrics(
     Ok((rows == loaded.scenario.steps() + 1).then(|| acc.finish()))
 }
 
+/// A recording of one in-process run (at the root) begun: its writer, with the run's start logged.
+pub(crate) fn start_recording(
+    sinks: &emsus_logger::Sinks,
+    info: &emsus_logger::RunInfo,
+    dt_s: f64,
+) -> anyhow::Result<emsus_logger::Writer> {
+    let mut w = emsus_logger::Writer::spawn(emsus_logger::Recorder::create(sinks, info, &[""])?)?;
+    w.log(0, &emsus_bus::events::Event::run_started(), dt_s)?;
+    Ok(w)
+}
+
 /// The entity prefixes of the two runs in a comparison's recording.
 pub const COMPARE_RUNS: [&str; 2] = ["passive", "active"];
 

@@ -176,10 +176,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     let writer = match in_process && (sinks.file.is_some() || sinks.viewer) {
         true => {
             let info = run_info(s, &label, "in-process");
-            let mut w =
-                emsus_logger::Writer::spawn(emsus_logger::Recorder::create(&sinks, &info, &[""])?)?;
-            w.log(0, &Event::run_started(), s.dt_s)?;
-            Some(w)
+            Some(super::start_recording(&sinks, &info, s.dt_s)?)
         }
         false => None,
     };
