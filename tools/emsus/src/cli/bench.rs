@@ -47,7 +47,10 @@ struct Bench {
     /// Multi-process, default wait strategy, with the logger recording.
     #[serde(skip_serializing_if = "Option::is_none")]
     multi_process_with_logger: Option<MultiBench>,
-    /// `multi_process_with_logger` over `multi_process_steps_per_s`.
+    /// The same runs without the logger, taken in turn with those.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    multi_process_without_logger: Option<MultiBench>,
+    /// `multi_process_with_logger` over `multi_process_without_logger`.
     #[serde(skip_serializing_if = "Option::is_none")]
     logger_ratio: Option<f64>,
 }
@@ -67,6 +70,15 @@ struct MultiBench {
     /// With the logger: from the last step to a finished recording (s).
     #[serde(skip_serializing_if = "Option::is_none")]
     recording_finish_s: Option<f64>,
+}
+
+/// Runs with the logger and without it, taken in turn, for the logger's cost.
+const LOGGER_PAIRS: u32 = 5;
+
+/// The sample with the median rate.
+fn median(mut samples: Vec<MultiBench>) -> MultiBench {
+    samples.sort_by(|a, b| a.steps_per_s.total_cmp(&b.steps_per_s));
+    samples.swap_remove(samples.len() / 2)
 }
 
 /// The median of `runs` multi-process runs of `sc` with `wait`, with or without the logger.
@@ -119,8 +131,7 @@ fn bench_multi(
             recording_finish_s: recording.map(|x| x.finish_s),
         });
     }
-    samples.sort_by(|a, b| a.steps_per_s.total_cmp(&b.steps_per_s));
-    Ok(samples.swap_remove(samples.len() / 2))
+    Ok(median(samples))
 }
 
 /// What `emsus bench` measures.
@@ -198,17 +209,19 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
                 bench_multi(&sc, wait, false, runs, kind, &interrupt)?,
             );
         }
-        with_logger = Some(bench_multi(
-            s,
-            supervisor::default_wait(false),
-            true,
-            3,
-            kind,
-            &interrupt,
-        )?);
+        // The logger's cost: runs with and without it taken in turn, so that the machine's drift
+        // over the bench (other load, clocks) falls on both alike; the median of each.
+        let wait = supervisor::default_wait(false);
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        for _ in 0..LOGGER_PAIRS {
+            without.push(bench_multi(s, wait, false, 1, kind, &interrupt)?);
+            with.push(bench_multi(s, wait, true, 1, kind, &interrupt)?);
+        }
+        with_logger = Some((median(with), median(without)));
     }
     let default_wait = supervisor::default_wait(false).name();
     let multi = by_wait.get(default_wait).map(|m| m.steps_per_s);
+    let (with_logger, logger_baseline) = with_logger.unzip();
     let b = Bench {
         scenario: s.name.clone(),
         controller: s.controller.label(kind),
@@ -225,9 +238,10 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         multi_process_by_wait: by_wait,
         logger_ratio: with_logger
             .as_ref()
-            .zip(multi)
-            .map(|(l, m)| l.steps_per_s / m),
+            .zip(logger_baseline.as_ref())
+            .map(|(l, m)| l.steps_per_s / m.steps_per_s),
         multi_process_with_logger: with_logger,
+        multi_process_without_logger: logger_baseline,
     };
     if json {
         println!("{}", serde_json::to_string_pretty(&b)?);
@@ -256,12 +270,17 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         if let Some(h) = b.hop_latency_us {
             println!("per hop (derived, {default_wait}): {h:.2} us");
         }
-        if let (Some(l), Some(ratio)) = (&b.multi_process_with_logger, b.logger_ratio) {
+        if let (Some(l), Some(w), Some(ratio)) = (
+            &b.multi_process_with_logger,
+            &b.multi_process_without_logger,
+            b.logger_ratio,
+        ) {
             println!(
-                "multi-process with the logger ({default_wait}): {:.0} steps/s ({:.0} % of \
-                 without), recording {:.1} MB per simulated minute, finished {:.0} ms after the \
-                 last step",
+                "multi-process with the logger ({default_wait}): {:.0} steps/s against {:.0} \
+                 without ({:.0} %; medians of {LOGGER_PAIRS} runs of each, taken in turn), \
+                 recording {:.1} MB per simulated minute, finished {:.0} ms after the last step",
                 l.steps_per_s,
+                w.steps_per_s,
                 ratio * 100.0,
                 l.recording_bytes_per_sim_minute.unwrap_or(0.0) / 1e6,
                 l.recording_finish_s.unwrap_or(0.0) * 1e3
