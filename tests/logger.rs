@@ -63,6 +63,70 @@ fn assert_recording_equals_csv(dir: &Path) -> emsus_logger::Recording {
     rec
 }
 
+/// The car in 3D under `prefix` (`""` or `"active/"`) is drawn every `every` steps from the run's
+/// own values: each wheel `exaggeration` times its height (the body corner's from heave, pitch and
+/// roll, less the deflection) above the drawn radius, each force arrow in proportion to the force
+/// and coloured by its sign. Returns the steps drawn.
+fn assert_car_follows_csv(
+    rec: &emsus_logger::Recording,
+    csv: &support::Csv,
+    prefix: &str,
+    every: usize,
+    exaggeration: f64,
+) -> usize {
+    use emsus_logger::scene::{FORCE_DOWN, FORCE_UP, WHEEL_RADIUS_M};
+    let v = emsus_bus::scenario::VehicleParams::default();
+    let wheels = &rec.shapes[&format!("{prefix}car/wheels")];
+    let arrows = &rec.shapes[&format!("{prefix}car/force")];
+    let arrow_colours = &rec.colours[&format!("{prefix}car/force")];
+    let steps: Vec<i64> = wheels.iter().map(|(k, _)| *k).collect();
+    let want: Vec<i64> = (0..csv.rows as i64).step_by(every).collect();
+    assert_eq!(steps, want, "{prefix}: drawn every {every} steps");
+    let col = |name: &str, k: usize| csv.columns[name][k];
+    let corners = ["fl", "fr", "rl", "rr"];
+    let mut per_newton = Vec::new();
+    for (((k, centres), (_, vectors)), (_, colours)) in wheels.iter().zip(arrows).zip(arrow_colours)
+    {
+        let k = *k as usize;
+        for (i, c) in corners.iter().enumerate() {
+            let lever = if i < 2 {
+                -v.cg_to_front_m
+            } else {
+                v.cg_to_rear_m
+            };
+            let half = if i < 2 {
+                v.half_track_front_m
+            } else {
+                v.half_track_rear_m
+            };
+            let y = if i % 2 == 0 { half } else { -half };
+            let corner = col("heave", k) + lever * col("pitch", k) + y * col("roll", k);
+            let wheel = corner - col(&format!("defl_{c}"), k);
+            let z = f64::from(centres[i][2]);
+            let expected = WHEEL_RADIUS_M + exaggeration * wheel;
+            assert!(
+                (z - expected).abs() < 1e-5,
+                "{prefix} {c} step {k}: wheel at {z}, not {expected}"
+            );
+            let force = col(&format!("force_{c}"), k);
+            let [r, g, b] = if force < 0.0 { FORCE_DOWN } else { FORCE_UP };
+            let rgba = u32::from_be_bytes([r, g, b, 255]);
+            assert_eq!(colours[i], rgba, "{prefix} {c} step {k}: force {force}");
+            if force.abs() > 1.0 {
+                per_newton.push(f64::from(vectors[i][2]) / force);
+            }
+        }
+    }
+    // One scale for every arrow: the force at the current limit is the same at every corner.
+    if let (Some(lo), Some(hi)) = (
+        per_newton.iter().copied().reduce(f64::min),
+        per_newton.iter().copied().reduce(f64::max),
+    ) {
+        assert!(lo > 0.0 && (hi - lo) / hi < 1e-3, "{lo} .. {hi}");
+    }
+    steps.len()
+}
+
 #[test]
 fn the_recording_of_a_multi_process_run_equals_its_csv() {
     let tmp = tempfile::tempdir().expect("temp dir");
@@ -75,6 +139,19 @@ fn the_recording_of_a_multi_process_run_equals_its_csv() {
     assert_eq!(r["frames"], 5001, "{s}");
     assert_eq!(r["dropped"], 0, "{s}");
     assert!(rec.has_blueprint, "the default layout is in the file");
+    // Every time-series panel has its legend setting (hidden: the key panel says the colours).
+    let legends = |r: &emsus_logger::Recording| {
+        r.blueprint_entities
+            .iter()
+            .filter(|e| e.ends_with("/PlotLegend"))
+            .count()
+    };
+    assert_eq!(legends(&rec), emsus_logger::series::PANELS.len());
+    assert!(
+        rec.blueprint_entities
+            .iter()
+            .any(|e| e.starts_with("view/"))
+    );
     assert_eq!(rec.properties["scenario"], "speed-bump");
     assert_eq!(rec.properties["seed"], s["seed"].to_string());
     assert_eq!(rec.properties["emsus_version"], env!("CARGO_PKG_VERSION"));
@@ -106,6 +183,80 @@ fn the_recording_of_a_multi_process_run_equals_its_csv() {
     ]);
     let ip_rec = assert_recording_equals_csv(&ip);
     assert_eq!(ip_rec.scalars, rec.scalars);
+
+    // The car in 3D, by the logger role and by the in-process recorder alike, at the default
+    // rate and scale, with arrows that push in both directions over the bump.
+    let csv = read_csv(&dir.join("timeseries.csv"));
+    let view = emsus_bus::scenario::ViewParams::default();
+    let every = view.every_steps as usize;
+    assert_eq!(
+        assert_car_follows_csv(&rec, &csv, "", every, view.exaggeration),
+        5000 / every + 1
+    );
+    assert_eq!(ip_rec.shapes, rec.shapes);
+    assert_eq!(ip_rec.colours, rec.colours);
+    let colours: std::collections::BTreeSet<u32> = rec.colours["car/force"]
+        .iter()
+        .flat_map(|(_, c)| c.iter().copied())
+        .collect();
+    assert_eq!(colours.len(), 2, "{colours:x?}");
+}
+
+#[test]
+fn the_3d_view_is_drawn_at_the_rate_and_scale_of_the_scenarios_view_section() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("run");
+    run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--in-process",
+        "--csv",
+        "--set",
+        "duration_s=1",
+        "--set",
+        "view.every_steps=25",
+        "--set",
+        "view.exaggeration=2",
+        "--out",
+        path_arg(&dir),
+    ]);
+    let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
+    let csv = read_csv(&dir.join("timeseries.csv"));
+    assert_eq!(assert_car_follows_csv(&rec, &csv, "", 25, 2.0), 41);
+    for part in ["body", "wheels", "force"] {
+        assert_eq!(rec.shapes[&format!("car/{part}")].len(), 41, "{part}");
+    }
+    // Turned off, the recording has no car and its series are unchanged.
+    let off = tmp.path().join("off");
+    run_ok(&[
+        "run",
+        "scenarios/speed-bump.toml",
+        "--in-process",
+        "--set",
+        "duration_s=1",
+        "--set",
+        "view.car=false",
+        "--out",
+        path_arg(&off),
+    ]);
+    let off_rec = emsus_logger::read(&off.join("recording.rrd")).expect("recording decodes");
+    assert!(off_rec.shapes.is_empty(), "{:?}", off_rec.shapes.keys());
+    assert_eq!(off_rec.scalars, rec.scalars);
+    // A bad value names its key.
+    let bad = emsus(
+        &[
+            "run",
+            "scenarios/speed-bump.toml",
+            "--in-process",
+            "--set",
+            "view.every_steps=0",
+            "--out",
+            path_arg(&tmp.path().join("bad")),
+        ],
+        DEADLINE,
+    );
+    assert_ne!(bad.code, Some(0));
+    assert!(bad.stderr.contains("view.every_steps"), "{}", bad.stderr);
 }
 
 #[test]
@@ -251,9 +402,12 @@ fn a_logger_that_dies_is_reported_and_the_run_goes_on_with_a_decodable_partial_f
         ],
         &dir,
     );
-    // Some batches are on disk: kill the logger in the middle of the run.
-    support::wait_until(Duration::from_secs(10), "recording grows", || {
-        std::fs::metadata(&rrd).is_ok_and(|m| m.len() > 400_000)
+    // Some batches of series are on disk: kill the logger in the middle of the run.
+    support::wait_until(Duration::from_secs(10), "recorded series on disk", || {
+        emsus_logger::read(&rrd).is_ok_and(|r| {
+            r.series("", &by_csv("heave_acc"))
+                .is_some_and(|v| v.len() >= emsus_logger::recorder::BATCH_ROWS)
+        })
     });
     let logger = support::child_pid(run.pid, &["role", "logger"]).expect("logger process");
     support::signal(&logger, "9");
@@ -309,11 +463,34 @@ fn compare_records_the_passive_and_the_active_car_side_by_side() {
     assert_eq!(peak("passive"), 0.0);
     assert!(peak("active") > 10.0);
     assert!(rec.has_blueprint);
+    // A legend setting for each time-series panel: the per-corner ones split front and rear.
+    let split = emsus_logger::series::PANELS
+        .iter()
+        .filter(|p| p.split)
+        .count();
+    let legends = rec
+        .blueprint_entities
+        .iter()
+        .filter(|e| e.ends_with("/PlotLegend"))
+        .count();
+    assert_eq!(legends, emsus_logger::series::PANELS.len() + split);
     // The frequency picture is in the recording, and the seed's result in its event log.
     assert!(
         rec.images.contains(emsus_logger::SPECTRA),
         "{:?}",
         rec.images
+    );
+    // The two cars side by side over the same road, at the default rate.
+    let body = |run: &str| rec.shapes[&format!("{run}/car/body")].clone();
+    let (passive, active) = (body("passive"), body("active"));
+    let poses = 5000 / emsus_bus::scenario::ViewParams::default().every_steps as usize + 1;
+    assert_eq!(passive.len(), poses);
+    assert_eq!(active.len(), poses);
+    assert!(
+        passive
+            .iter()
+            .zip(&active)
+            .all(|((a, p), (b, q))| { a == b && (q[0][1] - p[0][1]) > 1.5 })
     );
     let events = rec.events.get("active/events").expect("events");
     assert!(

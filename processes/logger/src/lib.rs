@@ -6,15 +6,18 @@
 //! - [`recorder`]: the writer (columns sent in batches, blueprint, properties, events).
 //! - [`writer`]: the bounded channel and thread in front of the recorder.
 //! - [`role`]: the logger role on the bus, off the critical path.
+//! - [`scene`]: the car in 3D (body, wheels, road, actuator forces).
 //! - [`read`]: decoding a recording, also one cut short.
 
 pub mod read;
 pub mod recorder;
 pub mod role;
+pub mod scene;
 pub mod series;
 pub mod writer;
 
 pub use read::{Recording, read};
 pub use recorder::{Level, Recorder, RecordingReport, RunInfo, SPECTRA, Sinks};
+pub use scene::CarView;
 pub use series::{Frame, Series, series};
 pub use writer::{Item, Writer};

@@ -8,6 +8,9 @@ use std::path::Path;
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 
+/// The positions (or vectors) of one row of a 3D shape entity.
+pub type Positions = Vec<[f32; 3]>;
+
 /// What a recording holds.
 #[derive(Debug, Default, Clone)]
 pub struct Recording {
@@ -26,8 +29,15 @@ pub struct Recording {
     pub closed: bool,
     /// A blueprint is stored in the file.
     pub has_blueprint: bool,
+    /// The entity paths of the blueprint store (`view/<id>`, `view/<id>/PlotLegend`, ...).
+    pub blueprint_entities: std::collections::BTreeSet<String>,
     /// Entity paths that hold an encoded image (a comparison's `spectra`).
     pub images: std::collections::BTreeSet<String>,
+    /// 3D shapes' positions on the `step` timeline: entity path to (step, the boxes' or
+    /// cylinders' centres, or the arrows' vectors), by step.
+    pub shapes: BTreeMap<String, Vec<(i64, Positions)>>,
+    /// 3D shapes' colours (0xRRGGBBAA): entity path to (step, one per instance), by step.
+    pub colours: BTreeMap<String, Vec<(i64, Vec<u32>)>>,
 }
 
 /// Why a recording cannot be read.
@@ -100,18 +110,27 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
         let LogMsg::ArrowMsg(store, arrow) = msg else {
             continue;
         };
-        if store.kind() == rerun::StoreKind::Blueprint {
-            out.has_blueprint = true;
-            continue;
-        }
         let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| ReadError::Decode {
             path: name.clone(),
             what: e.to_string(),
         })?;
+        if store.kind() == rerun::StoreKind::Blueprint {
+            out.has_blueprint = true;
+            let path = chunk.entity_path().to_string();
+            out.blueprint_entities
+                .insert(path.trim_start_matches('/').to_string());
+            continue;
+        }
         add_chunk(&chunk, &mut out);
     }
     out.closed = !out.truncated && ends_with_footer(path);
     for v in out.scalars.values_mut() {
+        v.sort_by_key(|(k, _)| *k);
+    }
+    for v in out.shapes.values_mut() {
+        v.sort_by_key(|(k, _)| *k);
+    }
+    for v in out.colours.values_mut() {
         v.sort_by_key(|(k, _)| *k);
     }
     for v in out.events.values_mut() {
@@ -165,6 +184,29 @@ fn add_chunk(chunk: &Chunk, out: &mut Recording) {
         .unwrap_or_default();
     if steps.is_empty() {
         return;
+    }
+    for d in chunk.component_descriptors() {
+        let name = d.component.as_str();
+        if d.archetype
+            .is_some_and(|a| a.as_str().contains("SeriesLines"))
+        {
+            continue;
+        }
+        if name.ends_with(":centers") || name.ends_with(":vectors") {
+            let rows = chunk
+                .iter_slices::<[f32; 3]>(d.component)
+                .map(|s| s.to_vec());
+            out.shapes
+                .entry(entity.clone())
+                .or_default()
+                .extend(steps.iter().copied().zip(rows));
+        } else if name.ends_with(":colors") {
+            let rows = chunk.iter_slices::<u32>(d.component).map(|s| s.to_vec());
+            out.colours
+                .entry(entity.clone())
+                .or_default()
+                .extend(steps.iter().copied().zip(rows));
+        }
     }
     let values: Vec<Vec<f64>> = chunk
         .iter_slices::<f64>(scalars)

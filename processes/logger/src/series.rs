@@ -76,8 +76,14 @@ pub const CORNER_COLOURS: [[u8; 3]; 4] = [
     [148, 103, 189],
 ];
 
+/// The names of [`CORNER_COLOURS`], for the recording's colour key.
+pub const CORNER_COLOUR_NAMES: [&str; 4] = ["blue", "orange", "green", "purple"];
+
 /// Colours of the body's series (heave, pitch, roll and their kin), by their place in the entity.
 const BODY_COLOURS: [[u8; 3]; 3] = [[214, 39, 40], [23, 190, 207], [140, 86, 75]];
+
+/// The names of the body's colours (heave, pitch, roll).
+pub const BODY_COLOUR_NAMES: [&str; 3] = ["red", "cyan", "brown"];
 
 /// The recording prefix of the passive car of a comparison, drawn muted.
 pub const PASSIVE: &str = "passive";
@@ -91,7 +97,13 @@ pub fn colour(prefix: &str, s: &Series) -> [u8; 3] {
         .position(|c| s.name.starts_with(&format!("{c} ")));
     let base = match corner {
         Some(c) => CORNER_COLOURS[c],
-        None => BODY_COLOURS[s.index % BODY_COLOURS.len()],
+        // By the quantity, not the place in the entity: the pitch angle in pitch's colour.
+        None => ["heave", "pitch", "roll"]
+            .iter()
+            .position(|q| s.name.contains(q))
+            .map_or(BODY_COLOURS[s.index % BODY_COLOURS.len()], |q| {
+                BODY_COLOURS[q]
+            }),
     };
     let toward = |c: [u8; 3], to: [u8; 3], f: f64| {
         std::array::from_fn(|i| (c[i] as f64 + (to[i] as f64 - c[i] as f64) * f).round() as u8)
@@ -115,37 +127,47 @@ pub struct Panel {
     pub title: &'static str,
     /// Subtrees below a run's prefix.
     pub paths: &'static [&'static str],
+    /// Per-corner series: in a comparison (eight series), one panel for the front corners and one
+    /// for the rear.
+    pub split: bool,
+    /// In a comparison, only the active car's: the passive car's is zero (current, force) or the
+    /// same (road).
+    pub active_only: bool,
+}
+
+const fn panel(title: &'static str, paths: &'static [&'static str]) -> Panel {
+    Panel {
+        title,
+        paths,
+        split: false,
+        active_only: false,
+    }
 }
 
 /// The time-series panels of the default blueprint.
 pub const PANELS: [Panel; 7] = [
+    panel("Body accelerations", &["body/acceleration"]),
+    panel("Body heave, pitch and roll", &["body/heave", "body/angle"]),
     Panel {
-        title: "Body accelerations",
-        paths: &["body/acceleration"],
+        split: true,
+        ..panel("Suspension deflection", &["deflection"])
     },
     Panel {
-        title: "Body heave, pitch and roll",
-        paths: &["body/heave", "body/angle"],
+        split: true,
+        ..panel("Dynamic tyre load", &["tyre_load"])
     },
     Panel {
-        title: "Suspension deflection",
-        paths: &["deflection"],
+        split: true,
+        active_only: true,
+        ..panel("Actuator current: command and actual", &["current"])
     },
     Panel {
-        title: "Dynamic tyre load",
-        paths: &["tyre_load"],
+        active_only: true,
+        ..panel("Actuator force", &["force"])
     },
     Panel {
-        title: "Actuator current: command and actual",
-        paths: &["current"],
-    },
-    Panel {
-        title: "Actuator force",
-        paths: &["force"],
-    },
-    Panel {
-        title: "Road under the wheels",
-        paths: &["road"],
+        active_only: true,
+        ..panel("Road under the wheels", &["road"])
     },
 ];
 
@@ -158,6 +180,8 @@ pub struct Frame {
     pub t_s: f64,
     /// The value of every series, in the order of [`series`].
     pub values: [f64; SERIES],
+    /// Per corner, whether the tyre touches the road (the 3D view draws a lifted wheel red).
+    pub contact: [bool; 4],
 }
 
 impl Frame {
@@ -171,6 +195,7 @@ impl Frame {
             step: row.k,
             t_s: row.t_s,
             values,
+            contact: row.state.corners.map(|c| c.in_contact != 0),
         }
     }
 }
@@ -230,6 +255,10 @@ mod tests {
             .map(|q| colour("", of(q)))
             .collect();
         assert_eq!(body.len(), 3);
+        // An angle in its acceleration's colour.
+        assert_eq!(colour("", of("pitch")), colour("", of("pitch_acc")));
+        assert_eq!(colour("", of("roll")), colour("", of("roll_acc")));
+        assert_eq!(colour("", of("heave")), colour("", of("heave_acc")));
     }
 
     #[test]

@@ -13,11 +13,13 @@ mod actuator;
 mod controller;
 mod road;
 mod vehicle;
+mod view;
 
 pub use actuator::{ActuatorParams, CoilModel};
 pub use controller::{ControllerKind, ControllerParams, RuleTable};
 pub use road::{IsoClass, RoadKind, RoadParams, Synthesis, Tracks};
 pub use vehicle::VehicleParams;
+pub use view::{MAX_EXAGGERATION, ViewParams};
 
 /// The longest scenario name (characters): it names the run directory.
 pub const MAX_NAME_CHARS: usize = 120;
@@ -59,6 +61,9 @@ pub struct Scenario {
     /// Scheduled faults (see `crate::faults` for how they land on the step grid).
     #[serde(default, rename = "fault", skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<FaultSpec>,
+    /// How the recording shows the car in 3D (recording only: not part of the run).
+    #[serde(default, skip_serializing_if = "ViewParams::is_default")]
+    pub view: ViewParams,
 }
 
 fn default_dt_s() -> f64 {
@@ -78,6 +83,8 @@ impl Scenario {
     /// Two roles with the same fingerprint step the same run.
     pub fn fingerprint(&self, kind: Option<ControllerKind>) -> u64 {
         let mut s = self.clone();
+        // What the recording shows is not part of the run.
+        s.view = ViewParams::default();
         if let Some(kind) = kind {
             s.controller.kind = kind;
         }
@@ -153,6 +160,7 @@ impl Scenario {
         self.road.validate(&mut p);
         self.controller.validate(&mut p);
         self.actuator.validate(&mut p);
+        self.view.validate(&mut p);
         for (i, fault) in self.faults.iter().enumerate() {
             fault.validate(&mut p, i, self.duration_s);
         }

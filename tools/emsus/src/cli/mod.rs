@@ -456,5 +456,6 @@ pub(crate) fn run_info(s: &Scenario, label: &str, run_id: &str) -> emsus_logger:
         seed: s.seed,
         run_id: run_id.to_string(),
         dt_s: s.dt_s,
+        car: emsus_logger::CarView::of(s),
     }
 }
