@@ -922,3 +922,81 @@ fn a_compare_report_is_one_page_that_a_real_browser_renders_with_its_table_and_p
         .count();
     assert!(red > 2000, "{red} red pixels: the plot is not on the page");
 }
+
+/// The change (%) of quantity `q` in a comparison's `compare.json` under `out`.
+fn change_pct(out: &std::path::Path, q: &str) -> f64 {
+    let cmp: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("compare.json")).expect("compare.json"),
+    )
+    .expect("json");
+    cmp["rows"]
+        .as_array()
+        .expect("rows")
+        .iter()
+        .find(|r| r["quantity"] == q)
+        .and_then(|r| r["change_pct_mean"].as_f64())
+        .unwrap_or_else(|| panic!("no {q} in {cmp}"))
+}
+
+#[test]
+fn lqr_and_skyhook_groundhook_take_acceleration_off_the_body_and_the_lqr_beats_the_paper() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let body = "body acceleration RMS (m/s^2)";
+    let mut changes = std::collections::BTreeMap::new();
+    for kind in ["fuzzy-pid", "skyhook-groundhook", "lqr"] {
+        let out = tmp.path().join(kind);
+        compare_two_short_seeds(&out, &["--controller", kind]);
+        changes.insert(kind, change_pct(&out, body));
+    }
+    assert!(changes.values().all(|c| *c < -10.0), "{changes:?}");
+    // The LQR with its filter does better than the paper's structure, with the tyres held at
+    // least as well as the passive car's.
+    assert!(changes["lqr"] < changes["fuzzy-pid"], "{changes:?}");
+    let lqr = tmp.path().join("lqr");
+    for c in ["FL", "FR", "RL", "RR"] {
+        let tyre = change_pct(&lqr, &format!("tyre dynamic load {c} RMS (N)"));
+        assert!(tyre < 5.0, "{c}: {tyre} %");
+    }
+    // Over the bus, the controller processes design and run the same LQR: the same metrics as
+    // in process.
+    let metrics = |extra: &[&str], dir: &str| {
+        let dir = tmp.path().join(dir);
+        let mut args = vec![
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--controller",
+            "lqr",
+            "--set",
+            "duration_s=1",
+            "--out",
+            path_arg(&dir),
+        ];
+        args.extend(extra);
+        let run = emsus(&args, DEADLINE);
+        assert_eq!(run.code, Some(0), "{}", run.stderr);
+        summary(&dir)["metrics"]["heave_acc_rms"].clone()
+    };
+    let bus = metrics(&["--no-record"], "bus");
+    let ip = metrics(&["--no-record", "--in-process"], "ip");
+    assert!(bus.as_f64().is_some_and(|v| v > 0.0), "{bus}");
+    assert_eq!(bus, ip);
+    // Weights of another kind are reported, not ignored.
+    let bad = emsus(
+        &[
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--in-process",
+            "--set",
+            "controller.r_current=0.1",
+            "--out",
+            path_arg(&tmp.path().join("bad")),
+        ],
+        DEADLINE,
+    );
+    assert_ne!(bad.code, Some(0));
+    assert!(
+        bad.stderr.contains("controller.r_current") && bad.stderr.contains("fuzzy-pid"),
+        "{}",
+        bad.stderr
+    );
+}

@@ -256,3 +256,55 @@ fn the_shares_of_a_sweeps_tasks_collect_to_the_local_sweeps_tables() {
     let r = run(&file, &tasks, &["--task", "3", "--of", "3"]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
 }
+
+#[test]
+fn a_sweep_with_the_passive_car_reports_each_controllers_paired_change_against_it() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let file = sweep_file(
+        t,
+        "\"controller.kind\" = [\"passive\", \"skyhook\", \"lqr\"]\nspeed_kmh = [20]\nduration_s = [0.5]\nseed = \"1..=3\"\n",
+    );
+    let out = t.join("out");
+    let r = run(&file, &out, &["--workers", "2"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(r.stdout.contains("change against passive"), "{}", r.stdout);
+    // The change table from runs.csv, pairing each run with the passive run of its seed.
+    let text = read(&out.join("runs.csv"));
+    let lines: Vec<Vec<&str>> = text.lines().map(|l| l.split(',').collect()).collect();
+    let at = |name: &str| lines[0].iter().position(|h| *h == name).expect(name);
+    let (k, sd, h) = (at("controller.kind"), at("seed"), at("heave_acc_rms"));
+    let runs: Vec<(&str, &str, f64)> = lines[1..]
+        .iter()
+        .map(|l| (l[k].trim_matches('"'), l[sd], l[h].parse().expect("number")))
+        .collect();
+    let changes = read(&out.join("changes.csv"));
+    let rows: Vec<Vec<&str>> = changes.lines().map(|l| l.split(',').collect()).collect();
+    let col = |name: &str| rows[0].iter().position(|h| *h == name).expect(name);
+    assert_eq!(rows.len(), 3, "{changes}");
+    for kind in ["skyhook", "lqr"] {
+        let pct: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.0 == kind)
+            .map(|r| {
+                let p = runs
+                    .iter()
+                    .find(|q| q.0 == "passive" && q.1 == r.1)
+                    .expect("passive twin");
+                (r.2 - p.2) / p.2 * 100.0
+            })
+            .collect();
+        assert_eq!(pct.len(), 3);
+        let mean = pct.iter().sum::<f64>() / 3.0;
+        let row = rows
+            .iter()
+            .find(|r| r.iter().any(|v| v.trim_matches('"') == kind))
+            .expect("row");
+        let got: f64 = row[col("heave_acc_rms_change_mean")]
+            .parse()
+            .expect("number");
+        assert!((got - mean).abs() < 1e-9, "{kind}: {got} vs {mean}");
+        assert!(got < 0.0, "{kind} takes acceleration off the body: {got}");
+        assert_eq!(row[col("runs")], "3");
+    }
+}

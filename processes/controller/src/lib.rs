@@ -1,4 +1,5 @@
-//! Per-corner suspension controllers: fuzzy self-tuning PID (the paper's), PID, skyhook and passive.
+//! Per-corner suspension controllers: fuzzy self-tuning PID (the paper's), PID, skyhook,
+//! skyhook-groundhook, LQR with a Kalman filter ([`lqr`]) and passive.
 //! Each turns what a sensor at its corner measures into a current command (A), clamped to the
 //! actuator's range.
 //!
@@ -18,6 +19,7 @@
 //! Pure models: no bus, no clock. Time enters as `dt_s`.
 
 pub mod fuzzy;
+pub mod lqr;
 pub mod role;
 mod task;
 
@@ -143,6 +145,34 @@ pub enum Controller {
         /// Current limit (A).
         max_current_a: f64,
     },
+    /// Skyhook-groundhook: F = -c_sky v_body + c_ground v_wheel (the actuator pushes the wheel
+    /// with -F, so the second term damps the wheel's absolute velocity), I = F / k_f.
+    SkyhookGroundhook {
+        /// Current per unit of body velocity (A s/m).
+        sky_a_s_per_m: f64,
+        /// Current per unit of wheel velocity (A s/m).
+        ground_a_s_per_m: f64,
+        /// Current limit (A).
+        max_current_a: f64,
+    },
+    /// LQR on the corner's quarter car with a Kalman filter.
+    Lqr(Box<lqr::Lqr>),
+}
+
+/// Why a controller cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// A kind that runs as a process of its own.
+    #[error(transparent)]
+    NotBuiltin(#[from] NotBuiltin),
+    /// The LQR's design failed.
+    #[error("the {corner} LQR cannot be designed: {source}")]
+    Design {
+        /// The corner.
+        corner: emsus_bus::Corner,
+        /// Why.
+        source: lqr::RiccatiError,
+    },
 }
 
 /// A controller kind emsus does not have built in (`python`): it runs as a process of its own.
@@ -160,15 +190,16 @@ pub struct NotBuiltin {
 }
 
 impl Controller {
-    /// A controller of `kind` with parameters `p`, for an actuator of force constant
-    /// `force_constant_n_per_a` and current limit `max_current_a`; an error for a kind that is
-    /// not built in.
+    /// A controller of `kind` with parameters `p` for the corner of `model` (the LQR is designed
+    /// on it), for an actuator of current limit `max_current_a`; an error for a kind that is not
+    /// built in, or an LQR that cannot be designed.
     pub fn new(
         kind: ControllerKind,
         p: &ControllerParams,
-        force_constant_n_per_a: f64,
+        model: &lqr::CornerModel,
         max_current_a: f64,
-    ) -> Result<Self, NotBuiltin> {
+    ) -> Result<Self, ControllerError> {
+        let force_constant_n_per_a = model.force_constant_n_per_a;
         let base = Gains {
             kp: p.kp(),
             ki: p.ki(),
@@ -179,7 +210,8 @@ impl Controller {
                 return Err(NotBuiltin {
                     corner: emsus_bus::Corner::FrontLeft,
                     kind,
-                });
+                }
+                .into());
             }
             ControllerKind::Passive => Controller::Passive,
             ControllerKind::Pid => Controller::Pid {
@@ -202,6 +234,27 @@ impl Controller {
                 a_s_per_m: p.skyhook_n_s_per_m() / force_constant_n_per_a,
                 max_current_a,
             },
+            ControllerKind::SkyhookGroundhook => Controller::SkyhookGroundhook {
+                sky_a_s_per_m: p.skyhook_n_s_per_m() / force_constant_n_per_a,
+                ground_a_s_per_m: p.groundhook_n_s_per_m() / force_constant_n_per_a,
+                max_current_a,
+            },
+            ControllerKind::Lqr => {
+                let [body_acc, deflection, tyre_load, current] = p.lqr_weights();
+                let w = lqr::Weights {
+                    body_acc,
+                    deflection,
+                    tyre_load,
+                    current,
+                };
+                let lqr = lqr::Lqr::new(model, &w, max_current_a).map_err(|source| {
+                    ControllerError::Design {
+                        corner: emsus_bus::Corner::FrontLeft,
+                        source,
+                    }
+                })?;
+                Controller::Lqr(Box::new(lqr))
+            }
         })
     }
 
@@ -229,6 +282,21 @@ impl Controller {
                 a_s_per_m,
                 max_current_a,
             } => (-*a_s_per_m * m.body_m_per_s).clamp(-*max_current_a, *max_current_a),
+            Controller::SkyhookGroundhook {
+                sky_a_s_per_m,
+                ground_a_s_per_m,
+                max_current_a,
+            } => {
+                let wheel_m_per_s = m.body_m_per_s - m.deflection_m_per_s;
+                (-*sky_a_s_per_m * m.body_m_per_s + *ground_a_s_per_m * wheel_m_per_s)
+                    .clamp(-*max_current_a, *max_current_a)
+            }
+            Controller::Lqr(l) => l.next_current([
+                m.deflection_m,
+                m.body_m_per_s,
+                m.deflection_m_per_s,
+                m.body_acc_m_per_s2,
+            ]),
         }
     }
 }
@@ -241,6 +309,19 @@ mod tests {
         ControllerParams {
             kind,
             ..ControllerParams::default()
+        }
+    }
+
+    fn model() -> lqr::CornerModel {
+        lqr::CornerModel {
+            body_mass_kg: 380.0,
+            wheel_mass_kg: 40.0,
+            spring_n_per_m: 20_000.0,
+            damping_n_s_per_m: 1_500.0,
+            tyre_n_per_m: 200_000.0,
+            force_constant_n_per_a: 122.2,
+            dt_s: 0.001,
+            road_velocity_psd: 1e-3,
         }
     }
 
@@ -258,8 +339,10 @@ mod tests {
             ControllerKind::Pid,
             ControllerKind::FuzzyPid,
             ControllerKind::Skyhook,
+            ControllerKind::SkyhookGroundhook,
+            ControllerKind::Lqr,
         ] {
-            let mut c = Controller::new(kind, &params(kind), 122.2, 1.8).expect("built in");
+            let mut c = Controller::new(kind, &params(kind), &model(), 1.8).expect("built in");
             let mut i = 0.0;
             for _ in 0..50 {
                 i = c.next_current(&falling(-1.0), 0.001);
@@ -269,7 +352,7 @@ mod tests {
         let mut passive = Controller::new(
             ControllerKind::Passive,
             &params(ControllerKind::Passive),
-            122.2,
+            &model(),
             1.8,
         )
         .expect("built in");
@@ -279,7 +362,7 @@ mod tests {
     #[test]
     fn output_is_clamped_and_the_integral_does_not_wind_up() {
         let p = params(ControllerKind::Pid);
-        let mut c = Controller::new(ControllerKind::Pid, &p, 122.2, 1.8).expect("built in");
+        let mut c = Controller::new(ControllerKind::Pid, &p, &model(), 1.8).expect("built in");
         for _ in 0..5000 {
             assert_eq!(c.next_current(&falling(-10.0), 0.001), 1.8);
         }
@@ -291,7 +374,7 @@ mod tests {
     #[test]
     fn fuzzy_tuning_moves_gains_within_their_weights() {
         let p = params(ControllerKind::FuzzyPid);
-        let mut c = Controller::new(ControllerKind::FuzzyPid, &p, 122.2, 1.8).expect("built in");
+        let mut c = Controller::new(ControllerKind::FuzzyPid, &p, &model(), 1.8).expect("built in");
         c.next_current(&falling(-3.0), 0.001);
         let Controller::FuzzyPid(f) = &c else {
             panic!("not fuzzy")
@@ -307,7 +390,7 @@ mod tests {
         let mut c = Controller::new(
             ControllerKind::Skyhook,
             &params(ControllerKind::Skyhook),
-            122.2,
+            &model(),
             1.8,
         )
         .expect("built in");
@@ -319,5 +402,36 @@ mod tests {
         assert!((i - 2500.0 * 0.05 / 122.2).abs() < 1e-12, "{i}");
         // Faster than the current limit allows: clamped.
         assert_eq!(c.next_current(&falling(0.0), 0.001), 1.8);
+    }
+
+    #[test]
+    fn groundhook_damps_the_wheel_and_skyhook_the_body() {
+        let p = ControllerParams {
+            skyhook_n_s_per_m: Some(2000.0),
+            groundhook_n_s_per_m: Some(1000.0),
+            ..params(ControllerKind::SkyhookGroundhook)
+        };
+        let mut c = Controller::new(ControllerKind::SkyhookGroundhook, &p, &model(), 1.8)
+            .expect("built in");
+        // Body still, wheel rising at 0.1 m/s (deflection closing): the wheel is pushed down,
+        // that is the body up: F = +1000 * 0.1.
+        let m = CornerMeasurement {
+            body_m_per_s: 0.0,
+            deflection_m_per_s: -0.1,
+            ..Default::default()
+        };
+        let i = c.next_current(&m, 0.001);
+        assert!((i - 100.0 / 122.2).abs() < 1e-12, "{i}");
+        // Body falling, wheel with it: both terms.
+        let m = CornerMeasurement {
+            body_m_per_s: -0.05,
+            deflection_m_per_s: 0.0,
+            ..Default::default()
+        };
+        let i = c.next_current(&m, 0.001);
+        assert!(
+            (i - (2000.0 * 0.05 - 1000.0 * 0.05) / 122.2).abs() < 1e-12,
+            "{i}"
+        );
     }
 }

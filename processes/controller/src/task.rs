@@ -7,7 +7,7 @@ use emsus_bus::scenario::ControllerKind;
 use emsus_bus::topics::stream;
 use emsus_bus::{Corner, Scenario};
 
-use crate::{Controller, CornerMeasurement, NotBuiltin, measurement};
+use crate::{Controller, ControllerError, CornerMeasurement, NotBuiltin, measurement};
 
 /// One corner's controller as a task: `PlantState{k}` in, `CurrentCommand{k}` out.
 #[derive(Debug, Clone)]
@@ -30,13 +30,13 @@ impl ControllerTask {
     /// The controller of `corner` for a validated scenario, stamping `run_id`: the kind the
     /// scenario gives that corner ([`emsus_bus::scenario::ControllerParams::at`]), or `kind` at
     /// every corner. A kind that is not built in (`python`) is an error: it runs as a process
-    /// of its own.
+    /// of its own; so is an LQR that cannot be designed.
     pub fn new(
         corner: Corner,
         kind: Option<ControllerKind>,
         s: &Scenario,
         run_id: u64,
-    ) -> Result<Self, NotBuiltin> {
+    ) -> Result<Self, ControllerError> {
         let a = &s.actuator;
         let faults = s
             .fault_schedule()
@@ -52,10 +52,15 @@ impl ControllerTask {
             controller: Controller::new(
                 params.kind,
                 &params,
-                a.force_constant_n_per_a,
+                &crate::lqr::CornerModel::of(s, corner),
                 a.max_current_a,
             )
-            .map_err(|e| NotBuiltin { corner, ..e })?,
+            .map_err(|e| match e {
+                ControllerError::NotBuiltin(e) => NotBuiltin { corner, ..e }.into(),
+                ControllerError::Design { source, .. } => {
+                    ControllerError::Design { corner, source }
+                }
+            })?,
             faults,
             limit_a: a.max_current_a,
             dt_s: s.dt_s,

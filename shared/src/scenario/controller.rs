@@ -18,6 +18,10 @@ pub enum ControllerKind {
     Pid,
     /// Skyhook damping on the corner's absolute body velocity.
     Skyhook,
+    /// Skyhook on the body's velocity plus groundhook on the wheel's.
+    SkyhookGroundhook,
+    /// LQR on the corner's quarter-car model, with a Kalman filter of its state.
+    Lqr,
     /// Zero current: the passive car.
     #[default]
     Passive,
@@ -27,10 +31,12 @@ pub enum ControllerKind {
 
 impl ControllerKind {
     /// Every kind.
-    pub const ALL: [ControllerKind; 5] = [
+    pub const ALL: [ControllerKind; 7] = [
         ControllerKind::FuzzyPid,
         ControllerKind::Pid,
         ControllerKind::Skyhook,
+        ControllerKind::SkyhookGroundhook,
+        ControllerKind::Lqr,
         ControllerKind::Passive,
         ControllerKind::Python,
     ];
@@ -41,6 +47,8 @@ impl ControllerKind {
             ControllerKind::FuzzyPid => "fuzzy-pid",
             ControllerKind::Pid => "pid",
             ControllerKind::Skyhook => "skyhook",
+            ControllerKind::SkyhookGroundhook => "skyhook-groundhook",
+            ControllerKind::Lqr => "lqr",
             ControllerKind::Passive => "passive",
             ControllerKind::Python => "python",
         }
@@ -110,8 +118,19 @@ pub struct ControllerParams {
     pub integral_leak_s: Option<f64>,
     /// pid, fuzzy-pid: time constant of the first-order filter on the derivative (s). Default 0.005.
     pub derivative_filter_s: Option<f64>,
-    /// skyhook: skyhook damping (N s/m). Default 2500.
+    /// skyhook, skyhook-groundhook: skyhook damping (N s/m). Default 2500.
     pub skyhook_n_s_per_m: Option<f64>,
+    /// skyhook-groundhook: groundhook damping of the wheel's absolute velocity (N s/m). Default
+    /// 250 (a tenth of the skyhook's).
+    pub groundhook_n_s_per_m: Option<f64>,
+    /// lqr: weight on the body acceleration (per (m/s^2)^2). Default 1.
+    pub q_body_acc: Option<f64>,
+    /// lqr: weight on the deflection (per m^2). Default 1000.
+    pub q_deflection: Option<f64>,
+    /// lqr: weight on the dynamic tyre load (per N^2). Default 1e-7.
+    pub q_tyre_load: Option<f64>,
+    /// lqr: weight on the current (per A^2). Default 0.05.
+    pub r_current: Option<f64>,
     /// python: the controller's script (relative to the scenario file).
     pub script: Option<PathBuf>,
     /// python: the class in the script (else the script's own `step` function).
@@ -147,6 +166,11 @@ impl Default for ControllerParams {
             integral_leak_s: None,
             derivative_filter_s: None,
             skyhook_n_s_per_m: None,
+            groundhook_n_s_per_m: None,
+            q_body_acc: None,
+            q_deflection: None,
+            q_tyre_load: None,
+            r_current: None,
             script: None,
             class: None,
             params: None,
@@ -199,6 +223,20 @@ impl ControllerParams {
     /// Skyhook damping (N s/m), default 2500.
     pub fn skyhook_n_s_per_m(&self) -> f64 {
         self.skyhook_n_s_per_m.unwrap_or(2500.0)
+    }
+    /// Groundhook damping (N s/m), default 250.
+    pub fn groundhook_n_s_per_m(&self) -> f64 {
+        self.groundhook_n_s_per_m.unwrap_or(250.0)
+    }
+    /// LQR weights [body acceleration, deflection, tyre load, current], defaults
+    /// [1, 1000, 1e-7, 0.05].
+    pub fn lqr_weights(&self) -> [f64; 4] {
+        [
+            self.q_body_acc.unwrap_or(1.0),
+            self.q_deflection.unwrap_or(1000.0),
+            self.q_tyre_load.unwrap_or(1e-7),
+            self.r_current.unwrap_or(0.05),
+        ]
     }
 
     /// The controller's own table for `corner`, if it has one.
@@ -299,9 +337,28 @@ impl ControllerParams {
             p.not_for(&key("ec_scale"), &self.ec_scale, kind);
             p.not_for(&key("gain_weights"), &self.gain_weights, kind);
         }
-        if self.kind != Skyhook {
+        if !matches!(self.kind, Skyhook | SkyhookGroundhook) {
             p.not_for(&key("skyhook_n_s_per_m"), &self.skyhook_n_s_per_m, kind);
         }
+        if self.kind != SkyhookGroundhook {
+            p.not_for(
+                &key("groundhook_n_s_per_m"),
+                &self.groundhook_n_s_per_m,
+                kind,
+            );
+        }
+        if self.kind != Lqr {
+            p.not_for(&key("q_body_acc"), &self.q_body_acc, kind);
+            p.not_for(&key("q_deflection"), &self.q_deflection, kind);
+            p.not_for(&key("q_tyre_load"), &self.q_tyre_load, kind);
+            p.not_for(&key("r_current"), &self.r_current, kind);
+        }
+        p.non_negative(&key("groundhook_n_s_per_m"), self.groundhook_n_s_per_m());
+        let [qa, qd, qt, r] = self.lqr_weights();
+        p.non_negative(&key("q_body_acc"), qa);
+        p.non_negative(&key("q_deflection"), qd);
+        p.non_negative(&key("q_tyre_load"), qt);
+        p.positive(&key("r_current"), r);
         if self.kind == Python {
             if self.script.is_none() {
                 p.add(

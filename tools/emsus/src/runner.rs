@@ -7,7 +7,7 @@ use emsus_actuator::ActuatorTask;
 use emsus_bus::columns::StepRow;
 use emsus_bus::scenario::ControllerKind;
 use emsus_bus::{Corner, Scenario};
-use emsus_controller::{ControllerTask, NotBuiltin};
+use emsus_controller::{ControllerError, ControllerTask};
 use emsus_plant::PlantTask;
 use emsus_road::{Road, RoadTask};
 
@@ -31,7 +31,7 @@ impl<'a> Simulation<'a> {
         scenario: &'a Scenario,
         road: &'a Road,
         kind: Option<ControllerKind>,
-    ) -> Result<Self, NotBuiltin> {
+    ) -> Result<Self, ControllerError> {
         let (steps, dt_s) = (scenario.steps(), scenario.dt_s);
         let [fl, fr, rl, rr] =
             Corner::ALL.map(|c| ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN));

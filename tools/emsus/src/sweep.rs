@@ -806,6 +806,134 @@ pub fn table(sweep: &Sweep, results: &Results) -> String {
     out
 }
 
+/// The quantities of the change table and how each is read from a run: one metric, or the
+/// mean of the four corners' changes.
+const CHANGES: [(&str, &[&str]); 7] = [
+    ("heave_acc_rms", &["heave_acc_rms"]),
+    ("pitch_acc_rms", &["pitch_acc_rms"]),
+    ("roll_acc_rms", &["roll_acc_rms"]),
+    ("heave_acc_wk_rms", &["heave_acc_wk_rms"]),
+    (
+        "deflection_rms (mean of corners)",
+        &[
+            "deflection_rms_fl",
+            "deflection_rms_fr",
+            "deflection_rms_rl",
+            "deflection_rms_rr",
+        ],
+    ),
+    (
+        "tyre_load_rms (mean of corners)",
+        &[
+            "tyre_load_rms_fl",
+            "tyre_load_rms_fr",
+            "tyre_load_rms_rl",
+            "tyre_load_rms_rr",
+        ],
+    ),
+    ("energy_drawn_j (J, not %)", &["energy_drawn_j"]),
+];
+
+/// Each non-passive group's change against the passive car, paired run by run (the same values of
+/// every other axis, seed included): per quantity the mean of (active - passive) / passive in %
+/// with the half-width of its 95 % interval (Student's t); the energy drawn as itself (J), the
+/// passive car drawing none. `None` unless the sweep has a `controller.kind` axis with
+/// `passive` among its values.
+pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
+    const KIND: &str = "controller.kind";
+    let axis = sweep.axes.iter().find(|a| a.key == KIND)?;
+    if !axis.values.iter().any(|v| v.trim_matches('"') == "passive") {
+        return None;
+    }
+    let kind_of = |r: &Row| {
+        r.values
+            .iter()
+            .find(|(k, _)| k == KIND)
+            .map(|(_, v)| v.trim_matches('"').to_string())
+    };
+    let twin_key = |r: &Row| -> Vec<(String, String)> {
+        r.values
+            .iter()
+            .filter(|(k, _)| k != KIND)
+            .cloned()
+            .collect()
+    };
+    let passive: BTreeMap<Vec<(String, String)>, &Row> = results
+        .rows
+        .iter()
+        .filter(|r| kind_of(r).as_deref() == Some("passive"))
+        .map(|r| (twin_key(r), r))
+        .collect();
+    let axes: Vec<&str> = sweep
+        .axes
+        .iter()
+        .map(|a| a.key.as_str())
+        .filter(|k| *k != "seed")
+        .collect();
+    let mut csv = axes.join(",");
+    csv += ",runs";
+    for (q, _) in CHANGES {
+        let q = q.split(' ').next().unwrap_or(q);
+        csv += &format!(",{q}_change_mean,{q}_change_ci95");
+    }
+    csv.push('\n');
+    let mut table = format!("{:<48} {:>5}", "change against passive (%)", "runs");
+    for (q, _) in CHANGES {
+        table += &format!(" {:>26}", q.split(' ').next().unwrap_or(q));
+    }
+    table.push('\n');
+    for (key, runs) in groups(sweep, results) {
+        let active: Vec<&Row> = runs.iter().map(|&i| &results.rows[i]).collect();
+        if active.first().and_then(|r| kind_of(r)).as_deref() == Some("passive") {
+            continue;
+        }
+        let pairs: Vec<(&Row, &Row)> = active
+            .iter()
+            .filter_map(|r| passive.get(&twin_key(r)).map(|p| (*r, *p)))
+            .collect();
+        let mut row: Vec<String> = key.iter().map(|(_, v)| csv_value(v)).collect();
+        row.push(pairs.len().to_string());
+        let name = describe(&RunSpec {
+            index: 0,
+            values: key,
+        });
+        table += &format!("{name:<48} {:>5}", pairs.len());
+        for (q, metrics) in CHANGES {
+            let absolute = q.contains("not %");
+            let xs: Vec<f64> = pairs
+                .iter()
+                .filter_map(|(a, p)| {
+                    let each: Option<Vec<f64>> = metrics
+                        .iter()
+                        .map(|m| {
+                            let (va, vp) = (results.metric(a, m)?, results.metric(p, m)?);
+                            Some(if absolute {
+                                va
+                            } else if va == vp {
+                                // No change, also of a quantity both cars keep at 0 (roll on
+                                // the bump).
+                                0.0
+                            } else {
+                                (va - vp) / vp * 100.0
+                            })
+                        })
+                        .collect();
+                    let each = each?;
+                    Some(each.iter().sum::<f64>() / each.len() as f64)
+                })
+                .collect();
+            let [mean, _, ci, _, _] = stats(&xs);
+            row.push(mean.to_string());
+            row.push(ci.to_string());
+            table += &format!(" {:>26}", format!("{mean:.2} +- {ci:.2}"));
+        }
+        csv += &row.join(",");
+        csv.push('\n');
+        table.push('\n');
+    }
+    Some((csv, table))
+}
+
 /// Checks (or records) the sweep's hash in `dir`: a directory of another sweep file is refused
 /// unless `restart`, which empties its results (of this sweep too: it starts again).
 pub fn claim_dir(sweep: &Sweep, dir: &Path, restart: bool) -> anyhow::Result<()> {

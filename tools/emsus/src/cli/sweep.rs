@@ -77,8 +77,13 @@ fn write_tables(sweep: &Sweep, dir: &Path, results: &Results) -> anyhow::Result<
         })
         .with_context(|| format!("cannot write {}", runs.display()))?;
     write("summary.csv", sweep::summary_csv(sweep, results))?;
-    let table = sweep::table(sweep, results);
+    let mut table = sweep::table(sweep, results);
     write("summary.txt", table.clone())?;
+    if let Some((csv, changes)) = sweep::changes(sweep, results) {
+        write("changes.csv", csv)?;
+        write("changes.txt", changes.clone())?;
+        table = format!("{table}\n{changes}");
+    }
     sweep::plot(sweep, results, &dir.join("plot.png"))?;
     Ok(table)
 }

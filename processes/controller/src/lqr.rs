@@ -1,0 +1,485 @@
+//! A per-corner LQR with a Kalman filter, designed on the quarter-car model of its corner.
+//!
+//! The model: body share `m_s` over spring `k_s`, damper `c_s` and the actuator (current `u`, force
+//! `k_f u` up on the body, down on the wheel) on a wheel `m_u` on a tyre `k_t`, the road's vertical
+//! velocity the disturbance. State x = [deflection z_s - z_u, body velocity, tyre deflection
+//! z_u - z_r, wheel velocity], all from static equilibrium:
+//!
+//! ```text
+//! x1' = x2 - x4
+//! x2' = (-k_s x1 - c_s (x2 - x4) + k_f u) / m_s          (the body acceleration a)
+//! x3' = x4 - z_r'
+//! x4' = ( k_s x1 + c_s (x2 - x4) - k_t x3 - k_f u) / m_u
+//! ```
+//!
+//! The cost per second is q_a a^2 + q_d x1^2 + q_t (k_t x3)^2 + r u^2 (the body acceleration holds
+//! u, so the cost has a cross term). Both the regulator and the filter are solved when the
+//! controller is built, as discrete algebraic Riccati equations of the model held over one step
+//! (zero-order hold, `nalgebra`'s matrix exponential), by the structure-preserving doubling
+//! algorithm. The filter's road model is the ISO 8608 one: a displacement PSD falling as n^-2 is a
+//! road velocity of white noise, G_v = (2 pi n0)^2 G_d(n0) v (one-sided, (m/s)^2/Hz) at speed v.
+//! It estimates the state from what the corner's sensors read (deflection, its rate, the body's
+//! velocity and acceleration); the tyre deflection, which none reads, is what it is for.
+
+use nalgebra::{DMatrix, Matrix4, Matrix4x1, SMatrix};
+
+/// Why a Riccati equation has no solution the doubling algorithm finds.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RiccatiError {
+    /// A matrix to invert is singular.
+    #[error("a matrix in the Riccati iteration is singular")]
+    Singular,
+    /// It did not converge.
+    #[error("the Riccati iteration did not converge in {0} doublings")]
+    NoConvergence(usize),
+}
+
+/// The most doublings: each squares the convergence factor, so 60 is far more than enough.
+const DOUBLINGS: usize = 60;
+
+/// The stabilising solution X of the discrete algebraic Riccati equation
+/// X = A'XA - (A'XB + N)(R + B'XB)^-1 (B'XA + N') + Q of the cost sum x'Qx + 2x'Nu + u'Ru, and
+/// the gain K = (R + B'XB)^-1 (B'XA + N') of u = -K x.
+pub fn dare(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), RiccatiError> {
+    let rinv = r.clone().try_inverse().ok_or(RiccatiError::Singular)?;
+    // The cross term removed: u = v - R^-1 N' x.
+    let mut ak = a - b * &rinv * n.transpose();
+    let mut gk = b * &rinv * b.transpose();
+    let mut hk = q - n * &rinv * n.transpose();
+    let id = DMatrix::<f64>::identity(a.nrows(), a.ncols());
+    let mut converged = false;
+    for _ in 0..DOUBLINGS {
+        let w = (&id + &gk * &hk)
+            .try_inverse()
+            .ok_or(RiccatiError::Singular)?;
+        let a_next = &ak * &w * &ak;
+        let g_next = &gk + &ak * &w * &gk * ak.transpose();
+        let h_next = &hk + ak.transpose() * &hk * &w * &ak;
+        let change = (&h_next - &hk).norm();
+        (ak, gk, hk) = (a_next, g_next, h_next);
+        if change <= 1e-15 * hk.norm().max(1e-300) {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(RiccatiError::NoConvergence(DOUBLINGS));
+    }
+    let x = (&hk + hk.transpose()) * 0.5;
+    let gain = (r + b.transpose() * &x * b)
+        .try_inverse()
+        .ok_or(RiccatiError::Singular)?
+        * (b.transpose() * &x * a + n.transpose());
+    Ok((x, gain))
+}
+
+/// One corner as a quarter car, and what its controller is designed for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CornerModel {
+    /// The body's share carried by this corner (kg).
+    pub body_mass_kg: f64,
+    /// Wheel (unsprung) mass (kg).
+    pub wheel_mass_kg: f64,
+    /// Spring (N/m).
+    pub spring_n_per_m: f64,
+    /// Damper (N s/m).
+    pub damping_n_s_per_m: f64,
+    /// Tyre (N/m).
+    pub tyre_n_per_m: f64,
+    /// Actuator force constant (N/A).
+    pub force_constant_n_per_a: f64,
+    /// Time step (s).
+    pub dt_s: f64,
+    /// One-sided PSD of the road's vertical velocity under the wheel ((m/s)^2/Hz).
+    pub road_velocity_psd: f64,
+}
+
+impl CornerModel {
+    /// The model of `corner` of scenario `s`: the body's share from the static weight split
+    /// (rear share a / (a + b) of the mass, half per side), the filter's road of the scenario's
+    /// ISO class (class C for a road of another kind) at the scenario's speed.
+    pub fn of(s: &emsus_bus::Scenario, corner: emsus_bus::Corner) -> Self {
+        use emsus_bus::scenario::{IsoClass, RoadKind};
+        let v = &s.vehicle;
+        let i = corner.index();
+        let (a, b) = (v.cg_to_front_m, v.cg_to_rear_m);
+        let share = if i < 2 { b / (a + b) } else { a / (a + b) };
+        let class = match s.road.kind {
+            RoadKind::Iso8608 => s.road.class.unwrap_or(IsoClass::C),
+            _ => IsoClass::C,
+        };
+        let n0 = 0.1;
+        Self {
+            body_mass_kg: v.body_mass_kg * share / 2.0,
+            wheel_mass_kg: v.wheel_mass_kg[i],
+            spring_n_per_m: v.spring_n_per_m[i],
+            damping_n_s_per_m: v.damping_n_s_per_m[i],
+            tyre_n_per_m: v.tyre_n_per_m[i],
+            force_constant_n_per_a: s.actuator.force_constant_n_per_a,
+            dt_s: s.dt_s,
+            road_velocity_psd: (2.0 * std::f64::consts::PI * n0).powi(2)
+                * class.gd_n0_m3()
+                * s.speed_m_per_s(),
+        }
+    }
+
+    /// The continuous model: x' = A x + B u + E z_r'.
+    fn continuous(&self) -> (Matrix4<f64>, Matrix4x1<f64>, Matrix4x1<f64>) {
+        let (ms, mu) = (self.body_mass_kg, self.wheel_mass_kg);
+        let (ks, cs, kt, kf) = (
+            self.spring_n_per_m,
+            self.damping_n_s_per_m,
+            self.tyre_n_per_m,
+            self.force_constant_n_per_a,
+        );
+        #[rustfmt::skip]
+        let a = Matrix4::new(
+            0.0,      1.0,      0.0,      -1.0,
+            -ks / ms, -cs / ms, 0.0,      cs / ms,
+            0.0,      0.0,      0.0,      1.0,
+            ks / mu,  cs / mu,  -kt / mu, -cs / mu,
+        );
+        let b = Matrix4x1::new(0.0, kf / ms, 0.0, -kf / mu);
+        let e = Matrix4x1::new(0.0, 0.0, -1.0, 0.0);
+        (a, b, e)
+    }
+
+    /// The body acceleration as C_a x + D_a u.
+    fn body_acceleration(&self) -> (SMatrix<f64, 1, 4>, f64) {
+        let (a, b, _) = self.continuous();
+        (a.row(1).into_owned(), b[1])
+    }
+
+    /// The model held over one step: x_k+1 = A_d x_k + B_d u_k (+ the road over the step).
+    pub fn discrete(&self) -> (Matrix4<f64>, Matrix4x1<f64>) {
+        let (a, b, _) = self.continuous();
+        // exp([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, 1]].
+        let mut m = SMatrix::<f64, 5, 5>::zeros();
+        m.fixed_view_mut::<4, 4>(0, 0).copy_from(&(a * self.dt_s));
+        m.fixed_view_mut::<4, 1>(0, 4).copy_from(&(b * self.dt_s));
+        let e = m.exp();
+        (
+            e.fixed_view::<4, 4>(0, 0).into_owned(),
+            e.fixed_view::<4, 1>(0, 4).into_owned(),
+        )
+    }
+}
+
+/// The LQR's weights (per second of the run).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    /// On body acceleration (per (m/s^2)^2).
+    pub body_acc: f64,
+    /// On deflection (per m^2).
+    pub deflection: f64,
+    /// On dynamic tyre load (per N^2).
+    pub tyre_load: f64,
+    /// On current (per A^2).
+    pub current: f64,
+}
+
+/// Standard deviations of the corner's sensors, for the filter: deflection (m), body velocity
+/// (m/s), deflection rate (m/s), body acceleration (m/s^2).
+pub const SENSOR_NOISE: [f64; 4] = [1e-4, 1e-3, 1e-3, 0.05];
+
+/// Process noise the filter allows for on the body's acceleration (one-sided PSD,
+/// (m/s^2)^2/Hz): the quarter car is not the full car (pitch, roll and the other corners move the
+/// body too). The wheel's equation is the full car's (its strut and tyre only), so its own
+/// allowance is small.
+pub const MODEL_NOISE_PSD: [f64; 2] = [0.5, 1e-4];
+
+/// The measurement y = C x + D u: deflection, body velocity, deflection rate, body acceleration.
+fn measurement(m: &CornerModel) -> (Matrix4<f64>, Matrix4x1<f64>) {
+    let (ca, da) = m.body_acceleration();
+    #[rustfmt::skip]
+    let mut c = Matrix4::new(
+        1.0, 0.0, 0.0, 0.0,
+        0.0, 1.0, 0.0, 0.0,
+        0.0, 1.0, 0.0, -1.0,
+        0.0, 0.0, 0.0, 0.0,
+    );
+    c.set_row(3, &ca);
+    (c, Matrix4x1::new(0.0, 0.0, 0.0, da))
+}
+
+/// The regulator's gain K (u = -K x) for model `m` and weights `w`.
+pub fn regulator_gain(m: &CornerModel, w: &Weights) -> Result<[f64; 4], RiccatiError> {
+    let (ad, bd) = m.discrete();
+    let (ca, da) = m.body_acceleration();
+    let dt = m.dt_s;
+    let kt = m.tyre_n_per_m;
+    let mut q = ca.transpose() * ca * w.body_acc;
+    q[(0, 0)] += w.deflection;
+    q[(2, 2)] += w.tyre_load * kt * kt;
+    let n = ca.transpose() * (w.body_acc * da);
+    let r = w.current + w.body_acc * da * da;
+    let (_, k) = dare(
+        &to_dynamic(&ad),
+        &to_dynamic(&bd),
+        &to_dynamic(&(q * dt)),
+        &DMatrix::from_element(1, 1, r * dt),
+        &to_dynamic(&(n * dt)),
+    )?;
+    Ok([k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(0, 3)]])
+}
+
+/// The steady-state Kalman gain L of the filter x = x- + L (y - C x- - D u).
+pub fn filter_gain(m: &CornerModel) -> Result<Matrix4<f64>, RiccatiError> {
+    let (ad, _) = m.discrete();
+    let (c, _) = measurement(m);
+    let dt = m.dt_s;
+    // White noise of one-sided PSD G over a step: variance G / 2 * dt per unit of its input.
+    let mut qw = Matrix4::<f64>::zeros();
+    qw[(2, 2)] = m.road_velocity_psd / 2.0 * dt;
+    qw[(1, 1)] = MODEL_NOISE_PSD[0] / 2.0 * dt;
+    qw[(3, 3)] = MODEL_NOISE_PSD[1] / 2.0 * dt;
+    let rm = Matrix4::from_diagonal(&nalgebra::Vector4::from(SENSOR_NOISE.map(|s| s * s)));
+    // The filter's prior covariance solves the dual equation.
+    let (p, _) = dare(
+        &to_dynamic(&ad.transpose()),
+        &to_dynamic(&c.transpose()),
+        &to_dynamic(&qw),
+        &to_dynamic(&rm),
+        &DMatrix::zeros(4, 4),
+    )?;
+    let p = Matrix4::from_iterator(p.iter().copied());
+    let s = c * p * c.transpose() + rm;
+    let sinv = s.try_inverse().ok_or(RiccatiError::Singular)?;
+    Ok(p * c.transpose() * sinv)
+}
+
+fn to_dynamic<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {
+    DMatrix::from_iterator(R, C, m.iter().copied())
+}
+
+/// The LQR of one corner: its filter's estimate and the current it commanded last.
+#[derive(Debug, Clone)]
+pub struct Lqr {
+    ad: Matrix4<f64>,
+    bd: Matrix4x1<f64>,
+    c: Matrix4<f64>,
+    d: Matrix4x1<f64>,
+    k: SMatrix<f64, 1, 4>,
+    l: Matrix4<f64>,
+    estimate: Matrix4x1<f64>,
+    last_u: f64,
+    max_current_a: f64,
+}
+
+impl Lqr {
+    /// The controller of model `m` with weights `w`, clamped at `max_current_a`.
+    pub fn new(m: &CornerModel, w: &Weights, max_current_a: f64) -> Result<Self, RiccatiError> {
+        let (ad, bd) = m.discrete();
+        let (c, d) = measurement(m);
+        let k = regulator_gain(m, w)?;
+        Ok(Self {
+            ad,
+            bd,
+            c,
+            d,
+            k: SMatrix::<f64, 1, 4>::from_row_slice(&k),
+            l: filter_gain(m)?,
+            estimate: Matrix4x1::zeros(),
+            last_u: 0.0,
+            max_current_a,
+        })
+    }
+
+    /// The filter's estimate of the state.
+    pub fn estimate(&self) -> [f64; 4] {
+        [
+            self.estimate[0],
+            self.estimate[1],
+            self.estimate[2],
+            self.estimate[3],
+        ]
+    }
+
+    /// The current (A) for this step's measurement y = [deflection, body velocity, deflection
+    /// rate, body acceleration] (taken with the last current held); `dt_s` must be the model's.
+    pub fn next_current(&mut self, y: [f64; 4]) -> f64 {
+        let y = Matrix4x1::new(y[0], y[1], y[2], y[3]);
+        let prior = self.ad * self.estimate + self.bd * self.last_u;
+        let innovation = y - self.c * prior - self.d * self.last_u;
+        self.estimate = prior + self.l * innovation;
+        let u = -(self.k * self.estimate)[0];
+        let u = u.clamp(-self.max_current_a, self.max_current_a);
+        self.last_u = u;
+        u
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> CornerModel {
+        CornerModel {
+            body_mass_kg: 380.0,
+            wheel_mass_kg: 40.0,
+            spring_n_per_m: 20_000.0,
+            damping_n_s_per_m: 1_500.0,
+            tyre_n_per_m: 200_000.0,
+            force_constant_n_per_a: 122.2,
+            dt_s: 0.001,
+            road_velocity_psd: (2.0 * std::f64::consts::PI * 0.1f64).powi(2) * 256e-6 * 5.56,
+        }
+    }
+
+    #[test]
+    fn the_riccati_solution_of_a_scalar_system_is_the_closed_form() {
+        // x+ = a x + b u, cost q x^2 + r u^2: b^2 X^2 + (r (1 - a^2) - q b^2) X - q r = 0.
+        let (a, b, q, r) = (1.2, 0.5, 2.0, 0.3);
+        let (x, k) = dare(
+            &DMatrix::from_element(1, 1, a),
+            &DMatrix::from_element(1, 1, b),
+            &DMatrix::from_element(1, 1, q),
+            &DMatrix::from_element(1, 1, r),
+            &DMatrix::zeros(1, 1),
+        )
+        .expect("solves");
+        let (qa, qb, qc) = (b * b, r * (1.0 - a * a) - q * b * b, -q * r);
+        let want = (-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
+        assert!(
+            (x[(0, 0)] - want).abs() < 1e-9 * want,
+            "{} vs {want}",
+            x[(0, 0)]
+        );
+        let want_k = a * b * want / (r + b * b * want);
+        assert!(
+            (k[(0, 0)] - want_k).abs() < 1e-9,
+            "{} vs {want_k}",
+            k[(0, 0)]
+        );
+    }
+
+    #[test]
+    fn the_riccati_solution_with_a_cross_term_matches_the_iterated_equation() {
+        // A 2-state system with a cross term: the doubling solution against a plain fixed-point
+        // iteration of the same equation run to convergence.
+        let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, -0.2, 0.95]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 0.1]);
+        let q = DMatrix::from_row_slice(2, 2, &[1.0, 0.2, 0.2, 0.5]);
+        let r = DMatrix::from_element(1, 1, 0.1);
+        let n = DMatrix::from_row_slice(2, 1, &[0.05, -0.02]);
+        let (x, k) = dare(&a, &b, &q, &r, &n).expect("solves");
+        let mut p = q.clone();
+        for _ in 0..100_000 {
+            let g = (&r + b.transpose() * &p * &b)
+                .try_inverse()
+                .expect("inverse")
+                * (b.transpose() * &p * &a + n.transpose());
+            p = a.transpose() * &p * &a - (a.transpose() * &p * &b + &n) * g + &q;
+        }
+        assert!((&x - &p).norm() < 1e-9 * p.norm(), "{x} vs {p}");
+        let kp = (&r + b.transpose() * &p * &b)
+            .try_inverse()
+            .expect("inverse")
+            * (b.transpose() * &p * &a + n.transpose());
+        assert!((&k - &kp).norm() < 1e-9, "{k} vs {kp}");
+    }
+
+    #[test]
+    fn the_held_model_matches_a_fine_integration_of_the_continuous_one() {
+        let m = model();
+        let (ad, bd) = m.discrete();
+        let (a, b, _) = m.continuous();
+        let x0 = Matrix4x1::new(0.01, -0.1, 0.002, 0.3);
+        let u = 1.0;
+        // Runge-Kutta 4 at a hundredth of the step.
+        let f = |x: Matrix4x1<f64>| a * x + b * u;
+        let mut x = x0;
+        let h = m.dt_s / 100.0;
+        for _ in 0..100 {
+            let k1 = f(x);
+            let k2 = f(x + k1 * (h / 2.0));
+            let k3 = f(x + k2 * (h / 2.0));
+            let k4 = f(x + k3 * h);
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        let held = ad * x0 + bd * u;
+        assert!((held - x).norm() < 1e-9 * x.norm(), "{held} vs {x}");
+    }
+
+    #[test]
+    fn the_filter_converges_on_a_noise_free_sine_road() {
+        // The model itself as the plant, a 2 Hz road, the LQR's own currents: the estimate of the
+        // tyre deflection (which no sensor reads) follows the truth once the start is forgotten.
+        let m = model();
+        let w = Weights {
+            body_acc: 1.0,
+            deflection: 1e3,
+            tyre_load: 1e-7,
+            current: 0.05,
+        };
+        let mut lqr = Lqr::new(&m, &w, 1.8).expect("designs");
+        let (a, b, e) = m.continuous();
+        let (c, d) = measurement(&m);
+        let mut x = Matrix4x1::new(0.005, 0.0, -0.003, 0.0);
+        let mut u = 0.0;
+        let (amplitude, f) = (0.01, 2.0);
+        let tau = 2.0 * std::f64::consts::PI * f;
+        let sub = 20;
+        let mut worst = 0.0f64;
+        let mut scale = 0.0f64;
+        let first = (lqr.estimate()[2] - x[2]).abs();
+        for k in 0..4000 {
+            let t = k as f64 * m.dt_s;
+            // The plant over the step with u held, at a fine step.
+            for j in 0..sub {
+                let tt = t + j as f64 * m.dt_s / sub as f64;
+                let road_rate = amplitude * tau * (tau * tt).cos();
+                x += (a * x + b * u + e * road_rate) * (m.dt_s / sub as f64);
+            }
+            let y = c * x + d * u;
+            u = lqr.next_current([y[0], y[1], y[2], y[3]]);
+            if k >= 2000 {
+                worst = worst.max((lqr.estimate()[2] - x[2]).abs());
+                scale = scale.max(x[2].abs());
+            }
+        }
+        assert!(scale > 1e-5, "the road moves the tyre: {scale}");
+        // A filter designed for white road velocity lags a sine a little: within 15 % of the
+        // tyre's travel, a tenth of where it started.
+        assert!(worst < 0.15 * scale, "estimate off by {worst} of {scale}");
+        assert!(
+            worst < 0.1 * first,
+            "off by {worst} after {first} at the start"
+        );
+    }
+
+    #[test]
+    fn the_regulator_damps_the_body_more_than_the_passive_quarter_car() {
+        // Released from a deflected state on a flat road: with the LQR the body's acceleration
+        // (integrated squared) is smaller than with no current.
+        let m = model();
+        let w = Weights {
+            body_acc: 1.0,
+            deflection: 1e3,
+            tyre_load: 1e-7,
+            current: 0.05,
+        };
+        let (ad, bd) = m.discrete();
+        let (ca, da) = m.body_acceleration();
+        let k = SMatrix::<f64, 1, 4>::from_row_slice(&regulator_gain(&m, &w).expect("designs"));
+        let cost = |active: bool| {
+            let mut x = Matrix4x1::new(0.02, 0.0, 0.0, 0.0);
+            let mut sum = 0.0;
+            for _ in 0..3000 {
+                let u = if active { -(k * x)[0] } else { 0.0 };
+                let acc = (ca * x)[0] + da * u;
+                sum += acc * acc;
+                x = ad * x + bd * u;
+            }
+            sum
+        };
+        let (active, passive) = (cost(true), cost(false));
+        assert!(active < 0.8 * passive, "{active} vs {passive}");
+    }
+}
