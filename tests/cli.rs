@@ -268,8 +268,13 @@ fn bad_scenarios_are_rejected_with_file_line_and_key() {
 fn bad_command_lines_are_rejected_with_exit_code_2() {
     let cases: [(&[&str], &str); 6] = [
         (
-            &["run", "scenarios/c-grade-road.toml", "--controller", "lqr"],
-            "unknown controller `lqr`",
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--controller",
+                "h-infinity",
+            ],
+            "unknown controller `h-infinity`",
         ),
         (
             &[
@@ -939,11 +944,11 @@ fn change_pct(out: &std::path::Path, q: &str) -> f64 {
 }
 
 #[test]
-fn lqr_and_skyhook_groundhook_take_acceleration_off_the_body_and_the_lqr_beats_the_paper() {
+fn lqr_skyhook_groundhook_and_the_oracle_take_acceleration_off_the_body_in_that_order_of_merit() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let body = "body acceleration RMS (m/s^2)";
     let mut changes = std::collections::BTreeMap::new();
-    for kind in ["fuzzy-pid", "skyhook-groundhook", "lqr"] {
+    for kind in ["fuzzy-pid", "skyhook-groundhook", "lqr", "oracle"] {
         let out = tmp.path().join(kind);
         compare_two_short_seeds(&out, &["--controller", kind]);
         changes.insert(kind, change_pct(&out, body));
@@ -952,6 +957,8 @@ fn lqr_and_skyhook_groundhook_take_acceleration_off_the_body_and_the_lqr_beats_t
     // The LQR with its filter does better than the paper's structure, with the tyres held at
     // least as well as the passive car's.
     assert!(changes["lqr"] < changes["fuzzy-pid"], "{changes:?}");
+    // The oracle, which reads the plant's true state, is the bound.
+    assert!(changes["oracle"] < changes["lqr"], "{changes:?}");
     let lqr = tmp.path().join("lqr");
     for c in ["FL", "FR", "RL", "RR"] {
         let tyre = change_pct(&lqr, &format!("tyre dynamic load {c} RMS (N)"));

@@ -1,5 +1,6 @@
 //! Per-corner suspension controllers: fuzzy self-tuning PID (the paper's), PID, skyhook,
-//! skyhook-groundhook, LQR with a Kalman filter ([`lqr`]) and passive.
+//! skyhook-groundhook, LQR with a Kalman filter ([`lqr`]), passive, and the oracle ([`oracle`]:
+//! not realisable, the bound).
 //! Each turns what a sensor at its corner measures into a current command (A), clamped to the
 //! actuator's range.
 //!
@@ -20,6 +21,7 @@
 
 pub mod fuzzy;
 pub mod lqr;
+pub mod oracle;
 pub mod role;
 mod task;
 
@@ -157,6 +159,8 @@ pub enum Controller {
     },
     /// LQR on the corner's quarter car with a Kalman filter.
     Lqr(Box<lqr::Lqr>),
+    /// The whole car's LQR on the plant's true state (not realisable).
+    Oracle(Box<oracle::Oracle>),
 }
 
 /// Why a controller cannot be built.
@@ -255,13 +259,48 @@ impl Controller {
                 })?;
                 Controller::Lqr(Box::new(lqr))
             }
+            ControllerKind::Oracle => {
+                let [body_acc, deflection, tyre_load, current] = p.lqr_weights();
+                let w = lqr::Weights {
+                    body_acc,
+                    deflection,
+                    tyre_load,
+                    current,
+                };
+                let o = oracle::Oracle::new(
+                    &model.car,
+                    model.corner,
+                    force_constant_n_per_a,
+                    max_current_a,
+                    model.dt_s,
+                    &w,
+                )
+                .map_err(|source| ControllerError::Design {
+                    corner: emsus_bus::Corner::FrontLeft,
+                    source,
+                })?;
+                Controller::Oracle(Box::new(o))
+            }
         })
     }
 
-    /// The current command (A) for this step's measurement.
+    /// The current command (A) for this step's measurement (the oracle, which needs the whole
+    /// plant state, commands nothing without it: see [`Self::command`]).
     pub fn next_current(&mut self, m: &CornerMeasurement, dt_s: f64) -> f64 {
+        self.command(m, None, dt_s)
+    }
+
+    /// The current command (A) for this step's measurement at the corner, and, for the oracle,
+    /// the plant's whole state.
+    pub fn command(
+        &mut self,
+        m: &CornerMeasurement,
+        state: Option<&emsus_bus::samples::PlantState>,
+        dt_s: f64,
+    ) -> f64 {
         let error = -m.body_acc_m_per_s2;
         match self {
+            Controller::Oracle(o) => state.map_or(0.0, |s| o.next_current(s)),
             Controller::Passive => 0.0,
             Controller::Pid { gains, core } => {
                 core.update_derivative(error, dt_s);
@@ -314,6 +353,8 @@ mod tests {
 
     fn model() -> lqr::CornerModel {
         lqr::CornerModel {
+            car: oracle::CarModel::of(&emsus_bus::scenario::VehicleParams::default()),
+            corner: 0,
             body_mass_kg: 380.0,
             wheel_mass_kg: 40.0,
             spring_n_per_m: 20_000.0,

@@ -63,7 +63,9 @@ pub fn dare(
         let h_next = &hk + ak.transpose() * &hk * &w * &ak;
         let change = (&h_next - &hk).norm();
         (ak, gk, hk) = (a_next, g_next, h_next);
-        if change <= 1e-15 * hk.norm().max(1e-300) {
+        // Quadratic convergence ends at rounding: 1e-12 of the solution is reached in a few
+        // doublings more than the last digit that moves.
+        if change <= 1e-12 * hk.norm().max(1e-300) {
             converged = true;
             break;
         }
@@ -98,6 +100,10 @@ pub struct CornerModel {
     pub dt_s: f64,
     /// One-sided PSD of the road's vertical velocity under the wheel ((m/s)^2/Hz).
     pub road_velocity_psd: f64,
+    /// The whole car (for the oracle) and the corner's index in it (FL 0 .. RR 3).
+    pub car: crate::oracle::CarModel,
+    /// The corner's index (FL 0, FR 1, RL 2, RR 3).
+    pub corner: usize,
 }
 
 impl CornerModel {
@@ -126,6 +132,8 @@ impl CornerModel {
             road_velocity_psd: (2.0 * std::f64::consts::PI * n0).powi(2)
                 * class.gd_n0_m3()
                 * s.speed_m_per_s(),
+            car: crate::oracle::CarModel::of(v),
+            corner: i,
         }
     }
 
@@ -329,6 +337,8 @@ mod tests {
             force_constant_n_per_a: 122.2,
             dt_s: 0.001,
             road_velocity_psd: (2.0 * std::f64::consts::PI * 0.1f64).powi(2) * 256e-6 * 5.56,
+            car: crate::oracle::CarModel::of(&emsus_bus::scenario::VehicleParams::default()),
+            corner: 0,
         }
     }
 

@@ -86,7 +86,8 @@ impl ControllerTask {
             fresh,
             &mut self.measured,
         );
-        let current_a = self.controller.next_current(&m, self.dt_s * gap);
+        // The oracle reads the whole state it received (it is not realisable anyway).
+        let current_a = self.controller.command(&m, Some(state), self.dt_s * gap);
         let current_a =
             faults::controller_output(&self.faults, self.corner, step, current_a, self.limit_a);
         self.last = Some(step);

@@ -22,6 +22,8 @@ pub enum ControllerKind {
     SkyhookGroundhook,
     /// LQR on the corner's quarter-car model, with a Kalman filter of its state.
     Lqr,
+    /// Not realisable, the bound: the whole car's LQR on the plant's true state, clipped.
+    Oracle,
     /// Zero current: the passive car.
     #[default]
     Passive,
@@ -31,12 +33,13 @@ pub enum ControllerKind {
 
 impl ControllerKind {
     /// Every kind.
-    pub const ALL: [ControllerKind; 7] = [
+    pub const ALL: [ControllerKind; 8] = [
         ControllerKind::FuzzyPid,
         ControllerKind::Pid,
         ControllerKind::Skyhook,
         ControllerKind::SkyhookGroundhook,
         ControllerKind::Lqr,
+        ControllerKind::Oracle,
         ControllerKind::Passive,
         ControllerKind::Python,
     ];
@@ -49,6 +52,7 @@ impl ControllerKind {
             ControllerKind::Skyhook => "skyhook",
             ControllerKind::SkyhookGroundhook => "skyhook-groundhook",
             ControllerKind::Lqr => "lqr",
+            ControllerKind::Oracle => "oracle",
             ControllerKind::Passive => "passive",
             ControllerKind::Python => "python",
         }
@@ -123,13 +127,14 @@ pub struct ControllerParams {
     /// skyhook-groundhook: groundhook damping of the wheel's absolute velocity (N s/m). Default
     /// 250 (a tenth of the skyhook's).
     pub groundhook_n_s_per_m: Option<f64>,
-    /// lqr: weight on the body acceleration (per (m/s^2)^2). Default 1.
+    /// lqr, oracle: weight on the body acceleration (per (m/s^2)^2: the corner's, the oracle's
+    /// heave). Default 1.
     pub q_body_acc: Option<f64>,
-    /// lqr: weight on the deflection (per m^2). Default 1000.
+    /// lqr, oracle: weight on the deflection (per m^2). Default 1000.
     pub q_deflection: Option<f64>,
-    /// lqr: weight on the dynamic tyre load (per N^2). Default 1e-7.
+    /// lqr, oracle: weight on the dynamic tyre load (per N^2). Default 1e-7.
     pub q_tyre_load: Option<f64>,
-    /// lqr: weight on the current (per A^2). Default 0.05.
+    /// lqr, oracle: weight on the current (per A^2). Default 0.05, the oracle's 0.005.
     pub r_current: Option<f64>,
     /// python: the controller's script (relative to the scenario file).
     pub script: Option<PathBuf>,
@@ -229,13 +234,18 @@ impl ControllerParams {
         self.groundhook_n_s_per_m.unwrap_or(250.0)
     }
     /// LQR weights [body acceleration, deflection, tyre load, current], defaults
-    /// [1, 1000, 1e-7, 0.05].
+    /// [1, 1000, 1e-7, 0.05], the oracle's current 0.005 (its four actuators share the heave).
     pub fn lqr_weights(&self) -> [f64; 4] {
+        let current = if self.kind == ControllerKind::Oracle {
+            0.005
+        } else {
+            0.05
+        };
         [
             self.q_body_acc.unwrap_or(1.0),
             self.q_deflection.unwrap_or(1000.0),
             self.q_tyre_load.unwrap_or(1e-7),
-            self.r_current.unwrap_or(0.05),
+            self.r_current.unwrap_or(current),
         ]
     }
 
@@ -347,7 +357,7 @@ impl ControllerParams {
                 kind,
             );
         }
-        if self.kind != Lqr {
+        if !matches!(self.kind, Lqr | Oracle) {
             p.not_for(&key("q_body_acc"), &self.q_body_acc, kind);
             p.not_for(&key("q_deflection"), &self.q_deflection, kind);
             p.not_for(&key("q_tyre_load"), &self.q_tyre_load, kind);

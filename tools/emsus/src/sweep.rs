@@ -907,15 +907,18 @@ pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
                         .iter()
                         .map(|m| {
                             let (va, vp) = (results.metric(a, m)?, results.metric(p, m)?);
-                            Some(if absolute {
-                                va
+                            if absolute {
+                                Some(va)
                             } else if va == vp {
                                 // No change, also of a quantity both cars keep at 0 (roll on
                                 // the bump).
-                                0.0
+                                Some(0.0)
+                            } else if vp == 0.0 {
+                                // No relative change from nothing: left out.
+                                None
                             } else {
-                                (va - vp) / vp * 100.0
-                            })
+                                Some((va - vp) / vp * 100.0)
+                            }
                         })
                         .collect();
                     let each = each?;
@@ -925,7 +928,12 @@ pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
             let [mean, _, ci, _, _] = stats(&xs);
             row.push(mean.to_string());
             row.push(ci.to_string());
-            table += &format!(" {:>26}", format!("{mean:.2} +- {ci:.2}"));
+            let cell = if mean.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{mean:.2} +- {ci:.2}")
+            };
+            table += &format!(" {cell:>26}");
         }
         csv += &row.join(",");
         csv.push('\n');

@@ -1,0 +1,368 @@
+//! The oracle: one LQR of the whole car that reads the plant's true state, clipped at the current
+//! limit. Not realisable (no corner has its neighbours' states, nor its own tyre's deflection): it
+//! is the bound the corner controllers are measured against, and is labelled so.
+//!
+//! Each corner's controller computes the four currents from the plant state every controller
+//! receives, and commands its own; the four agree because they read the same sample.
+//!
+//! The model is the plant's own 7 degrees of freedom, linear while the tyres touch the road, in
+//! 15 states that do not depend on where the car is: the four deflections d_i = x_bi - z_wi, the
+//! four tyre deflections t_i = z_wi - z_ri, the body's heave, pitch and roll rates and the four
+//! wheels' velocities. The road's velocity under each wheel drives t_i and is not known ahead. The
+//! cost per second is q_a (heave acceleration)^2 + q_d sum d_i^2 + q_t sum (k_t t_i)^2 + r sum
+//! u_i^2, with the weights of the `lqr` kind.
+
+use emsus_bus::samples::PlantState;
+use emsus_bus::scenario::VehicleParams;
+use nalgebra::{DMatrix, DVector};
+
+use crate::lqr::{RiccatiError, Weights, dare};
+
+/// Number of states.
+pub const STATES: usize = 15;
+
+/// The design's discount rate (1/s): cost at time t weighs exp(-2 DISCOUNT_PER_S t).
+pub const DISCOUNT_PER_S: f64 = 0.01;
+
+/// The car as the oracle sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarModel {
+    /// Body mass (kg), pitch and roll inertia (kg m^2).
+    pub body_mass_kg: f64,
+    /// Pitch inertia (kg m^2).
+    pub pitch_inertia_kg_m2: f64,
+    /// Roll inertia (kg m^2).
+    pub roll_inertia_kg_m2: f64,
+    /// Per corner FL FR RL RR: wheel mass (kg).
+    pub wheel_mass_kg: [f64; 4],
+    /// Spring (N/m).
+    pub spring_n_per_m: [f64; 4],
+    /// Damper (N s/m).
+    pub damping_n_s_per_m: [f64; 4],
+    /// Tyre (N/m).
+    pub tyre_n_per_m: [f64; 4],
+    /// d x_bi / d theta: -a front, +b rear (m/rad), as the plant's.
+    pub pitch_lever_m: [f64; 4],
+    /// d x_bi / d phi: +t left, -t right (m/rad).
+    pub roll_lever_m: [f64; 4],
+}
+
+impl CarModel {
+    /// The car of vehicle parameters `v`, with the plant's levers.
+    pub fn of(v: &VehicleParams) -> Self {
+        let (a, b) = (v.cg_to_front_m, v.cg_to_rear_m);
+        let (tf, tr) = (v.half_track_front_m, v.half_track_rear_m);
+        Self {
+            body_mass_kg: v.body_mass_kg,
+            pitch_inertia_kg_m2: v.pitch_inertia_kg_m2,
+            roll_inertia_kg_m2: v.roll_inertia_kg_m2,
+            wheel_mass_kg: v.wheel_mass_kg,
+            spring_n_per_m: v.spring_n_per_m,
+            damping_n_s_per_m: v.damping_n_s_per_m,
+            tyre_n_per_m: v.tyre_n_per_m,
+            pitch_lever_m: [-a, -a, b, b],
+            roll_lever_m: [tf, -tf, tr, -tr],
+        }
+    }
+
+    /// The continuous model s' = A s + B u (u the four currents) for an actuator of
+    /// `force_constant_n_per_a`, and the rows of the body's three accelerations as C s + D u.
+    fn continuous(
+        &self,
+        force_constant_n_per_a: f64,
+    ) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let (d, t, v, w) = (0, 4, 8, 11);
+        let mut a = DMatrix::<f64>::zeros(STATES, STATES);
+        let mut b = DMatrix::<f64>::zeros(STATES, 4);
+        // The strut force on the body at corner i, as a row over the states and the inputs:
+        // F_i = -k_s d_i - c_s d_i' + k_f u_i, d_i' = v_z + l_p v_theta + l_r v_phi - w_i.
+        let rate = |i: usize| {
+            let mut r = DVector::<f64>::zeros(STATES);
+            r[v] = 1.0;
+            r[v + 1] = self.pitch_lever_m[i];
+            r[v + 2] = self.roll_lever_m[i];
+            r[w + i] = -1.0;
+            r
+        };
+        let strut = |i: usize| {
+            let mut r = rate(i) * -self.damping_n_s_per_m[i];
+            r[d + i] -= self.spring_n_per_m[i];
+            r
+        };
+        let mut body = DMatrix::<f64>::zeros(3, STATES);
+        let mut body_u = DMatrix::<f64>::zeros(3, 4);
+        let inertia = [
+            self.body_mass_kg,
+            self.pitch_inertia_kg_m2,
+            self.roll_inertia_kg_m2,
+        ];
+        for i in 0..4 {
+            a.set_row(d + i, &rate(i).transpose());
+            a[(t + i, w + i)] = 1.0;
+            let f = strut(i);
+            let lever = [1.0, self.pitch_lever_m[i], self.roll_lever_m[i]];
+            for (j, l) in lever.iter().enumerate() {
+                let row = f.transpose() * (*l / inertia[j]);
+                let sum = body.row(j) + row;
+                body.set_row(j, &sum);
+                body_u[(j, i)] += l * force_constant_n_per_a / inertia[j];
+            }
+            // Wheel: (tyre load - F_i) / m_w, tyre load = -k_t t_i.
+            let mut wheel = f.transpose() * (-1.0 / self.wheel_mass_kg[i]);
+            wheel[t + i] -= self.tyre_n_per_m[i] / self.wheel_mass_kg[i];
+            a.set_row(w + i, &wheel);
+            b[(w + i, i)] = -force_constant_n_per_a / self.wheel_mass_kg[i];
+        }
+        for j in 0..3 {
+            a.set_row(v + j, &body.row(j));
+            for i in 0..4 {
+                b[(v + j, i)] = body_u[(j, i)];
+            }
+        }
+        (a, b, body, body_u)
+    }
+
+    /// The oracle's state from a plant sample: deflections and their rates and the body corners'
+    /// velocities as the sample gives them, the tyre deflections from the tyre loads, the body's
+    /// rates from its corners' velocities (least squares over the four), the wheels' velocities
+    /// as the corners' less the deflection rates.
+    pub fn state_of(&self, p: &PlantState) -> DVector<f64> {
+        let mut s = DVector::<f64>::zeros(STATES);
+        let mut g = DMatrix::<f64>::zeros(4, 3);
+        let mut vb = DVector::<f64>::zeros(4);
+        for (i, c) in p.corners.iter().enumerate() {
+            s[i] = c.deflection_m;
+            s[4 + i] = -c.tyre_load_n / self.tyre_n_per_m[i];
+            s[11 + i] = c.body_m_per_s - c.deflection_m_per_s;
+            g[(i, 0)] = 1.0;
+            g[(i, 1)] = self.pitch_lever_m[i];
+            g[(i, 2)] = self.roll_lever_m[i];
+            vb[i] = c.body_m_per_s;
+        }
+        let gt = g.transpose();
+        if let Some(inv) = (&gt * &g).try_inverse() {
+            let rates = inv * gt * vb;
+            for j in 0..3 {
+                s[8 + j] = rates[j];
+            }
+        }
+        s
+    }
+}
+
+/// The oracle at one corner.
+#[derive(Debug, Clone)]
+pub struct Oracle {
+    car: CarModel,
+    gain: DMatrix<f64>,
+    corner: usize,
+    max_current_a: f64,
+}
+
+impl Oracle {
+    /// The oracle of `corner` (0..4) for `car`, an actuator of `force_constant_n_per_a` clipped at
+    /// `max_current_a`, designed with weights `w` on a step of `dt_s`.
+    pub fn new(
+        car: &CarModel,
+        corner: usize,
+        force_constant_n_per_a: f64,
+        max_current_a: f64,
+        dt_s: f64,
+        w: &Weights,
+    ) -> Result<Self, RiccatiError> {
+        Ok(Self {
+            car: *car,
+            gain: gain(car, force_constant_n_per_a, dt_s, w)?,
+            corner,
+            max_current_a,
+        })
+    }
+
+    /// The four currents for the plant's state (A), each clipped.
+    pub fn currents(&self, p: &PlantState) -> [f64; 4] {
+        let u = -(&self.gain * self.car.state_of(p));
+        std::array::from_fn(|i| u[i].clamp(-self.max_current_a, self.max_current_a))
+    }
+
+    /// This corner's current (A).
+    pub fn next_current(&self, p: &PlantState) -> f64 {
+        self.currents(p)[self.corner]
+    }
+}
+
+/// The full car's LQR gain (4 x 15) on the model held over `dt_s`.
+pub fn gain(
+    car: &CarModel,
+    force_constant_n_per_a: f64,
+    dt_s: f64,
+    w: &Weights,
+) -> Result<DMatrix<f64>, RiccatiError> {
+    let (a, b, c, d) = car.continuous(force_constant_n_per_a);
+    // exp([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, I]].
+    let n = STATES + 4;
+    let mut m = DMatrix::<f64>::zeros(n, n);
+    m.view_mut((0, 0), (STATES, STATES)).copy_from(&(&a * dt_s));
+    m.view_mut((0, STATES), (STATES, 4)).copy_from(&(&b * dt_s));
+    let e = m.exp();
+    // Discounted at DISCOUNT_PER_S: the road's warp (the one combination of the corners'
+    // deflections and tyre deflections no velocity changes) is a mode at 1 no current can move,
+    // so the undiscounted equation has no stabilising solution; over a run's seconds the
+    // discount changes nothing else.
+    let root = (-DISCOUNT_PER_S * dt_s).exp();
+    let ad = e.view((0, 0), (STATES, STATES)).into_owned() * root;
+    let bd = e.view((0, STATES), (STATES, 4)).into_owned() * root;
+    // The body's heave acceleration only (the first of its three rows): weighing pitch and roll
+    // in rad/s^2 alike would spend the current on roll, the largest, not on the heave.
+    let c = c.rows(0, 1).into_owned();
+    let d = d.rows(0, 1).into_owned();
+    let mut q = c.transpose() * &c * w.body_acc;
+    for i in 0..4 {
+        q[(i, i)] += w.deflection;
+        q[(4 + i, 4 + i)] += w.tyre_load * car.tyre_n_per_m[i].powi(2);
+    }
+    let nx = c.transpose() * &d * w.body_acc;
+    let r = DMatrix::<f64>::identity(4, 4) * w.current + d.transpose() * &d * w.body_acc;
+    let (_, k) = dare(&ad, &bd, &(q * dt_s), &(r * dt_s), &(nx * dt_s))?;
+    Ok(k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use emsus_bus::samples::PlantCorner;
+
+    fn weights() -> Weights {
+        Weights {
+            body_acc: 1.0,
+            deflection: 1e3,
+            tyre_load: 1e-7,
+            current: 0.05,
+        }
+    }
+
+    #[test]
+    fn the_state_is_read_back_from_a_plant_sample_of_it() {
+        let car = CarModel::of(&VehicleParams::default());
+        // Body rates and wheel velocities give the corners' velocities as the plant computes them.
+        let (vz, vt, vp) = (0.1, -0.05, 0.02);
+        let mut p = PlantState::default();
+        for i in 0..4 {
+            let vb = vz + car.pitch_lever_m[i] * vt + car.roll_lever_m[i] * vp;
+            let wheel = 0.3 * i as f64;
+            p.corners[i] = PlantCorner {
+                deflection_m: 0.001 * i as f64,
+                deflection_m_per_s: vb - wheel,
+                body_m_per_s: vb,
+                tyre_load_n: 100.0 * (i as f64 - 1.5),
+                ..PlantCorner::default()
+            };
+        }
+        let s = car.state_of(&p);
+        for i in 0..4 {
+            assert!((s[i] - 0.001 * i as f64).abs() < 1e-15);
+            let t = -100.0 * (i as f64 - 1.5) / car.tyre_n_per_m[i];
+            assert!((s[4 + i] - t).abs() < 1e-15);
+            assert!((s[11 + i] - 0.3 * i as f64).abs() < 1e-12);
+        }
+        for (j, want) in [vz, vt, vp].iter().enumerate() {
+            assert!((s[8 + j] - want).abs() < 1e-12, "{j}: {}", s[8 + j]);
+        }
+    }
+
+    #[test]
+    fn every_corners_oracle_commands_the_same_four_currents() {
+        let car = CarModel::of(&VehicleParams::default());
+        let oracles: Vec<Oracle> = (0..4)
+            .map(|c| Oracle::new(&car, c, 122.2, 1.8, 0.001, &weights()).expect("designs"))
+            .collect();
+        let mut p = PlantState::default();
+        p.corners[0].body_m_per_s = -0.05;
+        p.corners[2].deflection_m = 0.004;
+        let all = oracles[0].currents(&p);
+        for (c, o) in oracles.iter().enumerate() {
+            assert_eq!(o.next_current(&p), all[c]);
+        }
+        assert!(all.iter().any(|u| u.abs() > 1e-6), "{all:?}");
+        assert!(all.iter().all(|u| u.abs() <= 1.8));
+    }
+
+    #[test]
+    fn the_oracle_damps_the_released_full_car_more_than_no_current() {
+        // The linear model from a deflected, pitched state on a flat road: the heave
+        // acceleration, squared and summed, is smaller with the oracle's currents.
+        let car = CarModel::of(&VehicleParams::default());
+        let (a, b, c, d) = car.continuous(122.2);
+        let k = gain(&car, 122.2, 0.001, &weights()).expect("designs");
+        let cost = |active: bool| {
+            let mut s = DVector::<f64>::zeros(STATES);
+            s[0] = 0.02;
+            s[2] = -0.01;
+            s[9] = 0.05;
+            let mut sum = 0.0;
+            for _ in 0..3000 {
+                let u = if active {
+                    (-(&k * &s)).map(|x| x.clamp(-1.8, 1.8))
+                } else {
+                    DVector::zeros(4)
+                };
+                let acc = &c * &s + &d * &u;
+                sum += acc[0] * acc[0];
+                s += (&a * &s + &b * &u) * 0.001;
+            }
+            sum
+        };
+        let (active, passive) = (cost(true), cost(false));
+        assert!(active < 0.9 * passive, "{active} vs {passive}");
+    }
+
+    #[test]
+    fn the_model_is_the_plants_own_equations() {
+        // From a state off equilibrium with currents acting, the plant's own step (RK4, 1 us)
+        // moves the oracle's state as the model's derivative says.
+        use emsus_plant::{BodyState, CarState, FullCar, WheelState};
+        let v = VehicleParams::default();
+        let car = CarModel::of(&v);
+        let plant = FullCar::new(&v);
+        let s0 = CarState {
+            body: BodyState {
+                heave_m: 0.01,
+                pitch_rad: -0.004,
+                roll_rad: 0.003,
+                heave_m_per_s: 0.05,
+                pitch_rad_per_s: -0.02,
+                roll_rad_per_s: 0.03,
+            },
+            wheels: std::array::from_fn(|i| WheelState {
+                height_m: 0.002 * i as f64 - 0.001,
+                height_m_per_s: 0.1 - 0.05 * i as f64,
+            }),
+        };
+        let u = [1.0, -0.5, 0.3, 1.8];
+        let force = u.map(|i| 122.2 * i);
+        let road = emsus_bus::samples::RoadWindow::default();
+        let h = 1e-6;
+        let sample = |s: &CarState| {
+            car.state_of(
+                &plant
+                    .outputs(s, &[0.0; 4], &force)
+                    .to_sample(0, 0, &[0.0; 4]),
+            )
+        };
+        let x0 = sample(&s0);
+        // A central difference: one step forward, one back.
+        let ahead = sample(&plant.step(&s0, &road, &force, h));
+        let behind = sample(&plant.step(&s0, &road, &force, -h));
+        let (a, b, _, _) = car.continuous(122.2);
+        let slope = &a * &x0 + &b * DVector::from_row_slice(&u);
+        let fd = (ahead - behind) / (2.0 * h);
+        for i in 0..STATES {
+            let scale = slope[i].abs().max(1e-3);
+            assert!(
+                (fd[i] - slope[i]).abs() < 1e-6 * scale,
+                "state {i}: plant {} model {}",
+                fd[i],
+                slope[i]
+            );
+        }
+    }
+}
