@@ -1007,3 +1007,71 @@ fn lqr_skyhook_groundhook_and_the_oracle_take_acceleration_off_the_body_in_that_
         bad.stderr
     );
 }
+
+#[test]
+fn tune_searches_a_controllers_gains_and_reports_them_on_held_out_seeds() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("tune");
+    let run = emsus(
+        &[
+            "tune",
+            "scenarios/c-grade-road.toml",
+            "--controller",
+            "pid",
+            "--params",
+            "kp,ki",
+            "--seeds",
+            "1..=2",
+            "--test-seeds",
+            "101..=101",
+            "--set",
+            "duration_s=0.5",
+            "--iterations",
+            "8",
+            "--out",
+            path_arg(&out),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    assert!(
+        run.stdout.contains("test seeds 101..=101 (tuned)"),
+        "{}",
+        run.stdout
+    );
+    // Every evaluation in the history; the best is no worse than the start (the first).
+    let history = read_csv(&out.join("history.csv"));
+    assert!(history.rows > 8, "{} evaluations", history.rows);
+    let objective = &history.columns["objective"];
+    let best = objective.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(best <= objective[0], "{best} vs {}", objective[0]);
+    // The tuned scenario is valid and holds the best evaluation's gains.
+    let tuned = out.join("tuned.toml");
+    let check = emsus(&["validate", path_arg(&tuned)], DEADLINE);
+    assert_eq!(check.code, Some(0), "{}", check.stderr);
+    let text = std::fs::read_to_string(&tuned).expect("tuned.toml");
+    let at = objective
+        .iter()
+        .position(|v| *v == best)
+        .expect("best evaluation");
+    let kp = history.columns["kp"][at];
+    assert!(text.contains("kind = \"pid\""), "{text}");
+    assert!(text.contains(&format!("kp = {kp:?}")), "kp {kp}: {text}");
+    assert!(out.join("history.png").is_file());
+    // A key that cannot be tuned is named.
+    let bad = emsus(
+        &[
+            "tune",
+            "scenarios/c-grade-road.toml",
+            "--controller",
+            "pid",
+            "--params",
+            "kp,wheel_mass",
+            "--out",
+            path_arg(&tmp.path().join("bad")),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(bad.code, Some(2), "{}", bad.stderr);
+    assert!(bad.stderr.contains("`wheel_mass`"), "{}", bad.stderr);
+}

@@ -29,6 +29,7 @@ mod replay;
 pub mod run;
 mod sweep;
 mod tools;
+mod tune;
 
 /// emsus: an electromagnetic active suspension on a 7-DOF full car, simulated step by step.
 #[derive(Debug, Parser)]
@@ -125,6 +126,10 @@ pub enum Command {
     /// Run a sweep: the product (or zip) of a base scenario's axes, in process on a pool of
     /// workers, resumable; runs.csv and summary.csv (mean, std, 95 % CI per group).
     Sweep(sweep::SweepArgs),
+    /// Tune a controller's parameters (Nelder-Mead) for the least body acceleration with the tyre
+    /// load and deflection held to the passive car's, on training seeds; report it on held-out
+    /// test seeds; write tuned.toml, history.csv and history.png.
+    Tune(tune::TuneArgs),
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
     Role(crate::role::RoleArgs),
@@ -332,6 +337,7 @@ pub fn run(args: Args) -> ExitCode {
         } => fault::run(&run, &target, &kind, for_s),
         Command::Replay(a) => replay::command(&a),
         Command::Sweep(a) => sweep::run(&a),
+        Command::Tune(a) => tune::run(&a),
         Command::Role(a) => crate::role::run(&a),
     };
     match result {
