@@ -204,6 +204,8 @@ impl Controller {
         max_current_a: f64,
     ) -> Result<Self, ControllerError> {
         let force_constant_n_per_a = model.force_constant_n_per_a;
+        let corner = emsus_bus::Corner::ALL[model.corner];
+        let design = |source| ControllerError::Design { corner, source };
         let base = Gains {
             kp: p.kp(),
             ki: p.ki(),
@@ -211,11 +213,7 @@ impl Controller {
         };
         Ok(match kind {
             ControllerKind::Python => {
-                return Err(NotBuiltin {
-                    corner: emsus_bus::Corner::FrontLeft,
-                    kind,
-                }
-                .into());
+                return Err(NotBuiltin { corner, kind }.into());
             }
             ControllerKind::Passive => Controller::Passive,
             ControllerKind::Pid => Controller::Pid {
@@ -244,41 +242,20 @@ impl Controller {
                 max_current_a,
             },
             ControllerKind::Lqr => {
-                let [body_acc, deflection, tyre_load, current] = p.lqr_weights();
-                let w = lqr::Weights {
-                    body_acc,
-                    deflection,
-                    tyre_load,
-                    current,
-                };
-                let lqr = lqr::Lqr::new(model, &w, max_current_a).map_err(|source| {
-                    ControllerError::Design {
-                        corner: emsus_bus::Corner::FrontLeft,
-                        source,
-                    }
-                })?;
+                let lqr =
+                    lqr::Lqr::new(model, &lqr::Weights::of(p), max_current_a).map_err(design)?;
                 Controller::Lqr(Box::new(lqr))
             }
             ControllerKind::Oracle => {
-                let [body_acc, deflection, tyre_load, current] = p.lqr_weights();
-                let w = lqr::Weights {
-                    body_acc,
-                    deflection,
-                    tyre_load,
-                    current,
-                };
                 let o = oracle::Oracle::new(
                     &model.car,
                     model.corner,
                     force_constant_n_per_a,
                     max_current_a,
                     model.dt_s,
-                    &w,
+                    &lqr::Weights::of(p),
                 )
-                .map_err(|source| ControllerError::Design {
-                    corner: emsus_bus::Corner::FrontLeft,
-                    source,
-                })?;
+                .map_err(design)?;
                 Controller::Oracle(Box::new(o))
             }
         })
@@ -352,18 +329,7 @@ mod tests {
     }
 
     fn model() -> lqr::CornerModel {
-        lqr::CornerModel {
-            car: oracle::CarModel::of(&emsus_bus::scenario::VehicleParams::default()),
-            corner: 0,
-            body_mass_kg: 380.0,
-            wheel_mass_kg: 40.0,
-            spring_n_per_m: 20_000.0,
-            damping_n_s_per_m: 1_500.0,
-            tyre_n_per_m: 200_000.0,
-            force_constant_n_per_a: 122.2,
-            dt_s: 0.001,
-            road_velocity_psd: 1e-3,
-        }
+        lqr::test_model()
     }
 
     fn falling(acc: f64) -> CornerMeasurement {

@@ -192,6 +192,28 @@ pub struct Weights {
     pub current: f64,
 }
 
+impl Weights {
+    /// The weights of a controller's table (`q_body_acc`, `q_deflection`, `q_tyre_load`,
+    /// `r_current`, with their defaults for its kind).
+    pub fn of(p: &emsus_bus::scenario::ControllerParams) -> Self {
+        let [body_acc, deflection, tyre_load, current] = p.lqr_weights();
+        Self {
+            body_acc,
+            deflection,
+            tyre_load,
+            current,
+        }
+    }
+
+    /// The `lqr` kind's defaults.
+    pub fn lqr_defaults() -> Self {
+        Self::of(&emsus_bus::scenario::ControllerParams {
+            kind: emsus_bus::scenario::ControllerKind::Lqr,
+            ..Default::default()
+        })
+    }
+}
+
 /// Standard deviations of the corner's sensors, for the filter: deflection (m), body velocity
 /// (m/s), deflection rate (m/s), body acceleration (m/s^2).
 pub const SENSOR_NOISE: [f64; 4] = [1e-4, 1e-3, 1e-3, 0.05];
@@ -323,23 +345,29 @@ impl Lqr {
     }
 }
 
+/// A quarter car for tests: 380 kg on 40 kg, class C at 20 km/h.
+#[cfg(test)]
+pub(crate) fn test_model() -> CornerModel {
+    CornerModel {
+        body_mass_kg: 380.0,
+        wheel_mass_kg: 40.0,
+        spring_n_per_m: 20_000.0,
+        damping_n_s_per_m: 1_500.0,
+        tyre_n_per_m: 200_000.0,
+        force_constant_n_per_a: 122.2,
+        dt_s: 0.001,
+        road_velocity_psd: (2.0 * std::f64::consts::PI * 0.1f64).powi(2) * 256e-6 * 5.56,
+        car: crate::oracle::CarModel::of(&emsus_bus::scenario::VehicleParams::default()),
+        corner: 0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn model() -> CornerModel {
-        CornerModel {
-            body_mass_kg: 380.0,
-            wheel_mass_kg: 40.0,
-            spring_n_per_m: 20_000.0,
-            damping_n_s_per_m: 1_500.0,
-            tyre_n_per_m: 200_000.0,
-            force_constant_n_per_a: 122.2,
-            dt_s: 0.001,
-            road_velocity_psd: (2.0 * std::f64::consts::PI * 0.1f64).powi(2) * 256e-6 * 5.56,
-            car: crate::oracle::CarModel::of(&emsus_bus::scenario::VehicleParams::default()),
-            corner: 0,
-        }
+        test_model()
     }
 
     #[test]
@@ -422,12 +450,7 @@ mod tests {
         // The model itself as the plant, a 2 Hz road, the LQR's own currents: the estimate of the
         // tyre deflection (which no sensor reads) follows the truth once the start is forgotten.
         let m = model();
-        let w = Weights {
-            body_acc: 1.0,
-            deflection: 1e3,
-            tyre_load: 1e-7,
-            current: 0.05,
-        };
+        let w = Weights::lqr_defaults();
         let mut lqr = Lqr::new(&m, &w, 1.8).expect("designs");
         let (a, b, e) = m.continuous();
         let (c, d) = measurement(&m);
@@ -469,12 +492,7 @@ mod tests {
         // Released from a deflected state on a flat road: with the LQR the body's acceleration
         // (integrated squared) is smaller than with no current.
         let m = model();
-        let w = Weights {
-            body_acc: 1.0,
-            deflection: 1e3,
-            tyre_load: 1e-7,
-            current: 0.05,
-        };
+        let w = Weights::lqr_defaults();
         let (ad, bd) = m.discrete();
         let (ca, da) = m.body_acceleration();
         let k = SMatrix::<f64, 1, 4>::from_row_slice(&regulator_gain(&m, &w).expect("designs"));

@@ -50,8 +50,6 @@ pub struct CarModel {
 impl CarModel {
     /// The car of vehicle parameters `v`, with the plant's levers.
     pub fn of(v: &VehicleParams) -> Self {
-        let (a, b) = (v.cg_to_front_m, v.cg_to_rear_m);
-        let (tf, tr) = (v.half_track_front_m, v.half_track_rear_m);
         Self {
             body_mass_kg: v.body_mass_kg,
             pitch_inertia_kg_m2: v.pitch_inertia_kg_m2,
@@ -60,8 +58,8 @@ impl CarModel {
             spring_n_per_m: v.spring_n_per_m,
             damping_n_s_per_m: v.damping_n_s_per_m,
             tyre_n_per_m: v.tyre_n_per_m,
-            pitch_lever_m: [-a, -a, b, b],
-            roll_lever_m: [tf, -tf, tr, -tr],
+            pitch_lever_m: v.pitch_lever_m(),
+            roll_lever_m: v.roll_lever_m(),
         }
     }
 
@@ -232,12 +230,7 @@ mod tests {
     use emsus_bus::samples::PlantCorner;
 
     fn weights() -> Weights {
-        Weights {
-            body_acc: 1.0,
-            deflection: 1e3,
-            tyre_load: 1e-7,
-            current: 0.05,
-        }
+        Weights::lqr_defaults()
     }
 
     #[test]

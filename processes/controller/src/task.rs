@@ -7,7 +7,7 @@ use emsus_bus::scenario::ControllerKind;
 use emsus_bus::topics::stream;
 use emsus_bus::{Corner, Scenario};
 
-use crate::{Controller, ControllerError, CornerMeasurement, NotBuiltin, measurement};
+use crate::{Controller, ControllerError, CornerMeasurement, measurement};
 
 /// One corner's controller as a task: `PlantState{k}` in, `CurrentCommand{k}` out.
 #[derive(Debug, Clone)]
@@ -54,13 +54,7 @@ impl ControllerTask {
                 &params,
                 &crate::lqr::CornerModel::of(s, corner),
                 a.max_current_a,
-            )
-            .map_err(|e| match e {
-                ControllerError::NotBuiltin(e) => NotBuiltin { corner, ..e }.into(),
-                ControllerError::Design { source, .. } => {
-                    ControllerError::Design { corner, source }
-                }
-            })?,
+            )?,
             faults,
             limit_a: a.max_current_a,
             dt_s: s.dt_s,

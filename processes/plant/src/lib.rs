@@ -211,7 +211,6 @@ impl FullCar {
     pub fn new(p: &VehicleParams) -> Self {
         let a = p.cg_to_front_m;
         let b = p.cg_to_rear_m;
-        let (tf, tr) = (p.half_track_front_m, p.half_track_rear_m);
         let g = p.gravity_m_per_s2;
         let static_load_n = std::array::from_fn(|i| {
             let share = if Corner::ALL[i].is_front() { b } else { a } / (a + b);
@@ -225,8 +224,8 @@ impl FullCar {
             spring_n_per_m: p.spring_n_per_m,
             damping_n_s_per_m: p.damping_n_s_per_m,
             tyre_n_per_m: p.tyre_n_per_m,
-            pitch_lever_m: [-a, -a, b, b],
-            roll_lever_m: [tf, -tf, tr, -tr],
+            pitch_lever_m: p.pitch_lever_m(),
+            roll_lever_m: p.roll_lever_m(),
             static_load_n,
         }
     }

@@ -60,6 +60,19 @@ impl VehicleParams {
         self.cg_to_front_m + self.cg_to_rear_m
     }
 
+    /// Per corner FL FR RL RR, d x_bi / d theta of the corner equation x_bi = x_b - a theta +
+    /// t phi: -a front, +b rear (m/rad).
+    pub fn pitch_lever_m(&self) -> [f64; 4] {
+        let (a, b) = (self.cg_to_front_m, self.cg_to_rear_m);
+        [-a, -a, b, b]
+    }
+
+    /// Per corner, d x_bi / d phi: +t left, -t right (m/rad).
+    pub fn roll_lever_m(&self) -> [f64; 4] {
+        let (tf, tr) = (self.half_track_front_m, self.half_track_rear_m);
+        [tf, -tf, tr, -tr]
+    }
+
     pub(crate) fn validate(&self, p: &mut Problems, dt_s: f64) {
         p.positive("vehicle.body_mass_kg", self.body_mass_kg);
         p.positive4("vehicle.wheel_mass_kg", &self.wheel_mass_kg);

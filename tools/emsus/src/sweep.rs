@@ -734,14 +734,19 @@ pub fn groups(sweep: &Sweep, results: &Results) -> Vec<Group> {
         .collect()
 }
 
-/// `summary.csv`: per group, the runs and mean, std, ci95, min, max of every metric.
-pub fn summary_csv(sweep: &Sweep, results: &Results) -> String {
-    let axes: Vec<&str> = sweep
+/// The axes a sweep's groups are made by: every one but `seed`.
+fn grouping_axes(sweep: &Sweep) -> Vec<&str> {
+    sweep
         .axes
         .iter()
         .map(|a| a.key.as_str())
         .filter(|k| *k != "seed")
-        .collect();
+        .collect()
+}
+
+/// `summary.csv`: per group, the runs and mean, std, ci95, min, max of every metric.
+pub fn summary_csv(sweep: &Sweep, results: &Results) -> String {
+    let axes = grouping_axes(sweep);
     let names = &results.names;
     let mut out = axes.join(",");
     if !out.is_empty() {
@@ -864,12 +869,7 @@ pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
         .filter(|r| kind_of(r).as_deref() == Some("passive"))
         .map(|r| (twin_key(r), r))
         .collect();
-    let axes: Vec<&str> = sweep
-        .axes
-        .iter()
-        .map(|a| a.key.as_str())
-        .filter(|k| *k != "seed")
-        .collect();
+    let axes = grouping_axes(sweep);
     let mut csv = axes.join(",");
     csv += ",runs";
     for (q, _) in CHANGES {

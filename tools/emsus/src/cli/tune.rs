@@ -18,20 +18,62 @@ use super::simulate_metrics;
 use crate::input::{self, InputError};
 use crate::metrics::Metrics;
 
-/// The parameters `tune` can search and their bounds: (key under `controller`, low, high).
-pub const TUNABLE: [(&str, f64, f64); 11] = [
-    ("kp", 0.0, 10.0),
-    ("ki", 0.0, 100.0),
-    ("kd", 0.0, 0.1),
-    ("e_scale", 0.05, 10.0),
-    ("ec_scale", 0.001, 0.5),
-    ("skyhook_n_s_per_m", 0.0, 10_000.0),
-    ("groundhook_n_s_per_m", 0.0, 5_000.0),
-    ("q_body_acc", 0.01, 100.0),
-    ("q_deflection", 0.0, 1e5),
-    ("q_tyre_load", 0.0, 1e-5),
-    ("r_current", 1e-4, 1.0),
+/// A parameter `tune` can search: its key under `controller`, its bounds, its field and its
+/// value (the default when unset).
+pub struct Tunable {
+    /// Key under `[controller]`.
+    pub key: &'static str,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+    slot: fn(&mut ControllerParams) -> &mut Option<f64>,
+    value: fn(&ControllerParams) -> f64,
+}
+
+macro_rules! tunable {
+    ($key:ident, $lo:expr, $hi:expr, $value:expr) => {
+        Tunable {
+            key: stringify!($key),
+            lo: $lo,
+            hi: $hi,
+            slot: |c| &mut c.$key,
+            value: $value,
+        }
+    };
+}
+
+/// The parameters `tune` can search.
+pub const TUNABLE: [Tunable; 11] = [
+    tunable!(kp, 0.0, 10.0, ControllerParams::kp),
+    tunable!(ki, 0.0, 100.0, ControllerParams::ki),
+    tunable!(kd, 0.0, 0.1, ControllerParams::kd),
+    tunable!(e_scale, 0.05, 10.0, ControllerParams::e_scale),
+    tunable!(ec_scale, 0.001, 0.5, ControllerParams::ec_scale),
+    tunable!(
+        skyhook_n_s_per_m,
+        0.0,
+        10_000.0,
+        ControllerParams::skyhook_n_s_per_m
+    ),
+    tunable!(
+        groundhook_n_s_per_m,
+        0.0,
+        5_000.0,
+        ControllerParams::groundhook_n_s_per_m
+    ),
+    tunable!(q_body_acc, 0.01, 100.0, |c| c.lqr_weights()[0]),
+    tunable!(q_deflection, 0.0, 1e5, |c| c.lqr_weights()[1]),
+    tunable!(q_tyre_load, 0.0, 1e-5, |c| c.lqr_weights()[2]),
+    tunable!(r_current, 1e-4, 1.0, |c| c.lqr_weights()[3]),
 ];
+
+/// Sets the parameters `params` of `c` to `x`.
+fn set(c: &mut ControllerParams, params: &[&Tunable], x: &[f64]) {
+    for (t, v) in params.iter().zip(x) {
+        *(t.slot)(c) = Some(*v);
+    }
+}
 
 /// Arguments of `emsus tune`.
 #[derive(Debug, clap::Args)]
@@ -80,24 +122,6 @@ fn seeds(flag: &str, s: &str) -> anyhow::Result<Vec<u64>> {
         return Err(bad().into());
     }
     Ok((a..=b).collect())
-}
-
-/// Sets controller parameter `key` of `c`.
-fn set(c: &mut ControllerParams, key: &str, v: f64) {
-    let slot = match key {
-        "kp" => &mut c.kp,
-        "ki" => &mut c.ki,
-        "kd" => &mut c.kd,
-        "e_scale" => &mut c.e_scale,
-        "ec_scale" => &mut c.ec_scale,
-        "skyhook_n_s_per_m" => &mut c.skyhook_n_s_per_m,
-        "groundhook_n_s_per_m" => &mut c.groundhook_n_s_per_m,
-        "q_body_acc" => &mut c.q_body_acc,
-        "q_deflection" => &mut c.q_deflection,
-        "q_tyre_load" => &mut c.q_tyre_load,
-        _ => &mut c.r_current,
-    };
-    *slot = Some(v);
 }
 
 /// The summary of a set of runs against the passive car on the same seeds.
@@ -189,23 +213,20 @@ where
 pub fn run(a: &TuneArgs) -> anyhow::Result<()> {
     let base = input::load(&a.scenario, &a.set, None)?;
     input::check_road(&base)?;
-    let bounds: Vec<(f64, f64)> = a
+    let params: Vec<&Tunable> = a
         .params
         .iter()
         .map(|p| {
-            TUNABLE
-                .iter()
-                .find(|(k, _, _)| k == p)
-                .map(|(_, lo, hi)| (*lo, *hi))
-                .ok_or_else(|| {
-                    let names: Vec<&str> = TUNABLE.iter().map(|t| t.0).collect();
-                    InputError(format!(
-                        "error: --params: `{p}` is not a tunable controller key; expected some of {}",
-                        names.join(", ")
-                    ))
-                })
+            TUNABLE.iter().find(|t| t.key == p).ok_or_else(|| {
+                let names: Vec<&str> = TUNABLE.iter().map(|t| t.key).collect();
+                InputError(format!(
+                    "error: --params: `{p}` is not a tunable controller key; expected some of {}",
+                    names.join(", ")
+                ))
+            })
         })
         .collect::<Result<_, _>>()?;
+    let bounds: Vec<(f64, f64)> = params.iter().map(|t| (t.lo, t.hi)).collect();
     if !(a.margin.is_finite() && a.margin >= 0.0) {
         return Err(InputError(format!(
             "error: --margin must be a finite number >= 0, got {}",
@@ -223,16 +244,14 @@ pub fn run(a: &TuneArgs) -> anyhow::Result<()> {
         .scenario
         .controller
         .at(emsus_bus::Corner::FrontLeft, kind);
-    let start: Vec<f64> = a
-        .params
+    let start: Vec<f64> = params
         .iter()
-        .zip(&bounds)
-        .map(|(p, (lo, hi))| value_of(&own, p).clamp(*lo, *hi))
+        .map(|t| (t.value)(&own).clamp(t.lo, t.hi))
         .collect();
     let train_set = Seeds::new(&base, &train, &stop)?;
     let history: Mutex<Vec<(Vec<f64>, Score)>> = Mutex::new(Vec::new());
     let evaluate = |x: &[f64]| -> anyhow::Result<f64> {
-        let s = train_set.score(&a.params, x, kind, a.margin, &stop)?;
+        let s = train_set.score(&params, x, kind, a.margin, &stop)?;
         history
             .lock()
             .map_err(|_| anyhow::anyhow!("history lock"))?
@@ -247,9 +266,9 @@ pub fn run(a: &TuneArgs) -> anyhow::Result<()> {
     let first = history.first().map_or(f64::NAN, |(_, s)| s.objective);
     // Held out: the scenario's own parameters against the tuned ones.
     let test_set = Seeds::new(&base, &test, &stop)?;
-    let before = test_set.score(&a.params, &start, kind, a.margin, &stop)?;
-    let after = test_set.score(&a.params, &best, kind, a.margin, &stop)?;
-    write_outputs(&dir, a, &base, &best, &history)?;
+    let before = test_set.score(&params, &start, kind, a.margin, &stop)?;
+    let after = test_set.score(&params, &best, kind, a.margin, &stop)?;
+    write_outputs(&dir, a, &params, &base, &best, &history)?;
     let pairs: Vec<String> = a
         .params
         .iter()
@@ -273,24 +292,6 @@ pub fn run(a: &TuneArgs) -> anyhow::Result<()> {
     }
     println!("wrote {}", dir.display());
     Ok(())
-}
-
-/// A parameter's value in `c` (its default when unset).
-fn value_of(c: &ControllerParams, key: &str) -> f64 {
-    let [qa, qd, qt, r] = c.lqr_weights();
-    match key {
-        "kp" => c.kp(),
-        "ki" => c.ki(),
-        "kd" => c.kd(),
-        "e_scale" => c.e_scale(),
-        "ec_scale" => c.ec_scale(),
-        "skyhook_n_s_per_m" => c.skyhook_n_s_per_m(),
-        "groundhook_n_s_per_m" => c.groundhook_n_s_per_m(),
-        "q_body_acc" => qa,
-        "q_deflection" => qd,
-        "q_tyre_load" => qt,
-        _ => r,
-    }
 }
 
 /// A set of seeds: each one's scenario and road, and the passive car's metrics on it.
@@ -320,7 +321,7 @@ impl Seeds {
 
     fn score(
         &self,
-        params: &[String],
+        params: &[&Tunable],
         x: &[f64],
         kind: Option<ControllerKind>,
         margin: f64,
@@ -328,9 +329,7 @@ impl Seeds {
     ) -> anyhow::Result<Score> {
         let active = parallel(&self.runs, |(l, r)| {
             let mut l = l.clone();
-            for (p, v) in params.iter().zip(x) {
-                set(&mut l.scenario.controller, p, *v);
-            }
+            set(&mut l.scenario.controller, params, x);
             simulate_metrics(&l, r, kind, stop, None, None)
         })?;
         Ok(score(&active, &self.passive, margin))
@@ -376,6 +375,7 @@ where
 fn write_outputs(
     dir: &Path,
     a: &TuneArgs,
+    params: &[&Tunable],
     base: &emsus_bus::LoadedScenario,
     best: &[f64],
     history: &[(Vec<f64>, Score)],
@@ -395,9 +395,7 @@ fn write_outputs(
             ..ControllerParams::default()
         }
     };
-    for (p, v) in a.params.iter().zip(best) {
-        set(&mut s.controller, p, *v);
-    }
+    set(&mut s.controller, params, best);
     s.name = format!("{}-tuned", s.name);
     let text = toml::to_string(&s).context("the tuned scenario does not serialise")?;
     write(
