@@ -73,17 +73,21 @@ impl Welch {
             *b = Complex64::new((u - mean_x) * w, (v - mean_y) * w);
         }
         self.fft.process(&mut self.buf);
-        for k in 0..acc_x.len() {
-            let z = self.buf[k];
-            let mirror = self.buf[(l - k) % l].conj();
-            // One-sided: every bin but zero and (even lengths) Nyquist holds its mirror's power.
-            let twice = if k == 0 || (l.is_multiple_of(2) && k == l / 2) {
+        let (denominator, bins) = (4.0 * self.power, acc_x.len());
+        let mut add = |k: usize, mirror: usize, twice: f64| {
+            let (z, m) = (self.buf[k], self.buf[mirror].conj());
+            acc_x[k] += twice * (z + m).norm_sqr() / denominator;
+            acc_y[k] += twice * (z - m).norm_sqr() / denominator;
+        };
+        // One-sided: every bin but zero and (even lengths) Nyquist holds its mirror's power.
+        add(0, 0, 1.0);
+        for k in 1..bins {
+            let twice = if l.is_multiple_of(2) && k == l / 2 {
                 1.0
             } else {
                 2.0
             };
-            acc_x[k] += twice * (z + mirror).norm_sqr() / (4.0 * self.power);
-            acc_y[k] += twice * (z - mirror).norm_sqr() / (4.0 * self.power);
+            add(k, l - k, twice);
         }
     }
 }
@@ -297,25 +301,30 @@ impl Spectra {
 /// `psd.csv`: the frequency, then each signal's PSD; with `passive`, each signal as
 /// `passive_X, active_X, ratio_X` (active / passive).
 pub fn psd_csv(active: &Spectra, passive: Option<&Spectra>) -> String {
-    let mut out = String::from("f_hz");
+    use std::fmt::Write as _;
+    // Written in place (no string per value): about 24 bytes a value.
+    let columns = SIGNALS.len() * if passive.is_some() { 3 } else { 1 };
+    let mut out = String::with_capacity((columns + 1) * 24 * (active.psd[0].len() + 1));
+    out.push_str("f_hz");
     for s in SIGNALS {
-        match passive {
-            Some(_) => out += &format!(",passive_{s},active_{s},ratio_{s}"),
-            None => out += &format!(",{s}"),
-        }
+        // Writing into a String cannot fail.
+        let _ = match passive {
+            Some(_) => write!(out, ",passive_{s},active_{s},ratio_{s}"),
+            None => write!(out, ",{s}"),
+        };
     }
     out.push('\n');
     for (k, f) in active.freqs_hz().iter().enumerate() {
-        out += &format!("{f}");
+        let _ = write!(out, "{f}");
         for (i, a) in active.psd.iter().enumerate() {
-            match passive {
+            let _ = match passive {
                 Some(p) => {
                     let pv = p.psd[i][k];
                     let ratio = if pv > 0.0 { a[k] / pv } else { f64::NAN };
-                    out += &format!(",{pv:e},{:e},{ratio:e}", a[k]);
+                    write!(out, ",{pv:e},{:e},{ratio:e}", a[k])
                 }
-                None => out += &format!(",{:e}", a[k]),
-            }
+                None => write!(out, ",{:e}", a[k]),
+            };
         }
         out.push('\n');
     }
