@@ -1075,3 +1075,75 @@ fn tune_searches_a_controllers_gains_and_reports_them_on_held_out_seeds() {
     assert_eq!(bad.code, Some(2), "{}", bad.stderr);
     assert!(bad.stderr.contains("`wheel_mass`"), "{}", bad.stderr);
 }
+
+#[test]
+fn the_rear_preview_takes_acceleration_off_the_rear_corners_and_is_the_same_over_the_bus() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let scenario = "scenarios/c-grade-road-preview.toml";
+    let run = |name: &str, extra: &[&str]| {
+        let dir = tmp.path().join(name);
+        let mut args = vec![
+            "run",
+            scenario,
+            "--csv",
+            "--no-record",
+            "--set",
+            "duration_s=3",
+            "--out",
+            path_arg(&dir),
+        ];
+        args.extend(extra);
+        let r = emsus(&args, DEADLINE);
+        assert_eq!(r.code, Some(0), "{args:?}\n{}", r.stderr);
+        (read_csv(&dir.join("timeseries.csv")), summary(&dir))
+    };
+    let (plain, s_plain) = run("plain", &["--in-process", "--controller", "lqr"]);
+    let (estimate, s_estimate) = run("estimate", &["--in-process"]);
+    let (perfect, _) = run(
+        "perfect",
+        &[
+            "--in-process",
+            "--set",
+            "controller.preview_source=\"road\"",
+        ],
+    );
+    assert!(s_plain.get("preview").is_none(), "{s_plain}");
+    // Every rear step counted; without the preview only until a wheelbase of road is in.
+    let warm_up = support::preview_warm_up_steps(20.0, 0.001);
+    for c in ["RL", "RR"] {
+        let p = &s_estimate["preview"][c];
+        assert_eq!(p["without"], warm_up, "{s_estimate}");
+        assert_eq!(p["with"], 3001 - warm_up, "{s_estimate}");
+    }
+    // From when the preview is on, the rear corners' bodies move less; a perfect road
+    // estimate does at least as well as the front's own, within a few per cent.
+    let from = warm_up as usize + 100;
+    for i in [2, 3] {
+        let rms = |csv| support::corner_body_acc_rms(csv, i, from);
+        let (p, e, t) = (rms(&plain), rms(&estimate), rms(&perfect));
+        assert!(t < 0.9 * p, "corner {i}: perfect preview {t} vs none {p}");
+        assert!(e < 0.9 * p, "corner {i}: estimated preview {e} vs none {p}");
+        assert!(t < 1.05 * e, "corner {i}: perfect {t} vs estimated {e}");
+    }
+    // Over the bus the front controllers publish the preview on its own topic: the same run.
+    let (_, s_bus) = run("bus", &[]);
+    assert_eq!(s_bus["metrics"], s_estimate["metrics"]);
+    assert_eq!(s_bus["preview"], s_estimate["preview"]);
+    let rejected = &s_bus["bus"]["rejected_samples"];
+    assert!(
+        ["controller:RL", "controller:RR"]
+            .iter()
+            .all(|r| rejected[r] == 0),
+        "{rejected}"
+    );
+    // Replay runs each rear corner's front beside it on the recorded inputs: the same commands.
+    let replay = emsus(&["replay", path_arg(&tmp.path().join("bus"))], DEADLINE);
+    assert_eq!(replay.code, Some(0), "{}", replay.stderr);
+    assert!(
+        replay
+            .stdout
+            .contains("identical: the controller gives the recorded commands"),
+        "{}",
+        replay.stdout
+    );
+}

@@ -405,3 +405,43 @@ fn ctrl_c_during_start_up_leaves_no_file_of_the_run_behind() {
         );
     }
 }
+
+#[test]
+fn a_lost_front_controller_turns_the_rear_preview_off_and_the_run_goes_on() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let base = std::fs::read_to_string(support::root().join("scenarios/c-grade-road-preview.toml"))
+        .expect("scenario");
+    let scenario = tmp.path().join("lost-front.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "{base}\n[[fault]]\nat_s = 2.0\ntarget = \"process:controller:FL\"\nkind = \"kill\"\n"
+        ),
+    )
+    .expect("write scenario");
+    let dir = tmp.path().join("run");
+    let csv = run_csv(&scenario, &dir, &[]);
+    let s = summary(&dir);
+    let k = detected(&s);
+    assert!(s["bus"]["lost_roles"]["controller:FL"].is_u64(), "{s}");
+    assert_eq!(csv.rows, 5001);
+    // RR keeps its preview from FR; RL's is off from the loss on, its feedback is not.
+    let warm_up = support::preview_warm_up_steps(20.0, 0.001);
+    let (rl, rr) = (&s["preview"]["RL"], &s["preview"]["RR"]);
+    assert_eq!(rr["without"], warm_up, "{s}");
+    let rl_without = rl["without"].as_u64().expect("counts");
+    assert!(
+        rl_without >= warm_up + (5001 - k as u64) - 20,
+        "RL without its preview {rl_without} steps, lost at {k}: {s}"
+    );
+    assert!(rl["with"].as_u64().expect("counts") > 1000, "{s}");
+    assert_eq!(s["commands"]["RL"]["missing"], 0, "{s}");
+    assert!(
+        csv.columns["current_rl"][k + 100..]
+            .iter()
+            .any(|i| i.abs() > 0.1),
+        "RL still controls"
+    );
+    let log = std::fs::read_to_string(dir.join("logs/controller-RL.log")).expect("RL log");
+    assert!(log.contains("rear preview off"), "{log}");
+}

@@ -60,6 +60,16 @@ impl Corner {
     pub const fn is_left(self) -> bool {
         matches!(self, Corner::FrontLeft | Corner::RearLeft)
     }
+
+    /// The corner on the same track on the other axle: a rear corner's front one and back.
+    pub const fn same_track(self) -> Corner {
+        match self {
+            Corner::FrontLeft => Corner::RearLeft,
+            Corner::FrontRight => Corner::RearRight,
+            Corner::RearLeft => Corner::FrontLeft,
+            Corner::RearRight => Corner::FrontRight,
+        }
+    }
 }
 
 impl fmt::Display for Corner {

@@ -10,8 +10,8 @@
 use serde::Serialize;
 
 use crate::samples::{
-    ActuatorCorner, ActuatorOutput, Control, CurrentCommand, PlantCorner, PlantState, RoadSample,
-    RoleStatus, StepsDone,
+    ActuatorCorner, ActuatorOutput, Control, CurrentCommand, PlantCorner, PlantState, RoadPreview,
+    RoadSample, RoleStatus, StepsDone,
 };
 
 /// One field of a sample type.
@@ -106,6 +106,14 @@ pub fn all() -> Vec<TypeLayout> {
             corner: u32,
             reserved: u32,
             current_a: f64
+        }),
+        layout!(RoadPreview {
+            run_id: u64,
+            step: u64,
+            corner: u32,
+            reserved: u32,
+            road_m_per_s: f64,
+            road_m: f64
         }),
         layout!(StepsDone {
             run_id: u64,

@@ -142,6 +142,28 @@ pub struct CurrentCommand {
     pub current_a: f64,
 }
 
+/// `RoadPreview{k, corner}`: a front corner's estimate of the road under its wheel over the step
+/// [t_k-1, t_k], published at step k for the rear corner behind it (the one cross-corner stream,
+/// `controller.preview`). The rear meets the same road a wheelbase / v later.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.RoadPreview.v1")]
+pub struct RoadPreview {
+    /// Run id.
+    pub run_id: RunId,
+    /// Step k.
+    pub step: u64,
+    /// The front corner's index (FL 0, FR 1).
+    pub corner: u32,
+    /// Reserved, 0.
+    pub reserved: u32,
+    /// The road's mean vertical velocity under the wheel over [t_k-1, t_k] (m/s).
+    pub road_m_per_s: f64,
+    /// The road's height under the wheel at t_k from where it was at the first step (m): the
+    /// velocity summed.
+    pub road_m: f64,
+}
+
 /// A role's progress on its blackboard entry (see [`crate::bus::Progress`]): how many steps of
 /// the run it has done (a controller answered, the actuator put out).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
@@ -316,6 +338,7 @@ stamped_finite!(
                 ])
             })
     },
+    RoadPreview => |s: &RoadPreview| all_finite(&[s.road_m_per_s, s.road_m]),
     // The command it acted on may be NaN (none came); what it did must be finite.
     ActuatorOutput => |s: &ActuatorOutput| s
         .corners

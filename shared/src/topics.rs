@@ -17,7 +17,12 @@ pub mod stream {
     /// Actuator outputs, actuator -> plant.
     pub const ACTUATOR_OUTPUT: &str = "actuator-output";
 
-    /// Every stream.
+    /// A front corner's road estimate, front controller -> the rear controller behind it (with
+    /// `controller.preview`). Not a fault target: losing its publisher is the fault it is
+    /// built for (the rear's preview turns off).
+    pub const ROAD_PREVIEW: &str = "road-preview";
+
+    /// Every stream faults may target.
     pub const ALL: [&str; 4] = [ROAD, PLANT_STATE, CURRENT_COMMAND, ACTUATOR_OUTPUT];
 }
 
@@ -68,6 +73,21 @@ pub fn current_command(corner: Corner) -> Topic<CurrentCommand> {
         COLLECTOR_BUFFER,
         1,
         4,
+    )
+}
+
+/// How many road previews the rear's subscription holds: it takes them every step, and a
+/// stalled rear is skipped by the front's sparing publisher.
+pub const PREVIEW_BUFFER: usize = 16;
+
+/// The road preview of front corner `front`, front controller -> the rear controller behind it.
+pub fn road_preview(front: Corner) -> Topic<RoadPreview> {
+    Topic::new(
+        format!("emsus/road-preview/{}", front.name()),
+        stream::ROAD_PREVIEW,
+        PREVIEW_BUFFER,
+        1,
+        2,
     )
 }
 

@@ -25,7 +25,7 @@ pub mod oracle;
 pub mod role;
 mod task;
 
-pub use task::ControllerTask;
+pub use task::{ControllerTask, PreviewCounts};
 
 use emsus_bus::samples::PlantCorner;
 use emsus_bus::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};
@@ -177,6 +177,14 @@ pub enum ControllerError {
         /// Why.
         source: lqr::RiccatiError,
     },
+    /// A rear corner's preview cannot be had.
+    #[error("the {corner} LQR cannot have controller.preview: {source}")]
+    Preview {
+        /// The corner.
+        corner: emsus_bus::Corner,
+        /// Why.
+        source: lqr::PreviewError,
+    },
 }
 
 /// A controller kind emsus does not have built in (`python`): it runs as a process of its own.
@@ -241,9 +249,15 @@ impl Controller {
                 ground_a_s_per_m: p.groundhook_n_s_per_m() / force_constant_n_per_a,
                 max_current_a,
             },
-            ControllerKind::Lqr => {
-                let lqr =
-                    lqr::Lqr::new(model, &lqr::Weights::of(p), max_current_a).map_err(design)?;
+            ControllerKind::Lqr | ControllerKind::LqrPreview => {
+                let weights = lqr::Weights::of(p);
+                let mut lqr = lqr::Lqr::new(model, &weights, max_current_a).map_err(design)?;
+                let preview = ControllerParams { kind, ..p.clone() }.preview();
+                if preview && !corner.is_front() {
+                    lqr = lqr
+                        .with_preview(model, &weights)
+                        .map_err(|source| ControllerError::Preview { corner, source })?;
+                }
                 Controller::Lqr(Box::new(lqr))
             }
             ControllerKind::Oracle => {
@@ -307,12 +321,15 @@ impl Controller {
                 (-*sky_a_s_per_m * m.body_m_per_s + *ground_a_s_per_m * wheel_m_per_s)
                     .clamp(-*max_current_a, *max_current_a)
             }
-            Controller::Lqr(l) => l.next_current([
-                m.deflection_m,
-                m.body_m_per_s,
-                m.deflection_m_per_s,
-                m.body_acc_m_per_s2,
-            ]),
+            Controller::Lqr(l) => l.next_current_at(
+                [
+                    m.deflection_m,
+                    m.body_m_per_s,
+                    m.deflection_m_per_s,
+                    m.body_acc_m_per_s2,
+                ],
+                state.map_or(0, |s| s.step),
+            ),
         }
     }
 }

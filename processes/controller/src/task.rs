@@ -2,8 +2,8 @@
 //! fault schedule and its memory, used by the in-process runner and the controller process alike.
 
 use emsus_bus::faults::{self, Fault, Target};
-use emsus_bus::samples::{CurrentCommand, PlantState};
-use emsus_bus::scenario::ControllerKind;
+use emsus_bus::samples::{CurrentCommand, PlantState, RoadPreview};
+use emsus_bus::scenario::{ControllerKind, PreviewSource};
 use emsus_bus::topics::stream;
 use emsus_bus::{Corner, Scenario};
 
@@ -24,6 +24,41 @@ pub struct ControllerTask {
     measured: Option<CornerMeasurement>,
     /// The last step it answered.
     last: Option<u64>,
+    /// Its part in the rear-axle preview, if it has one.
+    preview: Option<PreviewPart>,
+}
+
+/// A corner's part in the rear-axle preview (`controller.preview`).
+#[derive(Debug, Clone)]
+enum PreviewPart {
+    /// A front corner: publishes the road under it every step.
+    Front {
+        source: PreviewSource,
+        /// The true road under the wheel at the last step (the `road` source).
+        last_road_m: Option<f64>,
+        /// The road's height from the first step (m): the velocities summed.
+        road_m: f64,
+        /// The sample of the last step.
+        sample: Option<RoadPreview>,
+    },
+    /// A rear corner: takes the road of the front corner on its track.
+    Rear {
+        from: Corner,
+        /// The sample handed over for the next step.
+        pending: Option<RoadPreview>,
+        /// Samples of another step than the one it needed.
+        rejected: u64,
+    },
+}
+
+/// What a rear corner's preview did: steps commanded with it and without it (the run's start,
+/// until a wheelbase of the front's road is in, and while none comes).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PreviewCounts {
+    /// Steps with the whole preview.
+    pub with: u64,
+    /// Steps without it.
+    pub without: u64,
 }
 
 impl ControllerTask {
@@ -47,6 +82,19 @@ impl ControllerTask {
             })
             .collect();
         let params = s.controller.at(corner, kind);
+        let preview = params.preview().then(|| match corner.is_front() {
+            true => PreviewPart::Front {
+                source: params.preview_source(),
+                last_road_m: None,
+                road_m: 0.0,
+                sample: None,
+            },
+            false => PreviewPart::Rear {
+                from: corner.same_track(),
+                pending: None,
+                rejected: 0,
+            },
+        });
         Ok(Self {
             corner,
             controller: Controller::new(
@@ -61,13 +109,120 @@ impl ControllerTask {
             run_id,
             measured: None,
             last: None,
+            preview,
         })
+    }
+
+    /// The front corner whose road this (rear) corner previews.
+    pub fn previews_from(&self) -> Option<Corner> {
+        match &self.preview {
+            Some(PreviewPart::Rear { from, .. }) => Some(*from),
+            _ => None,
+        }
+    }
+
+    /// Whether this (front) corner publishes the road under it for the rear.
+    pub fn publishes_preview(&self) -> bool {
+        matches!(self.preview, Some(PreviewPart::Front { .. }))
+    }
+
+    /// Hands a rear corner, before its step k, the front's preview of step k - 1 (`None`: none
+    /// came; one of another step is rejected and counts as none).
+    pub fn take_preview(&mut self, sample: Option<RoadPreview>) {
+        if let Some(PreviewPart::Rear { pending, .. }) = &mut self.preview {
+            *pending = sample;
+        }
+    }
+
+    /// A front corner's preview of its last step.
+    pub fn preview_sample(&self) -> Option<RoadPreview> {
+        match &self.preview {
+            Some(PreviewPart::Front { sample, .. }) => *sample,
+            _ => None,
+        }
+    }
+
+    /// What a rear corner's preview did so far.
+    pub fn preview_counts(&self) -> Option<PreviewCounts> {
+        let Some(PreviewPart::Rear { .. }) = &self.preview else {
+            return None;
+        };
+        let (with, without) = match &self.controller {
+            Controller::Lqr(l) => l.preview().map_or((0, 0), |p| p.counts()),
+            _ => (0, 0),
+        };
+        Some(PreviewCounts { with, without })
+    }
+
+    /// Preview samples a rear corner was handed for another step than the one it needed.
+    pub fn preview_rejected(&self) -> u64 {
+        match &self.preview {
+            Some(PreviewPart::Rear { rejected, .. }) => *rejected,
+            _ => 0,
+        }
+    }
+
+    /// Before the step of `state`: a rear corner takes the front's road of the step before.
+    fn preview_in(&mut self, step: u64) {
+        let (
+            Some(PreviewPart::Rear {
+                pending, rejected, ..
+            }),
+            Controller::Lqr(l),
+        ) = (&mut self.preview, &mut self.controller)
+        else {
+            return;
+        };
+        let Some(m) = step.checked_sub(1) else {
+            *pending = None;
+            return;
+        };
+        let got = pending.take();
+        let wanted = got.filter(|p| p.step == m);
+        if got.is_some() && wanted.is_none() {
+            *rejected += 1;
+        }
+        l.receive_preview(m, wanted.map(|p| p.road_m_per_s));
+    }
+
+    /// After the step of `state`: a front corner's sample of the road under it.
+    fn preview_out(&mut self, state: &PlantState) {
+        let Some(PreviewPart::Front {
+            source,
+            last_road_m,
+            road_m,
+            sample,
+        }) = &mut self.preview
+        else {
+            return;
+        };
+        let i = self.corner.index();
+        let velocity = match (source, &self.controller) {
+            (PreviewSource::Road, _) => {
+                let now = state.road_m[i];
+                let v = last_road_m.map_or(0.0, |last| (now - last) / self.dt_s);
+                *last_road_m = Some(now);
+                v
+            }
+            (PreviewSource::Estimate, Controller::Lqr(l)) => l.road_velocity_estimate(),
+            (PreviewSource::Estimate, _) => 0.0,
+        };
+        *road_m += velocity * self.dt_s;
+        *sample = Some(RoadPreview {
+            run_id: self.run_id,
+            step: state.step,
+            corner: i as u32,
+            reserved: 0,
+            road_m_per_s: velocity,
+            road_m: *road_m,
+        });
     }
 
     /// The command for `state` (its step may be later than the last one plus one: after a stall
     /// the controller's memory spans the whole gap).
     pub fn step(&mut self, state: &PlantState) -> CurrentCommand {
         let step = state.step;
+        self.preview_in(step);
         let gap = self.last.map_or(1, |l| step - l) as f64;
         let fresh = measurement(&state.corners[self.corner.index()]);
         let m = faults::held(
@@ -84,6 +239,7 @@ impl ControllerTask {
         let current_a = self.controller.command(&m, Some(state), self.dt_s * gap);
         let current_a =
             faults::controller_output(&self.faults, self.corner, step, current_a, self.limit_a);
+        self.preview_out(state);
         self.last = Some(step);
         CurrentCommand {
             run_id: self.run_id,

@@ -22,6 +22,9 @@ pub enum ControllerKind {
     SkyhookGroundhook,
     /// LQR on the corner's quarter-car model, with a Kalman filter of its state.
     Lqr,
+    /// `lqr` with the rear-axle preview (`preview = true`): a kind of its own, so that
+    /// `--controller` and a sweep's `controller.kind` axis can name it.
+    LqrPreview,
     /// Not realisable, the bound: the whole car's LQR on the plant's true state, clipped.
     Oracle,
     /// Zero current: the passive car.
@@ -33,12 +36,13 @@ pub enum ControllerKind {
 
 impl ControllerKind {
     /// Every kind.
-    pub const ALL: [ControllerKind; 8] = [
+    pub const ALL: [ControllerKind; 9] = [
         ControllerKind::FuzzyPid,
         ControllerKind::Pid,
         ControllerKind::Skyhook,
         ControllerKind::SkyhookGroundhook,
         ControllerKind::Lqr,
+        ControllerKind::LqrPreview,
         ControllerKind::Oracle,
         ControllerKind::Passive,
         ControllerKind::Python,
@@ -52,6 +56,7 @@ impl ControllerKind {
             ControllerKind::Skyhook => "skyhook",
             ControllerKind::SkyhookGroundhook => "skyhook-groundhook",
             ControllerKind::Lqr => "lqr",
+            ControllerKind::LqrPreview => "lqr-preview",
             ControllerKind::Oracle => "oracle",
             ControllerKind::Passive => "passive",
             ControllerKind::Python => "python",
@@ -94,6 +99,27 @@ pub enum RuleTable {
     PaperBump,
 }
 
+/// What the front corners publish as the rear's preview.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PreviewSource {
+    /// Their filter's estimate (realisable).
+    #[default]
+    Estimate,
+    /// The true road under the front wheel, read from the plant's state (not realisable).
+    Road,
+}
+
+impl PreviewSource {
+    /// The name in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PreviewSource::Estimate => "estimate",
+            PreviewSource::Road => "road",
+        }
+    }
+}
+
 /// The per-corner controller. PID-type controllers act on e = 0 - (body acceleration at the corner)
 /// and command a current (A); see the controller crate for every choice the paper leaves open.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,15 +153,24 @@ pub struct ControllerParams {
     /// skyhook-groundhook: groundhook damping of the wheel's absolute velocity (N s/m). Default
     /// 250 (a tenth of the skyhook's).
     pub groundhook_n_s_per_m: Option<f64>,
-    /// lqr, oracle: weight on the body acceleration (per (m/s^2)^2: the corner's, the oracle's
+    /// lqr, lqr-preview, oracle: weight on the body acceleration (per (m/s^2)^2: the corner's, the oracle's
     /// heave). Default 1.
     pub q_body_acc: Option<f64>,
-    /// lqr, oracle: weight on the deflection (per m^2). Default 1000.
+    /// lqr, lqr-preview, oracle: weight on the deflection (per m^2). Default 1000.
     pub q_deflection: Option<f64>,
-    /// lqr, oracle: weight on the dynamic tyre load (per N^2). Default 1e-7.
+    /// lqr, lqr-preview, oracle: weight on the dynamic tyre load (per N^2). Default 1e-7.
     pub q_tyre_load: Option<f64>,
-    /// lqr, oracle: weight on the current (per A^2). Default 0.05, the oracle's 0.005.
+    /// lqr, lqr-preview, oracle: weight on the current (per A^2). Default 0.05, the oracle's 0.005.
     pub r_current: Option<f64>,
+    /// lqr: rear-axle preview. The front corners publish their estimate of the road under them
+    /// (`emsus/road-preview/FL`, `/FR`); each rear corner meets that road a wheelbase / v later
+    /// and uses it as a feed-forward (the optimal one for its LQR's cost) and in its filter.
+    /// A rear corner's preview needs the front corner on its track to have it too. Default false.
+    pub preview: Option<bool>,
+    /// lqr with preview: what the front corners publish, `estimate` (default: from their filter's
+    /// wheel and tyre states, realisable) | `road` (the true road under the front wheel, from the
+    /// plant's state: not realisable, the preview's bound).
+    pub preview_source: Option<PreviewSource>,
     /// python: the controller's script (relative to the scenario file).
     pub script: Option<PathBuf>,
     /// python: the class in the script (else the script's own `step` function).
@@ -176,6 +211,8 @@ impl Default for ControllerParams {
             q_deflection: None,
             q_tyre_load: None,
             r_current: None,
+            preview: None,
+            preview_source: None,
             script: None,
             class: None,
             params: None,
@@ -249,6 +286,21 @@ impl ControllerParams {
         ]
     }
 
+    /// Whether this corner's controller takes part in the rear-axle preview: an LQR with
+    /// `preview = true`, or of kind `lqr-preview`.
+    pub fn preview(&self) -> bool {
+        match self.kind {
+            ControllerKind::LqrPreview => true,
+            ControllerKind::Lqr => self.preview == Some(true),
+            _ => false,
+        }
+    }
+
+    /// What the front corners publish as preview, default `estimate`.
+    pub fn preview_source(&self) -> PreviewSource {
+        self.preview_source.unwrap_or_default()
+    }
+
     /// The controller's own table for `corner`, if it has one.
     pub fn corner_table(&self, corner: Corner) -> Option<&ControllerParams> {
         match corner {
@@ -314,6 +366,23 @@ impl ControllerParams {
 
     pub(crate) fn validate(&self, p: &mut Problems) {
         self.validate_at(p, "controller");
+        for rear in [Corner::RearLeft, Corner::RearRight] {
+            let front = rear.same_track();
+            if self.at(rear, None).preview() && !self.at(front, None).preview() {
+                let at = match self.corner_table(rear) {
+                    Some(_) => format!("controller.{rear}.preview"),
+                    None => "controller.preview".into(),
+                };
+                p.add(
+                    &at,
+                    format!(
+                        "needs the front corner on its track ({front}) to have the preview too \
+                         (an lqr with preview = true, or lqr-preview): that corner publishes the \
+                         road {rear} previews"
+                    ),
+                );
+            }
+        }
         for (c, t) in Corner::ALL.iter().map(|&c| (c, self.corner_table(c))) {
             let Some(t) = t else { continue };
             let prefix = format!("controller.{c}");
@@ -357,11 +426,28 @@ impl ControllerParams {
                 kind,
             );
         }
-        if !matches!(self.kind, Lqr | Oracle) {
+        if !matches!(self.kind, Lqr | LqrPreview | Oracle) {
             p.not_for(&key("q_body_acc"), &self.q_body_acc, kind);
             p.not_for(&key("q_deflection"), &self.q_deflection, kind);
             p.not_for(&key("q_tyre_load"), &self.q_tyre_load, kind);
             p.not_for(&key("r_current"), &self.r_current, kind);
+        }
+        match (self.kind, self.preview) {
+            (Lqr, _) | (LqrPreview, None | Some(true)) => {}
+            (LqrPreview, Some(false)) => p.add(
+                &key("preview"),
+                "kind = \"lqr-preview\" is lqr with preview = true; use kind = \"lqr\" for none"
+                    .into(),
+            ),
+            _ => p.not_for(&key("preview"), &self.preview, kind),
+        }
+        if !self.preview() && self.preview_source.is_some() {
+            p.add(
+                &key("preview_source"),
+                "applies only to a preview (kind = \"lqr\" with preview = true, or \"lqr-preview\"); \
+                 remove it"
+                    .into(),
+            );
         }
         p.non_negative(&key("groundhook_n_s_per_m"), self.groundhook_n_s_per_m());
         let [qa, qd, qt, r] = self.lqr_weights();

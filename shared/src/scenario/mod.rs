@@ -16,7 +16,7 @@ mod vehicle;
 mod view;
 
 pub use actuator::{ActuatorParams, CoilModel};
-pub use controller::{ControllerKind, ControllerParams, RuleTable};
+pub use controller::{ControllerKind, ControllerParams, PreviewSource, RuleTable};
 pub use road::{IsoClass, RoadKind, RoadParams, Synthesis, Tracks};
 pub use vehicle::VehicleParams;
 pub use view::{MAX_EXAGGERATION, ViewParams};

@@ -16,7 +16,7 @@ use anyhow::{Context as _, bail};
 use emsus_bus::columns::StepRow;
 use emsus_bus::faults::{self, SampleAt};
 use emsus_bus::samples::{PlantCorner, PlantState};
-use emsus_bus::scenario::ControllerKind;
+use emsus_bus::scenario::{ControllerKind, PreviewSource};
 use emsus_bus::topics::stream;
 use emsus_bus::{Corner, Scenario};
 use emsus_controller::ControllerTask;
@@ -246,9 +246,31 @@ pub fn replay_rust(
     records: &[Record],
 ) -> anyhow::Result<Vec<f64>> {
     let mut task = ControllerTask::new(corner, kind, s, 0)?;
+    // A rear corner with the preview takes its front's road: the front's task runs beside it on
+    // the same records (its estimate comes from its own measurements and currents), handing
+    // over its sample of the step before as on the bus.
+    let mut front = match task.previews_from() {
+        Some(f) => {
+            if s.controller.at(f, kind).preview_source() == PreviewSource::Road {
+                eprintln!(
+                    "warning: the {corner} controller previews the true road under {f}, which \
+                     controller_inputs.bin does not hold: its replay runs without that road"
+                );
+            }
+            Some(ControllerTask::new(f, kind, s, 0)?)
+        }
+        None => None,
+    };
     Ok(records
         .iter()
-        .map(|r| task.step(&r.state()).current_a)
+        .map(|r| {
+            let state = r.state();
+            if let Some(f) = &mut front {
+                task.take_preview(f.preview_sample());
+                f.step(&state);
+            }
+            task.step(&state).current_a
+        })
         .collect())
 }
 

@@ -7,7 +7,7 @@ use emsus_actuator::ActuatorTask;
 use emsus_bus::columns::StepRow;
 use emsus_bus::scenario::ControllerKind;
 use emsus_bus::{Corner, Scenario};
-use emsus_controller::{ControllerError, ControllerTask};
+use emsus_controller::{ControllerError, ControllerTask, PreviewCounts};
 use emsus_plant::PlantTask;
 use emsus_road::{Road, RoadTask};
 
@@ -48,13 +48,34 @@ impl<'a> Simulation<'a> {
     /// Runs every step, handing each row to `on_row`, until the last step or until `stop` is set
     /// (looked at before every step: Ctrl-C). Returns the number of rows handed over, which is
     /// `steps + 1` for a whole run.
-    pub fn run(mut self, stop: &AtomicBool, mut on_row: impl FnMut(&StepRow)) -> u64 {
+    pub fn run(self, stop: &AtomicBool, on_row: impl FnMut(&StepRow)) -> u64 {
+        self.run_reporting(stop, on_row).0
+    }
+
+    /// [`Self::run`], and what each rear corner's preview did (`controller.preview`).
+    pub fn run_reporting(
+        mut self,
+        stop: &AtomicBool,
+        mut on_row: impl FnMut(&StepRow),
+    ) -> (u64, [Option<PreviewCounts>; 4]) {
+        // As on the bus: a rear corner takes the front's road of the step before its own.
+        let previewing = self.controllers.iter().any(|c| c.previews_from().is_some());
+        let mut rows = self.steps + 1;
         for k in 0..=self.steps {
             if stop.load(Ordering::Relaxed) {
-                return k;
+                rows = k;
+                break;
             }
             let road = self.road.step(k);
             let state = self.plant.state(&road);
+            if previewing {
+                let sent = self.controllers.each_ref().map(|c| c.preview_sample());
+                for c in &mut self.controllers {
+                    if let Some(front) = c.previews_from() {
+                        c.take_preview(sent[front.index()]);
+                    }
+                }
+            }
             let commands = self
                 .controllers
                 .each_mut()
@@ -63,6 +84,9 @@ impl<'a> Simulation<'a> {
             on_row(&StepRow::new(state, output, self.steps, self.dt_s));
             self.plant.integrate(&road, &output);
         }
-        self.steps + 1
+        (
+            rows,
+            self.controllers.each_ref().map(|c| c.preview_counts()),
+        )
     }
 }

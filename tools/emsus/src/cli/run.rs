@@ -197,7 +197,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         write_error: None,
     };
     let interrupt = supervisor::interrupt_flag()?;
-    let (rows, wall_s, mut bus) = match &plan.runner {
+    let (rows, wall_s, mut bus, preview) = match &plan.runner {
         Runner::InProcess(road) => {
             tracing::info!(dir = %dir.display(), "in-process run");
             // As a bus run has it: the resolved scenario, for `emsus replay` of this run.
@@ -205,15 +205,23 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             let start = Instant::now();
             let sim = Simulation::new(s, road, plan.controller)
                 .map_err(|e| InputError(format!("error: {e}")))?;
-            let rows = sim.run(&interrupt, |row| outputs.row(row));
-            (rows, start.elapsed().as_secs_f64(), None)
+            let (rows, preview) = sim.run_reporting(&interrupt, |row| outputs.row(row));
+            (rows, start.elapsed().as_secs_f64(), None, preview)
         }
         Runner::Bus(opts) => {
             tracing::info!(dir = %dir.display(), wait = opts.wait.name(), "multi-process run");
             let report = supervisor::run(s, &dir, opts, &interrupt, &mut outputs)?;
-            (report.rows, report.stepping_s, Some(report))
+            let preview = report.preview;
+            (report.rows, report.stepping_s, Some(report), preview)
         }
     };
+    let preview = preview.iter().any(Option::is_some).then(|| {
+        Corner::ALL
+            .iter()
+            .zip(preview)
+            .filter_map(|(c, p)| Some((c.name(), p?)))
+            .collect()
+    });
     let steps = rows.saturating_sub(1);
     let Outputs {
         series,
@@ -286,6 +294,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             .zip(commands)
             .map(|(c, n)| (c.name(), n))
             .collect(),
+        preview,
         bus,
         recording,
     };

@@ -123,6 +123,10 @@ pub struct BusReport {
     /// What the logger recorded, when there was one (moved to the run's summary).
     #[serde(skip)]
     pub recording: Option<RecordingReport>,
+    /// What each rear corner's preview did, from its controller's last status (moved to the
+    /// run's summary).
+    #[serde(skip)]
+    pub preview: [Option<emsus_controller::PreviewCounts>; 4],
 }
 
 /// What the logger role did.
@@ -269,6 +273,7 @@ pub fn run(
         continued_stops: Vec::new(),
         failure: None,
         recording: None,
+        preview: [None; 4],
     };
     let result = {
         // What the roles will read: the copy, its profile path made absolute.

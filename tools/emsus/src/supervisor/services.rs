@@ -34,6 +34,9 @@ impl Services {
             Box::new(topics::control().create(&node)?),
             Box::new(bus::Progress::of(Role::Actuator).create(&node)?),
         ];
+        for c in [Corner::FrontLeft, Corner::FrontRight] {
+            held.push(Box::new(topics::road_preview(c).create(&node)?));
+        }
         for c in Corner::ALL {
             held.push(Box::new(topics::current_command(c).create(&node)?));
             held.push(Box::new(

@@ -139,6 +139,16 @@ pub(super) fn supervise(
     }
     for (role, s) in &done {
         report.rejected_samples.insert(role.to_string(), s.rejected);
+        // A rear controller with a preview reports its steps without it as dropped.
+        if let Role::Controller(c) = role
+            && !c.is_front()
+            && scenario.controller.at(*c, opts.controller).preview()
+        {
+            report.preview[c.index()] = Some(emsus_controller::PreviewCounts {
+                with: s.handled.saturating_sub(s.dropped),
+                without: s.dropped,
+            });
+        }
         if *role == Role::Plant {
             report.skipped_for_stalled = s.dropped;
             report.plant_stepping_s = s.stepping_ns as f64 * 1e-9;
