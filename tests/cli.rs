@@ -944,11 +944,18 @@ fn change_pct(out: &std::path::Path, q: &str) -> f64 {
 }
 
 #[test]
-fn lqr_skyhook_groundhook_and_the_oracle_take_acceleration_off_the_body_in_that_order_of_merit() {
+fn lqr_its_preview_skyhook_groundhook_and_the_oracle_take_acceleration_off_the_body_in_order_of_merit()
+ {
     let tmp = tempfile::tempdir().expect("temp dir");
     let body = "body acceleration RMS (m/s^2)";
     let mut changes = std::collections::BTreeMap::new();
-    for kind in ["fuzzy-pid", "skyhook-groundhook", "lqr", "oracle"] {
+    for kind in [
+        "fuzzy-pid",
+        "skyhook-groundhook",
+        "lqr",
+        "lqr-preview",
+        "oracle",
+    ] {
         let out = tmp.path().join(kind);
         compare_two_short_seeds(&out, &["--controller", kind]);
         changes.insert(kind, change_pct(&out, body));
@@ -957,8 +964,10 @@ fn lqr_skyhook_groundhook_and_the_oracle_take_acceleration_off_the_body_in_that_
     // The LQR with its filter does better than the paper's structure, with the tyres held at
     // least as well as the passive car's.
     assert!(changes["lqr"] < changes["fuzzy-pid"], "{changes:?}");
-    // The oracle, which reads the plant's true state, is the bound.
-    assert!(changes["oracle"] < changes["lqr"], "{changes:?}");
+    // The rear corners' preview of the road the front ones report helps; the oracle, which
+    // reads the plant's true state and the road ahead of every wheel, is the bound.
+    assert!(changes["lqr-preview"] < changes["lqr"], "{changes:?}");
+    assert!(changes["oracle"] < changes["lqr-preview"], "{changes:?}");
     let lqr = tmp.path().join("lqr");
     for c in ["FL", "FR", "RL", "RR"] {
         let tyre = change_pct(&lqr, &format!("tyre dynamic load {c} RMS (N)"));

@@ -155,6 +155,20 @@ pub struct Oracle {
     gain: DMatrix<f64>,
     corner: usize,
     max_current_a: f64,
+    /// What it was designed with: force constant (N/A), step (s), weights.
+    design: (f64, f64, Weights),
+    /// The road ahead, when it is given one (see [`Oracle::with_road_ahead`]).
+    ahead: Option<Box<RoadAhead>>,
+}
+
+/// What the oracle knows of the road ahead: the road's velocity under each wheel over every
+/// step of the run, and its corner's feed-forward gains over them.
+#[derive(Debug, Clone)]
+struct RoadAhead {
+    /// Per step k, the road's mean velocity under each wheel over [t_k, t_k+1] (m/s).
+    velocities: Vec<[f64; 4]>,
+    /// Its corner's row of K_w[j], j = 0 .. horizon.
+    gains: Vec<[f64; 4]>,
 }
 
 impl Oracle {
@@ -170,10 +184,33 @@ impl Oracle {
     ) -> Result<Self, RiccatiError> {
         Ok(Self {
             car: *car,
-            gain: gain(car, force_constant_n_per_a, dt_s, w)?,
+            gain: gain(car, force_constant_n_per_a, dt_s, w)?.gain,
             corner,
             max_current_a,
+            design: (force_constant_n_per_a, dt_s, *w),
+            ahead: None,
         })
+    }
+
+    /// The same oracle reading the road ahead as well: `velocities[k]` is the road's mean
+    /// velocity under each wheel over step k. It adds the optimal feed-forward of the next
+    /// `horizon` steps' road (see [`crate::lqr::preview_gains`]: the rear corners' preview, here
+    /// for every wheel and from the true road), so that no corner controller with a preview beats
+    /// it either.
+    pub fn with_road_ahead(
+        mut self,
+        velocities: Vec<[f64; 4]>,
+        horizon: usize,
+    ) -> Result<Self, RiccatiError> {
+        let (force_constant_n_per_a, dt_s, w) = self.design;
+        let g = gain(&self.car, force_constant_n_per_a, dt_s, &w)?;
+        let per_step = feed_forward_gains(&g, horizon);
+        let gains = per_step
+            .iter()
+            .map(|k| std::array::from_fn(|i| k[(self.corner, i)]))
+            .collect();
+        self.ahead = Some(Box::new(RoadAhead { velocities, gains }));
+        Ok(self)
     }
 
     /// The four currents for the plant's state (A), each clipped.
@@ -184,17 +221,58 @@ impl Oracle {
 
     /// This corner's current (A).
     pub fn next_current(&self, p: &PlantState) -> f64 {
-        self.currents(p)[self.corner]
+        let Some(ahead) = &self.ahead else {
+            return self.currents(p)[self.corner];
+        };
+        let feedback = -(self.gain.row(self.corner) * self.car.state_of(p))[0];
+        let k = p.step as usize;
+        let feed: f64 = ahead
+            .gains
+            .iter()
+            .zip(ahead.velocities.iter().skip(k))
+            .map(|(g, v)| g.iter().zip(v).map(|(g, v)| g * v).sum::<f64>())
+            .sum();
+        (feedback - feed).clamp(-self.max_current_a, self.max_current_a)
     }
 }
 
-/// The full car's LQR gain (4 x 15) on the model held over `dt_s`.
+/// The oracle's design: the discounted model (A~, B~, E~: each held over a step and scaled by
+/// the discount's root), the Riccati solution, the gain and S = R + B~'XB~.
+pub struct Design {
+    ad: DMatrix<f64>,
+    bd: DMatrix<f64>,
+    ed: DMatrix<f64>,
+    x: DMatrix<f64>,
+    s: DMatrix<f64>,
+    /// The full car's LQR gain (4 x 15).
+    pub gain: DMatrix<f64>,
+}
+
+/// K_w[j] = S^-1 B~' (A~ - B~K)'^j X E~, j < `horizon` (4 x 4 each: currents by wheels), the
+/// feed-forward of the road velocities j steps ahead (as [`crate::lqr::preview_gains`], for the
+/// discounted design: the cost-to-go's linear term carries the discount's root once a step).
+fn feed_forward_gains(g: &Design, horizon: usize) -> Vec<DMatrix<f64>> {
+    let Some(sinv) = g.s.clone().try_inverse() else {
+        return Vec::new();
+    };
+    let closed = (&g.ad - &g.bd * &g.gain).transpose();
+    let left = sinv * g.bd.transpose();
+    let mut h = &g.x * &g.ed;
+    let mut out = Vec::with_capacity(horizon);
+    for _ in 0..horizon {
+        out.push(&left * &h);
+        h = &closed * h;
+    }
+    out
+}
+
+/// The full car's LQR design on the model held over `dt_s`.
 pub fn gain(
     car: &CarModel,
     force_constant_n_per_a: f64,
     dt_s: f64,
     w: &Weights,
-) -> Result<DMatrix<f64>, RiccatiError> {
+) -> Result<Design, RiccatiError> {
     let (a, b, c, d) = car.continuous(force_constant_n_per_a);
     // exp([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, I]].
     let n = STATES + 4;
@@ -202,6 +280,13 @@ pub fn gain(
     m.view_mut((0, 0), (STATES, STATES)).copy_from(&(&a * dt_s));
     m.view_mut((0, STATES), (STATES, 4)).copy_from(&(&b * dt_s));
     let e = m.exp();
+    // The same with E, the road's velocity under each wheel (it moves that tyre's deflection
+    // by -1), in place of B.
+    m.view_mut((0, STATES), (STATES, 4)).fill(0.0);
+    for i in 0..4 {
+        m[(4 + i, STATES + i)] = -dt_s;
+    }
+    let e_road = m.exp();
     // Discounted at DISCOUNT_PER_S: the road's warp (the one combination of the corners'
     // deflections and tyre deflections no velocity changes) is a mode at 1 no current can move,
     // so the undiscounted equation has no stabilising solution; over a run's seconds the
@@ -209,6 +294,7 @@ pub fn gain(
     let root = (-DISCOUNT_PER_S * dt_s).exp();
     let ad = e.view((0, 0), (STATES, STATES)).into_owned() * root;
     let bd = e.view((0, STATES), (STATES, 4)).into_owned() * root;
+    let ed = e_road.view((0, STATES), (STATES, 4)).into_owned() * root;
     // The body's heave acceleration only (the first of its three rows): weighing pitch and roll
     // in rad/s^2 alike would spend the current on roll, the largest, not on the heave.
     let c = c.rows(0, 1).into_owned();
@@ -220,8 +306,17 @@ pub fn gain(
     }
     let nx = c.transpose() * &d * w.body_acc;
     let r = DMatrix::<f64>::identity(4, 4) * w.current + d.transpose() * &d * w.body_acc;
-    let (_, k) = dare(&ad, &bd, &(q * dt_s), &(r * dt_s), &(nx * dt_s))?;
-    Ok(k)
+    let r = r * dt_s;
+    let (x, k) = dare(&ad, &bd, &(q * dt_s), &r, &(nx * dt_s))?;
+    let s = &r + bd.transpose() * &x * &bd;
+    Ok(Design {
+        ad,
+        bd,
+        ed,
+        x,
+        s,
+        gain: k,
+    })
 }
 
 #[cfg(test)]
@@ -285,7 +380,7 @@ mod tests {
         // acceleration, squared and summed, is smaller with the oracle's currents.
         let car = CarModel::of(&VehicleParams::default());
         let (a, b, c, d) = car.continuous(122.2);
-        let k = gain(&car, 122.2, 0.001, &weights()).expect("designs");
+        let k = gain(&car, 122.2, 0.001, &weights()).expect("designs").gain;
         let cost = |active: bool| {
             let mut s = DVector::<f64>::zeros(STATES);
             s[0] = 0.02;
@@ -357,5 +452,47 @@ mod tests {
                 slope[i]
             );
         }
+    }
+
+    #[test]
+    fn reading_the_road_ahead_takes_more_off_the_heave_than_the_state_alone() {
+        // The held model driven by a known rough road under each wheel: the oracle's gain with
+        // the feed-forward of the next 2000 steps' road against the gain alone.
+        let car = CarModel::of(&VehicleParams::default());
+        let (_, _, c, d) = car.continuous(122.2);
+        let g = gain(&car, 122.2, 0.001, &weights()).expect("designs");
+        let ahead = feed_forward_gains(&g, 2000);
+        let mut seed = 0x2545_F491_4F6C_DD1Du64;
+        let road: Vec<DVector<f64>> = (0..8000)
+            .map(|_| {
+                DVector::from_fn(4, |_, _| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2
+                })
+            })
+            .collect();
+        let cost = |preview: bool| {
+            let mut s = DVector::<f64>::zeros(STATES);
+            let mut sum = 0.0;
+            for k in 0..6000 {
+                let mut u = -(&g.gain * &s);
+                if preview {
+                    for (j, kw) in ahead.iter().enumerate() {
+                        u -= kw * &road[k + j];
+                    }
+                }
+                let u = u.map(|x| x.clamp(-1.8, 1.8));
+                let acc = (&c * &s + &d * &u)[0];
+                if k >= 1000 {
+                    sum += acc * acc;
+                }
+                s = &g.ad * &s + &g.bd * &u + &g.ed * &road[k];
+            }
+            sum
+        };
+        let (with, without) = (cost(true), cost(false));
+        assert!(with < 0.8 * without, "{with} vs {without}");
     }
 }

@@ -113,6 +113,38 @@ impl ControllerTask {
         })
     }
 
+    /// Gives an oracle the road ahead (the road's heights under the four wheels at a time, for
+    /// a run of `steps` steps): it then adds the optimal feed-forward of the road's next
+    /// [`crate::lqr::MAX_PREVIEW_STEPS`] steps. Other kinds do not read the road.
+    pub fn with_road_ahead(
+        mut self,
+        heights_m: impl Fn(f64) -> [f64; 4],
+        s: &Scenario,
+    ) -> Result<Self, ControllerError> {
+        let Controller::Oracle(o) = &self.controller else {
+            return Ok(self);
+        };
+        let horizon = crate::lqr::MAX_PREVIEW_STEPS;
+        let dt = self.dt_s;
+        // Over step k the plant sees the road from t_k to t_k + dt.
+        let velocities = (0..s.steps() + 1 + horizon as u64)
+            .map(|k| {
+                let t = k as f64 * dt;
+                let (a, b) = (heights_m(t), heights_m(t + dt));
+                std::array::from_fn(|i| (b[i] - a[i]) / dt)
+            })
+            .collect();
+        let with = (**o)
+            .clone()
+            .with_road_ahead(velocities, horizon)
+            .map_err(|source| ControllerError::Design {
+                corner: self.corner,
+                source,
+            })?;
+        self.controller = Controller::Oracle(Box::new(with));
+        Ok(self)
+    }
+
     /// The front corner whose road this (rear) corner previews.
     pub fn previews_from(&self) -> Option<Corner> {
         match &self.preview {

@@ -213,7 +213,13 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
             emsus_plant::role::run(&ctx, task, &schedule, steps)?
         }
         Role::Controller(c) => {
-            let task = emsus_controller::ControllerTask::new(c, kind, s, run_id)?;
+            let mut task = emsus_controller::ControllerTask::new(c, kind, s, run_id)?;
+            // The oracle reads the road ahead as well: it builds the run's road as the road
+            // role does (not realisable anyway).
+            if s.controller.at(c, kind).kind == emsus_bus::scenario::ControllerKind::Oracle {
+                let road = input::road_with_progress(&loaded, &mut |_| {})?;
+                task = task.with_road_ahead(|t| road.heights_m(t), s)?;
+            }
             emsus_controller::role::run(&ctx, task, &schedule, steps)?
         }
         Role::Actuator => {

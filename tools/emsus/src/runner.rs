@@ -33,8 +33,11 @@ impl<'a> Simulation<'a> {
         kind: Option<ControllerKind>,
     ) -> Result<Self, ControllerError> {
         let (steps, dt_s) = (scenario.steps(), scenario.dt_s);
-        let [fl, fr, rl, rr] =
-            Corner::ALL.map(|c| ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN));
+        // The oracle reads the road ahead as well (it is not realisable anyway).
+        let [fl, fr, rl, rr] = Corner::ALL.map(|c| {
+            ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN)?
+                .with_road_ahead(|t| road.heights_m(t), scenario)
+        });
         Ok(Self {
             steps,
             dt_s,
