@@ -1032,7 +1032,7 @@ fn tune_searches_a_controllers_gains_and_reports_them_on_held_out_seeds() {
             "--seeds",
             "1..=2",
             "--test-seeds",
-            "101..=101",
+            "101..=102",
             "--set",
             "duration_s=0.5",
             "--iterations",
@@ -1043,11 +1043,19 @@ fn tune_searches_a_controllers_gains_and_reports_them_on_held_out_seeds() {
         DEADLINE,
     );
     assert_eq!(run.code, Some(0), "{}", run.stderr);
-    assert!(
-        run.stdout.contains("test seeds 101..=101 (tuned)"),
-        "{}",
-        run.stdout
-    );
+    // Each held-out change with its 95 % interval over the two test seeds: a number.
+    let tuned = run
+        .stdout
+        .lines()
+        .find(|l| l.starts_with("test seeds 101..=102 (tuned): heave acceleration RMS "))
+        .unwrap_or_else(|| panic!("{}", run.stdout));
+    let interval: f64 = tuned
+        .split("+- ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("{tuned}"));
+    assert!(interval.is_finite() && interval >= 0.0, "{tuned}");
     // Every evaluation in the history; the best is no worse than the start (the first).
     let history = read_csv(&out.join("history.csv"));
     assert!(history.rows > 8, "{} evaluations", history.rows);

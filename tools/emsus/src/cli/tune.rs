@@ -135,6 +135,9 @@ pub struct Score {
     pub tyre_pct: f64,
     /// Mean change of deflection RMS, the four corners' mean (%).
     pub deflection_pct: f64,
+    /// Half-widths of the 95 % intervals (Student's t over the seeds) of the three changes (%
+    /// points), as the sweep's paired changes have them.
+    pub ci95_pct: [f64; 3],
 }
 
 /// The score of `active` against `passive`, seed by seed.
@@ -142,10 +145,19 @@ pub fn score(active: &[Metrics], passive: &[Metrics], margin: f64) -> Score {
     let n = active.len().max(1) as f64;
     let mean4 = |v: [f64; 4], p: [f64; 4]| (0..4).map(|i| v[i] / p[i]).sum::<f64>() / 4.0;
     let (mut heave, mut tyre, mut defl) = (0.0, 0.0, 0.0);
+    let mut each: [Vec<f64>; 3] = Default::default();
     for (a, p) in active.iter().zip(passive) {
-        heave += a.heave_acc_rms / p.heave_acc_rms;
-        tyre += mean4(a.tyre_load_rms, p.tyre_load_rms);
-        defl += mean4(a.deflection_rms, p.deflection_rms);
+        let ratios = [
+            a.heave_acc_rms / p.heave_acc_rms,
+            mean4(a.tyre_load_rms, p.tyre_load_rms),
+            mean4(a.deflection_rms, p.deflection_rms),
+        ];
+        heave += ratios[0];
+        tyre += ratios[1];
+        defl += ratios[2];
+        for (e, r) in each.iter_mut().zip(ratios) {
+            e.push((r - 1.0) * 100.0);
+        }
     }
     let (heave, tyre, defl) = (heave / n, tyre / n, defl / n);
     let over = |r: f64| (r - 1.0 - margin).max(0.0);
@@ -154,6 +166,7 @@ pub fn score(active: &[Metrics], passive: &[Metrics], margin: f64) -> Score {
         heave_pct: (heave - 1.0) * 100.0,
         tyre_pct: (tyre - 1.0) * 100.0,
         deflection_pct: (defl - 1.0) * 100.0,
+        ci95_pct: each.map(|xs| crate::sweep::stats(&xs)[2]),
     }
 }
 
@@ -285,9 +298,15 @@ pub fn run(a: &TuneArgs) -> anyhow::Result<()> {
     );
     for (name, s) in [("as given", before), ("tuned", after)] {
         println!(
-            "test seeds {} ({name}): heave acceleration RMS {:+.2} %, tyre load {:+.2} %, \
-             deflection {:+.2} % against passive",
-            a.test_seeds, s.heave_pct, s.tyre_pct, s.deflection_pct
+            "test seeds {} ({name}): heave acceleration RMS {:+.2} +- {:.2} %, tyre load \
+             {:+.2} +- {:.2} %, deflection {:+.2} +- {:.2} % against passive (95 % intervals)",
+            a.test_seeds,
+            s.heave_pct,
+            s.ci95_pct[0],
+            s.tyre_pct,
+            s.ci95_pct[1],
+            s.deflection_pct,
+            s.ci95_pct[2]
         );
     }
     println!("wrote {}", dir.display());
