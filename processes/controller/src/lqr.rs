@@ -290,8 +290,8 @@ fn regulator(m: &CornerModel, w: &Weights) -> Result<Regulator, RiccatiError> {
     })
 }
 
-/// The longest road preview a rear corner uses (steps): its feed-forward gains fall as the
-/// closed loop's modes decay, to nothing long before 2 s.
+/// The longest road preview used (steps): the feed-forward gains fall as the closed loop's modes
+/// decay, the full car's (the oracle's) to about 1e-4 of the first by 2000 steps.
 pub const MAX_PREVIEW_STEPS: usize = 2000;
 
 /// The optimal feed-forward of known road velocities w_k, w_k+1, ... (each over one step) for

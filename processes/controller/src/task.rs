@@ -113,9 +113,9 @@ impl ControllerTask {
         })
     }
 
-    /// Gives an oracle the road ahead (the road's heights under the four wheels at a time, for
-    /// a run of `steps` steps): it then adds the optimal feed-forward of the road's next
-    /// [`crate::lqr::MAX_PREVIEW_STEPS`] steps. Other kinds do not read the road.
+    /// Gives an oracle the road ahead (`heights_m(t)`: the road's heights under the four wheels
+    /// at time t, for the run of scenario `s`): it then adds the optimal feed-forward of the
+    /// road's next [`crate::lqr::MAX_PREVIEW_STEPS`] steps. Other kinds do not read the road.
     pub fn with_road_ahead(
         mut self,
         heights_m: impl Fn(f64) -> [f64; 4],
