@@ -308,3 +308,37 @@ fn a_sweep_with_the_passive_car_reports_each_controllers_paired_change_against_i
         assert_eq!(row[col("runs")], "3");
     }
 }
+
+#[test]
+fn gains_zipped_with_the_controller_kind_go_with_the_controller_when_pairing_with_passive() {
+    // The paper's fuzzy PID and a tuned one (another k_i) in one sweep: both pair with the
+    // passive run of their seed, whatever k_i the passive row carries.
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let file = support::sweep_file(
+        t,
+        "zip = [[\"controller.kind\", \"controller.ki\"]]\n",
+        "\"controller.kind\" = [\"passive\", \"fuzzy-pid\", \"fuzzy-pid\"]\n\"controller.ki\" = [20.0, 20.0, 70.0]\nduration_s = [0.5]\nseed = \"1..=2\"\n",
+    );
+    let out = t.join("out");
+    let r = run(&file, &out, &["--workers", "2"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let changes = read(&out.join("changes.csv"));
+    let rows: Vec<Vec<&str>> = changes.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3, "{changes}");
+    let col = |name: &str| rows[0].iter().position(|h| *h == name).expect(name);
+    let heave: Vec<f64> = rows[1..]
+        .iter()
+        .map(|row| {
+            assert_eq!(row[col("runs")], "2", "{changes}");
+            row[col("heave_acc_rms_change_mean")]
+                .parse()
+                .expect("number")
+        })
+        .collect();
+    assert!(heave.iter().all(|h| *h < 0.0), "{changes}");
+    assert_ne!(
+        heave[0], heave[1],
+        "the two gains are two controllers: {changes}"
+    );
+}

@@ -76,6 +76,9 @@ pub struct Sweep {
     pub axes: Vec<Axis>,
     /// Every run.
     pub runs: Vec<RunSpec>,
+    /// The axes zipped with `controller.kind` (it included): they say which controller a run
+    /// has (a tuned one's gains), so its passive twin has other values of them.
+    pub controller_axes: Vec<String>,
     base: Option<PathBuf>,
 }
 
@@ -268,11 +271,19 @@ impl Sweep {
         for b in &bases {
             hashed += &std::fs::read_to_string(b).unwrap_or_default();
         }
+        let controller_axes = groups
+            .iter()
+            .find(|g| g.iter().any(|&i| axes[i].key == "controller.kind"))
+            .map_or_else(
+                || vec!["controller.kind".to_string()],
+                |g| g.iter().map(|&i| axes[i].key.clone()).collect(),
+            );
         Ok(Sweep {
             file: file.to_path_buf(),
             hash: emsus_bus::scenario::fnv1a(hashed.as_bytes()),
             axes,
             runs,
+            controller_axes,
             base,
         })
     }
@@ -840,7 +851,7 @@ const CHANGES: [(&str, &[&str]); 7] = [
 ];
 
 /// Each non-passive group's change against the passive car, paired run by run (the same values of
-/// every other axis, seed included): per quantity the mean of (active - passive) / passive in %
+/// every other axis, seed included; axes zipped with `controller.kind` go with the controller): per quantity the mean of (active - passive) / passive in %
 /// with the half-width of its 95 % interval (Student's t); the energy drawn as itself (J), the
 /// passive car drawing none. `None` unless the sweep has a `controller.kind` axis with
 /// `passive` among its values.
@@ -856,10 +867,12 @@ pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
             .find(|(k, _)| k == KIND)
             .map(|(_, v)| v.trim_matches('"').to_string())
     };
+    // The passive twin: the same values of every axis but the controller's (the kind and what
+    // is zipped with it).
     let twin_key = |r: &Row| -> Vec<(String, String)> {
         r.values
             .iter()
-            .filter(|(k, _)| k != KIND)
+            .filter(|(k, _)| !sweep.controller_axes.contains(k))
             .cloned()
             .collect()
     };
