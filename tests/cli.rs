@@ -1153,6 +1153,35 @@ fn the_rear_preview_takes_acceleration_off_the_rear_corners_and_is_the_same_over
             .all(|r| rejected[r] == 0),
         "{rejected}"
     );
+    // A preview the speed leaves no step for is refused before any process starts, over the bus
+    // as in process, the reason said once.
+    let too_fast = tmp.path().join("too-fast");
+    for extra in [&[][..], &["--in-process"][..]] {
+        let mut args = vec![
+            "run",
+            scenario,
+            "--set",
+            "speed_kmh=4000",
+            "--no-record",
+            "--out",
+            path_arg(&too_fast),
+        ];
+        args.extend(extra);
+        let r = emsus(&args, DEADLINE);
+        assert_eq!(r.code, Some(2), "{args:?}\n{}", r.stderr);
+        assert_eq!(
+            r.stderr.matches("a preview needs at least 3").count(),
+            1,
+            "{}",
+            r.stderr
+        );
+        assert!(
+            r.stderr
+                .contains("the RL LQR cannot have controller.preview"),
+            "{}",
+            r.stderr
+        );
+    }
     // Replay runs each rear corner's front beside it on the recorded inputs: the same commands.
     let replay = emsus(&["replay", path_arg(&tmp.path().join("bus"))], DEADLINE);
     assert_eq!(replay.code, Some(0), "{}", replay.stderr);

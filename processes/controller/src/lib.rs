@@ -170,20 +170,21 @@ pub enum ControllerError {
     #[error(transparent)]
     NotBuiltin(#[from] NotBuiltin),
     /// The LQR's design failed.
-    #[error("the {corner} LQR cannot be designed: {source}")]
+    // The reason is in the message, not an error source: a chain would print it twice.
+    #[error("the {corner} LQR cannot be designed: {reason}")]
     Design {
         /// The corner.
         corner: emsus_bus::Corner,
         /// Why.
-        source: lqr::RiccatiError,
+        reason: lqr::RiccatiError,
     },
     /// A rear corner's preview cannot be had.
-    #[error("the {corner} LQR cannot have controller.preview: {source}")]
+    #[error("the {corner} LQR cannot have controller.preview: {reason}")]
     Preview {
         /// The corner.
         corner: emsus_bus::Corner,
         /// Why.
-        source: lqr::PreviewError,
+        reason: lqr::PreviewError,
     },
 }
 
@@ -213,7 +214,7 @@ impl Controller {
     ) -> Result<Self, ControllerError> {
         let force_constant_n_per_a = model.force_constant_n_per_a;
         let corner = emsus_bus::Corner::ALL[model.corner];
-        let design = |source| ControllerError::Design { corner, source };
+        let design = |reason| ControllerError::Design { corner, reason };
         let base = Gains {
             kp: p.kp(),
             ki: p.ki(),
@@ -256,7 +257,7 @@ impl Controller {
                 if preview && !corner.is_front() {
                     lqr = lqr
                         .with_preview(model, &weights)
-                        .map_err(|source| ControllerError::Preview { corner, source })?;
+                        .map_err(|reason| ControllerError::Preview { corner, reason })?;
                 }
                 Controller::Lqr(Box::new(lqr))
             }

@@ -137,9 +137,9 @@ impl ControllerTask {
         let with = (**o)
             .clone()
             .with_road_ahead(velocities, horizon)
-            .map_err(|source| ControllerError::Design {
+            .map_err(|reason| ControllerError::Design {
                 corner: self.corner,
-                source,
+                reason,
             })?;
         self.controller = Controller::Oracle(Box::new(with));
         Ok(self)

@@ -96,6 +96,15 @@ impl RunPlan {
         }
         if !a.in_process {
             crate::python::check_scripts(&loaded, controller)?;
+            // Each built-in corner controller is designed here once before its process is
+            // spawned, so that one which cannot be (an LQR's Riccati equation, a preview at a
+            // speed that leaves it no step) is an input error, not a lost role.
+            for c in emsus_bus::Corner::ALL {
+                if s.controller.at(c, controller).kind.is_builtin() {
+                    emsus_controller::ControllerTask::new(c, controller, s, 0)
+                        .map_err(|e| bad(format!("{e}")))?;
+                }
+            }
         }
         let schedule = s.fault_schedule();
         let not_applied = schedule
