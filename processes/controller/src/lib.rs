@@ -253,8 +253,7 @@ impl Controller {
             ControllerKind::Lqr | ControllerKind::LqrPreview => {
                 let weights = lqr::Weights::of(p);
                 let mut lqr = lqr::Lqr::new(model, &weights, max_current_a).map_err(design)?;
-                let preview = ControllerParams { kind, ..p.clone() }.preview();
-                if preview && !corner.is_front() {
+                if p.preview_as(kind) && !corner.is_front() {
                     lqr = lqr
                         .with_preview(model, &weights)
                         .map_err(|reason| ControllerError::Preview { corner, reason })?;

@@ -616,6 +616,15 @@ pub(crate) fn test_model() -> CornerModel {
     }
 }
 
+/// A fixed sequence for tests: xorshift64, uniform in [-0.5, 0.5).
+#[cfg(test)]
+pub(crate) fn uniform(state: &mut u64) -> f64 {
+    *state ^= *state << 13;
+    *state ^= *state >> 7;
+    *state ^= *state << 17;
+    (*state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -772,16 +781,7 @@ mod tests {
         (0..n)
             .map(|_| {
                 // Sum of four uniforms: near enough to Gaussian, unit variance.
-                (0..4)
-                    .map(|_| {
-                        state ^= state << 13;
-                        state ^= state >> 7;
-                        state ^= state << 17;
-                        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-                    })
-                    .sum::<f64>()
-                    * 3.0f64.sqrt()
-                    * sd
+                (0..4).map(|_| uniform(&mut state)).sum::<f64>() * 3.0f64.sqrt() * sd
             })
             .collect()
     }
@@ -799,7 +799,6 @@ mod tests {
         let (ad, bd) = m.discrete();
         let ed = m.road_input();
         let (c, d) = measurement(m);
-        let (ca, da) = m.body_acceleration();
         let (mut x, mut u, mut sum) = (Matrix4x1::zeros(), 0.0, 0.0);
         for (k, w) in road.iter().enumerate() {
             let k = k as u64;
@@ -812,7 +811,6 @@ mod tests {
                 sum += acc * acc;
             }
             u = lqr.next_current_at([y[0], y[1], y[2], y[3]], k);
-            let _ = (ca, da);
             x = ad * x + bd * u + ed * *w;
         }
         (sum / (road.len() - from) as f64).sqrt()

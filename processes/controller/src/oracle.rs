@@ -152,11 +152,10 @@ impl CarModel {
 #[derive(Debug, Clone)]
 pub struct Oracle {
     car: CarModel,
-    gain: DMatrix<f64>,
+    /// Its design (the gain, and what the road ahead's feed-forward is made of).
+    design: Box<Design>,
     corner: usize,
     max_current_a: f64,
-    /// What it was designed with: force constant (N/A), step (s), weights.
-    design: (f64, f64, Weights),
     /// The road ahead, when it is given one (see [`Oracle::with_road_ahead`]).
     ahead: Option<Box<RoadAhead>>,
 }
@@ -184,38 +183,28 @@ impl Oracle {
     ) -> Result<Self, RiccatiError> {
         Ok(Self {
             car: *car,
-            gain: gain(car, force_constant_n_per_a, dt_s, w)?.gain,
+            design: Box::new(gain(car, force_constant_n_per_a, dt_s, w)?),
             corner,
             max_current_a,
-            design: (force_constant_n_per_a, dt_s, *w),
             ahead: None,
         })
     }
 
-    /// The same oracle reading the road ahead as well: `velocities[k]` is the road's mean
-    /// velocity under each wheel over step k. It adds the optimal feed-forward of the next
-    /// `horizon` steps' road (see [`crate::lqr::preview_gains`]: the rear corners' preview, here
-    /// for every wheel and from the true road), so that no corner controller with a preview beats
-    /// it either.
-    pub fn with_road_ahead(
-        mut self,
-        velocities: Vec<[f64; 4]>,
-        horizon: usize,
-    ) -> Result<Self, RiccatiError> {
-        let (force_constant_n_per_a, dt_s, w) = self.design;
-        let g = gain(&self.car, force_constant_n_per_a, dt_s, &w)?;
-        let per_step = feed_forward_gains(&g, horizon);
-        let gains = per_step
+    /// Makes it read the road ahead as well: `velocities[k]` is the road's mean velocity under
+    /// each wheel over step k. It adds the optimal feed-forward of the next `horizon` steps' road
+    /// (see [`crate::lqr::preview_gains`]: the rear corners' preview, here for every wheel and
+    /// from the true road), so that no corner controller with a preview beats it either.
+    pub fn set_road_ahead(&mut self, velocities: Vec<[f64; 4]>, horizon: usize) {
+        let gains = feed_forward_gains(&self.design, horizon)
             .iter()
             .map(|k| std::array::from_fn(|i| k[(self.corner, i)]))
             .collect();
         self.ahead = Some(Box::new(RoadAhead { velocities, gains }));
-        Ok(self)
     }
 
     /// The four currents for the plant's state (A), each clipped.
     pub fn currents(&self, p: &PlantState) -> [f64; 4] {
-        let u = -(&self.gain * self.car.state_of(p));
+        let u = -(&self.design.gain * self.car.state_of(p));
         std::array::from_fn(|i| u[i].clamp(-self.max_current_a, self.max_current_a))
     }
 
@@ -224,7 +213,7 @@ impl Oracle {
         let Some(ahead) = &self.ahead else {
             return self.currents(p)[self.corner];
         };
-        let feedback = -(self.gain.row(self.corner) * self.car.state_of(p))[0];
+        let feedback = -(self.design.gain.row(self.corner) * self.car.state_of(p))[0];
         let k = p.step as usize;
         let feed: f64 = ahead
             .gains
@@ -238,6 +227,7 @@ impl Oracle {
 
 /// The oracle's design: the discounted model (A~, B~, E~: each held over a step and scaled by
 /// the discount's root), the Riccati solution, the gain and S = R + B~'XB~.
+#[derive(Debug, Clone)]
 pub struct Design {
     ad: DMatrix<f64>,
     bd: DMatrix<f64>,
@@ -464,14 +454,7 @@ mod tests {
         let ahead = feed_forward_gains(&g, 2000);
         let mut seed = 0x2545_F491_4F6C_DD1Du64;
         let road: Vec<DVector<f64>> = (0..8000)
-            .map(|_| {
-                DVector::from_fn(4, |_, _| {
-                    seed ^= seed << 13;
-                    seed ^= seed >> 7;
-                    seed ^= seed << 17;
-                    ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2
-                })
-            })
+            .map(|_| DVector::from_fn(4, |_, _| crate::lqr::uniform(&mut seed) * 0.2))
             .collect();
         let cost = |preview: bool| {
             let mut s = DVector::<f64>::zeros(STATES);

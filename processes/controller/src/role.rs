@@ -96,8 +96,7 @@ pub fn run(
     }
     // A rear corner with a preview reports its steps without it as dropped.
     let preview = task.preview_counts().unwrap_or_default();
-    let preview_rejected =
-        preview_in.as_ref().map_or(0, |i| i.rejected()) + task.preview_rejected() + stale;
+    let preview_rejected = preview_in.as_ref().map_or(0, |i| i.rejected()) + stale;
     link.done(RoleReport {
         handled: answered,
         dropped: preview.without,

@@ -46,8 +46,6 @@ enum PreviewPart {
         from: Corner,
         /// The sample handed over for the next step.
         pending: Option<RoadPreview>,
-        /// Samples of another step than the one it needed.
-        rejected: u64,
     },
 }
 
@@ -92,7 +90,6 @@ impl ControllerTask {
             false => PreviewPart::Rear {
                 from: corner.same_track(),
                 pending: None,
-                rejected: 0,
             },
         });
         Ok(Self {
@@ -116,13 +113,9 @@ impl ControllerTask {
     /// Gives an oracle the road ahead (`heights_m(t)`: the road's heights under the four wheels
     /// at time t, for the run of scenario `s`): it then adds the optimal feed-forward of the
     /// road's next [`crate::lqr::MAX_PREVIEW_STEPS`] steps. Other kinds do not read the road.
-    pub fn with_road_ahead(
-        mut self,
-        heights_m: impl Fn(f64) -> [f64; 4],
-        s: &Scenario,
-    ) -> Result<Self, ControllerError> {
-        let Controller::Oracle(o) = &self.controller else {
-            return Ok(self);
+    pub fn with_road_ahead(mut self, heights_m: impl Fn(f64) -> [f64; 4], s: &Scenario) -> Self {
+        let Controller::Oracle(o) = &mut self.controller else {
+            return self;
         };
         let horizon = crate::lqr::MAX_PREVIEW_STEPS;
         let dt = self.dt_s;
@@ -134,15 +127,13 @@ impl ControllerTask {
                 std::array::from_fn(|i| (b[i] - a[i]) / dt)
             })
             .collect();
-        let with = (**o)
-            .clone()
-            .with_road_ahead(velocities, horizon)
-            .map_err(|reason| ControllerError::Design {
-                corner: self.corner,
-                reason,
-            })?;
-        self.controller = Controller::Oracle(Box::new(with));
-        Ok(self)
+        o.set_road_ahead(velocities, horizon);
+        self
+    }
+
+    /// Whether it reads the road ahead (an oracle: see [`Self::with_road_ahead`]).
+    pub fn reads_road_ahead(&self) -> bool {
+        matches!(self.controller, Controller::Oracle(_))
     }
 
     /// The front corner whose road this (rear) corner previews.
@@ -159,7 +150,8 @@ impl ControllerTask {
     }
 
     /// Hands a rear corner, before its step k, the front's preview of step k - 1 (`None`: none
-    /// came; one of another step is rejected and counts as none).
+    /// came; one of another step counts as none: the role that hands it over has checked the
+    /// step and counted the others).
     pub fn take_preview(&mut self, sample: Option<RoadPreview>) {
         if let Some(PreviewPart::Rear { pending, .. }) = &mut self.preview {
             *pending = sample;
@@ -186,34 +178,18 @@ impl ControllerTask {
         Some(PreviewCounts { with, without })
     }
 
-    /// Preview samples a rear corner was handed for another step than the one it needed.
-    pub fn preview_rejected(&self) -> u64 {
-        match &self.preview {
-            Some(PreviewPart::Rear { rejected, .. }) => *rejected,
-            _ => 0,
-        }
-    }
-
     /// Before the step of `state`: a rear corner takes the front's road of the step before.
     fn preview_in(&mut self, step: u64) {
-        let (
-            Some(PreviewPart::Rear {
-                pending, rejected, ..
-            }),
-            Controller::Lqr(l),
-        ) = (&mut self.preview, &mut self.controller)
+        let (Some(PreviewPart::Rear { pending, .. }), Controller::Lqr(l)) =
+            (&mut self.preview, &mut self.controller)
         else {
             return;
         };
+        let got = pending.take();
         let Some(m) = step.checked_sub(1) else {
-            *pending = None;
             return;
         };
-        let got = pending.take();
         let wanted = got.filter(|p| p.step == m);
-        if got.is_some() && wanted.is_none() {
-            *rejected += 1;
-        }
         l.receive_preview(m, wanted.map(|p| p.road_m_per_s));
     }
 

@@ -289,11 +289,22 @@ impl ControllerParams {
     /// Whether this corner's controller takes part in the rear-axle preview: an LQR with
     /// `preview = true`, or of kind `lqr-preview`.
     pub fn preview(&self) -> bool {
-        match self.kind {
+        self.preview_as(self.kind)
+    }
+
+    /// [`Self::preview`] of this table run as `kind`.
+    pub fn preview_as(&self, kind: ControllerKind) -> bool {
+        match kind {
             ControllerKind::LqrPreview => true,
             ControllerKind::Lqr => self.preview == Some(true),
             _ => false,
         }
+    }
+
+    /// Whether `corner` takes the road of the front corner on its track (a rear corner whose
+    /// controller has the preview), with `kind` at every corner if given.
+    pub fn rear_previews(&self, corner: Corner, kind: Option<ControllerKind>) -> bool {
+        !corner.is_front() && self.at(corner, kind).preview()
     }
 
     /// What the front corners publish as preview, default `estimate`.
@@ -368,7 +379,7 @@ impl ControllerParams {
         self.validate_at(p, "controller");
         for rear in [Corner::RearLeft, Corner::RearRight] {
             let front = rear.same_track();
-            if self.at(rear, None).preview() && !self.at(front, None).preview() {
+            if self.rear_previews(rear, None) && !self.at(front, None).preview() {
                 let at = match self.corner_table(rear) {
                     Some(_) => format!("controller.{rear}.preview"),
                     None => "controller.preview".into(),

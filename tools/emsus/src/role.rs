@@ -216,9 +216,9 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
             let mut task = emsus_controller::ControllerTask::new(c, kind, s, run_id)?;
             // The oracle reads the road ahead as well: it builds the run's road as the road
             // role does (not realisable anyway).
-            if s.controller.at(c, kind).kind == emsus_bus::scenario::ControllerKind::Oracle {
+            if task.reads_road_ahead() {
                 let road = input::road_with_progress(&loaded, &mut |_| {})?;
-                task = task.with_road_ahead(|t| road.heights_m(t), s)?;
+                task = task.with_road_ahead(|t| road.heights_m(t), s);
             }
             emsus_controller::role::run(&ctx, task, &schedule, steps)?
         }

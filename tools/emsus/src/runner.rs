@@ -35,8 +35,8 @@ impl<'a> Simulation<'a> {
         let (steps, dt_s) = (scenario.steps(), scenario.dt_s);
         // The oracle reads the road ahead as well (it is not realisable anyway).
         let [fl, fr, rl, rr] = Corner::ALL.map(|c| {
-            ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN)?
-                .with_road_ahead(|t| road.heights_m(t), scenario)
+            ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN)
+                .map(|t| t.with_road_ahead(|t| road.heights_m(t), scenario))
         });
         Ok(Self {
             steps,

@@ -141,8 +141,7 @@ pub(super) fn supervise(
         report.rejected_samples.insert(role.to_string(), s.rejected);
         // A rear controller with a preview reports its steps without it as dropped.
         if let Role::Controller(c) = role
-            && !c.is_front()
-            && scenario.controller.at(*c, opts.controller).preview()
+            && scenario.controller.rear_previews(*c, opts.controller)
         {
             report.preview[c.index()] = Some(emsus_controller::PreviewCounts {
                 with: s.handled.saturating_sub(s.dropped),
