@@ -70,6 +70,13 @@ pub const CLASSIC_DELTA_KD: RuleTable = [
     [PB, PM, PM, PM, PS, PS, PB],
 ];
 
+/// The smaller of two memberships. Memberships are never NaN nor -0, so this is `f64::min`'s
+/// value, as one `minsd` instead of its NaN-handling sequence (the inference takes 17 a table).
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
 /// Memberships of a crisp input in the seven sets, as at most two (index, degree) pairs.
 fn fuzzify(x: f64) -> [(usize, f64); 2] {
     let x = x.clamp(-3.0, 3.0) + 3.0; // 0 ..= 6
@@ -88,7 +95,7 @@ fn strengths(rules: &RuleTable, e: &[(usize, f64); 2], ec: &[(usize, f64); 2]) -
     let mut w = [0.0; 7];
     for &(re, me) in e {
         for &(rc, mc) in ec {
-            let strength = me.min(mc);
+            let strength = min(me, mc);
             let out = (rules[re][rc] as i8 + 3) as usize;
             if strength > w[out] {
                 w[out] = strength;
@@ -124,7 +131,7 @@ pub fn centroid(w: &[f64; 7]) -> f64 {
     let (a0, m0) = half_set(w[0]);
     let (a6, m6) = half_set(w[6]);
     let overlap = |j: usize| {
-        let m = w[j].min(w[j + 1]).min(0.5);
+        let m = min(min(w[j], w[j + 1]), 0.5);
         m * (1.0 - m)
     };
     let (o0, o1, o2, o3, o4, o5) = (
