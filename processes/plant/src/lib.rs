@@ -284,6 +284,7 @@ impl FullCar {
         )
     }
 
+    #[inline(always)]
     fn evaluate(&self, s: &CarState, road_m: &[f64; 4], force_n: &[f64; 4]) -> Evaluation {
         let mut on_body = [0.0; 4];
         let mut corners = [CornerOutputs::default(); 4];
