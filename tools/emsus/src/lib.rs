@@ -8,6 +8,7 @@ pub mod clean;
 pub mod cli;
 pub mod compare;
 pub mod input;
+pub mod lowerexp;
 pub mod magnet;
 pub mod metrics;
 pub mod output;

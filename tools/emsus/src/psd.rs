@@ -44,7 +44,13 @@ struct Welch {
     window: Vec<f64>,
     power: f64,
     fft: std::sync::Arc<dyn rustfft::Fft<f64>>,
+    /// The windowed segment (the transform's input, overwritten by it).
     buf: Vec<Complex64>,
+    /// The transform.
+    out: Vec<Complex64>,
+    /// The transform's working space, kept between segments (`process` allocates and zeroes it
+    /// on every call, and copies its result back into its input).
+    scratch: Vec<Complex64>,
 }
 
 impl Welch {
@@ -54,11 +60,15 @@ impl Welch {
             .map(|m| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * m as f64 / l as f64).cos())
             .collect();
         let power = window.iter().map(|w| w * w).sum();
+        let fft = FftPlannerScalar::new().plan_fft_forward(l);
+        let zero = Complex64::new(0.0, 0.0);
         Self {
             window,
             power,
-            fft: FftPlannerScalar::new().plan_fft_forward(l),
-            buf: vec![Complex64::new(0.0, 0.0); l],
+            buf: vec![zero; l],
+            out: vec![zero; l],
+            scratch: vec![zero; fft.get_outofplace_scratch_len()],
+            fft,
         }
     }
 
@@ -72,10 +82,11 @@ impl Welch {
         for (((b, u), v), w) in self.buf.iter_mut().zip(x).zip(y).zip(&self.window) {
             *b = Complex64::new((u - mean_x) * w, (v - mean_y) * w);
         }
-        self.fft.process(&mut self.buf);
+        self.fft
+            .process_outofplace_with_scratch(&mut self.buf, &mut self.out, &mut self.scratch);
         let (denominator, bins) = (4.0 * self.power, acc_x.len());
         let mut add = |k: usize, mirror: usize, twice: f64| {
-            let (z, m) = (self.buf[k], self.buf[mirror].conj());
+            let (z, m) = (self.out[k], self.out[mirror].conj());
             acc_x[k] += twice * (z + m).norm_sqr() / denominator;
             acc_y[k] += twice * (z - m).norm_sqr() / denominator;
         };
@@ -300,33 +311,38 @@ impl Spectra {
 
 /// `psd.csv`: the frequency, then each signal's PSD; with `passive`, each signal as
 /// `passive_X, active_X, ratio_X` (active / passive).
-pub fn psd_csv(active: &Spectra, passive: Option<&Spectra>) -> String {
-    use std::fmt::Write as _;
-    // Written in place (no string per value): about 24 bytes a value.
+pub fn psd_csv(active: &Spectra, passive: Option<&Spectra>) -> Vec<u8> {
+    use std::io::Write as _;
+    // Written in place (no string per value): about 24 bytes a value. Writing into a Vec cannot
+    // fail.
     let columns = SIGNALS.len() * if passive.is_some() { 3 } else { 1 };
-    let mut out = String::with_capacity((columns + 1) * 24 * (active.psd[0].len() + 1));
-    out.push_str("f_hz");
+    let mut out = Vec::with_capacity((columns + 1) * 24 * (active.psd[0].len() + 1));
+    out.extend_from_slice(b"f_hz");
     for s in SIGNALS {
-        // Writing into a String cannot fail.
         let _ = match passive {
             Some(_) => write!(out, ",passive_{s},active_{s},ratio_{s}"),
             None => write!(out, ",{s}"),
         };
     }
-    out.push('\n');
+    out.push(b'\n');
     for (k, f) in active.freqs_hz().iter().enumerate() {
         let _ = write!(out, "{f}");
         for (i, a) in active.psd.iter().enumerate() {
-            let _ = match passive {
+            let mut value = |x: f64| {
+                out.push(b',');
+                crate::lowerexp::push(&mut out, x);
+            };
+            match passive {
                 Some(p) => {
                     let pv = p.psd[i][k];
-                    let ratio = if pv > 0.0 { a[k] / pv } else { f64::NAN };
-                    write!(out, ",{pv:e},{:e},{ratio:e}", a[k])
+                    value(pv);
+                    value(a[k]);
+                    value(if pv > 0.0 { a[k] / pv } else { f64::NAN });
                 }
-                None => write!(out, ",{:e}", a[k]),
-            };
+                None => value(a[k]),
+            }
         }
-        out.push('\n');
+        out.push(b'\n');
     }
     out
 }
@@ -393,12 +409,12 @@ pub fn write(
     modes: &[emsus_plant::Mode],
     title: &str,
 ) -> anyhow::Result<String> {
-    let put = |name: &str, text: String| {
+    let put = |name: &str, text: &[u8]| {
         let p = dir.join(name);
         std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))
     };
-    put("psd.csv", psd_csv(active, passive))?;
-    put("bands.csv", bands_csv(active, passive))?;
+    put("psd.csv", &psd_csv(active, passive))?;
+    put("bands.csv", bands_csv(active, passive).as_bytes())?;
     plot(&dir.join("psd.png"), active, passive, modes, title)?;
     Ok(format!(
         "spectra ({}; PSD in {}): psd.csv, bands.csv (W_k heave RMS per one-third octave), psd.png",
