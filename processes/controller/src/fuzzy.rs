@@ -80,8 +80,10 @@ fn min(a: f64, b: f64) -> f64 {
 /// Memberships of a crisp input in the seven sets, as at most two (index, degree) pairs.
 fn fuzzify(x: f64) -> [(usize, f64); 2] {
     let x = x.clamp(-3.0, 3.0) + 3.0; // 0 ..= 6
-    let lo = (x as usize).min(5); // truncation is floor for x >= 0
+    // Truncation is floor for x >= 0; through i64, whose conversions are one instruction each.
+    let lo = (x as i64).min(5);
     let frac = x - lo as f64;
+    let lo = lo as usize;
     [(lo, 1.0 - frac), (lo + 1, frac)]
 }
 

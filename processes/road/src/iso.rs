@@ -101,11 +101,19 @@ impl IsoRoad {
     }
 
     /// Linearly interpolated height (m); held at the grid's ends outside it.
+    #[inline]
     pub fn height_m(&self, left: bool, s_m: f64) -> f64 {
         let g = self.grid_m(left);
-        let x = ((s_m - self.from_m) * self.per_step_m).max(0.0);
-        let i = (x as usize).min(g.len() - 2); // truncation is floor for x >= 0
-        let frac = (x - i as f64).min(1.0);
+        // Compared, not f64::max and min (twelve lookups a step): the same values for every
+        // distance, NaN included (0: the grid's start).
+        let x = (s_m - self.from_m) * self.per_step_m;
+        let x = if x > 0.0 { x } else { 0.0 };
+        // Truncation is floor for x >= 0. Through i64, whose conversions are one instruction
+        // each way (usize's are a dozen); x is at least 0 and the grid shorter than 2^53.
+        let i = (x as i64).min(g.len() as i64 - 2);
+        let frac = x - i as f64;
+        let i = i as usize;
+        let frac = if frac < 1.0 { frac } else { 1.0 };
         g[i] + frac * (g[i + 1] - g[i])
     }
 }

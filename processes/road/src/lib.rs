@@ -64,6 +64,7 @@ enum Surface {
 
 impl Surface {
     /// Height (m) of the left (`left = true`) or right track at road distance `s_m`.
+    #[inline]
     fn height_m(&self, left: bool, s_m: f64) -> f64 {
         match self {
             Surface::Flat => 0.0,
@@ -189,7 +190,17 @@ impl Road {
 
     /// Road heights under the four wheels at `t_s` (m).
     pub fn heights_m(&self, t_s: f64) -> [f64; 4] {
-        Corner::ALL.map(|c| self.surface.height_m(c.is_left(), self.distance_m(c, t_s)))
+        let at = |height: &dyn Fn(bool, f64) -> f64| {
+            Corner::ALL.map(|c| height(c.is_left(), self.distance_m(c, t_s)))
+        };
+        // The surface's kind once, not at each wheel: a random road's grid lookups inline.
+        match &self.surface {
+            Surface::Iso(road) => {
+                let d = Corner::ALL.map(|c| self.distance_m(c, t_s));
+                Corner::ALL.map(|c| road.height_m(c.is_left(), d[c.index()]))
+            }
+            surface => at(&|left, s_m| surface.height_m(left, s_m)),
+        }
     }
 
     /// The road sample of step `k`: heights at t_k, t_k + dt/2 and t_k + dt.
