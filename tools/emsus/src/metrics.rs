@@ -17,7 +17,11 @@ struct Stat {
 impl Stat {
     fn add(&mut self, x: f64) {
         self.sum2 += x * x;
-        self.peak = self.peak.max(x.abs());
+        // f64::max's value (a NaN leaves the peak as it was), without its NaN-handling sequence:
+        // 30 of these a step.
+        if x.abs() > self.peak {
+            self.peak = x.abs();
+        }
     }
     fn rms(&self, n: u64) -> f64 {
         if n == 0 {
