@@ -258,6 +258,33 @@ mod tests {
     use emsus_bus::scenario::IsoClass;
 
     #[test]
+    fn lookups_interpolate_on_the_grid_and_hold_its_ends_outside_it() {
+        let mut sp = spec(4, 10.0, 0.01);
+        sp.from_m = -3.0;
+        let road = IsoRoad::generate(&sp);
+        let g = road.grid_m(true);
+        let last = *g.last().expect("a grid");
+        // On the grid: its points, and half-way the mean of two neighbours.
+        for i in [0, 1, 17, 600, g.len() - 2] {
+            let at = -3.0 + i as f64 * 0.01;
+            assert!((road.height_m(true, at) - g[i]).abs() < 1e-15, "point {i}");
+            let mid = road.height_m(true, at + 0.005);
+            assert!(
+                (mid - 0.5 * (g[i] + g[i + 1])).abs() < 1e-9,
+                "between {i} and {}",
+                i + 1
+            );
+        }
+        // Before its start, far beyond its end, at any size of distance, and NaN: the ends.
+        for s_m in [-3.5, -1e300, f64::NEG_INFINITY, f64::NAN] {
+            assert_eq!(road.height_m(true, s_m), g[0], "{s_m}");
+        }
+        for s_m in [10.5, 1e6, 1e19, 1e300, f64::INFINITY] {
+            assert_eq!(road.height_m(true, s_m), last, "{s_m}");
+        }
+    }
+
+    #[test]
     fn the_ifft_road_is_the_sum_of_its_lines() {
         let mut s = spec(3, 60.0, 0.01);
         s.from_m = -3.7;
