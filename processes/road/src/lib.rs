@@ -190,16 +190,12 @@ impl Road {
 
     /// Road heights under the four wheels at `t_s` (m).
     pub fn heights_m(&self, t_s: f64) -> [f64; 4] {
-        let at = |height: &dyn Fn(bool, f64) -> f64| {
-            Corner::ALL.map(|c| height(c.is_left(), self.distance_m(c, t_s)))
-        };
-        // The surface's kind once, not at each wheel: a random road's grid lookups inline.
+        let d = Corner::ALL.map(|c| self.distance_m(c, t_s));
+        // The surface's kind once, not at each wheel: a random road's grid lookups inline (the
+        // distances first: 1 % fewer instructions in a run than computing them in the lookups).
         match &self.surface {
-            Surface::Iso(road) => {
-                let d = Corner::ALL.map(|c| self.distance_m(c, t_s));
-                Corner::ALL.map(|c| road.height_m(c.is_left(), d[c.index()]))
-            }
-            surface => at(&|left, s_m| surface.height_m(left, s_m)),
+            Surface::Iso(road) => Corner::ALL.map(|c| road.height_m(c.is_left(), d[c.index()])),
+            surface => Corner::ALL.map(|c| surface.height_m(c.is_left(), d[c.index()])),
         }
     }
 
