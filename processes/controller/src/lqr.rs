@@ -774,6 +774,14 @@ mod tests {
         assert!(active < 0.8 * passive, "{active} vs {passive}");
     }
 
+    /// The test model for a rear corner `wheelbase_steps` behind its front.
+    fn behind(wheelbase_steps: f64) -> CornerModel {
+        CornerModel {
+            wheelbase_steps,
+            ..model()
+        }
+    }
+
     /// Road velocities over steps: white noise of the test model's ISO PSD (a fixed sequence).
     fn white_road(m: &CornerModel, n: usize) -> Vec<f64> {
         let sd = (m.road_velocity_psd / 2.0 / m.dt_s).sqrt();
@@ -820,10 +828,7 @@ mod tests {
     fn a_perfect_preview_reduces_the_rear_body_acceleration() {
         // The rear corner 400 steps behind the front: the front's report of step m is the
         // road the rear meets over [t_(m+399), t_(m+400)].
-        let m = CornerModel {
-            wheelbase_steps: 400.0,
-            ..model()
-        };
+        let m = behind(400.0);
         let w = Weights::lqr_defaults();
         let road = white_road(&m, 20_000);
         let ahead = |step: u64| road.get(step as usize + 399).copied().or(Some(0.0));
@@ -841,10 +846,7 @@ mod tests {
 
     #[test]
     fn the_preview_turns_off_at_a_gap_and_on_again_a_wheelbase_later() {
-        let m = CornerModel {
-            wheelbase_steps: 10.5,
-            ..model()
-        };
+        let m = behind(10.5);
         let w = Weights::lqr_defaults();
         let mut p = Preview::new(&m, &w).expect("previews");
         assert_eq!(
@@ -868,13 +870,7 @@ mod tests {
         );
         assert_eq!(p.counts(), (59 - 10 - 11, 10 + 11));
         assert!(matches!(
-            Preview::new(
-                &CornerModel {
-                    wheelbase_steps: 2.0,
-                    ..model()
-                },
-                &w
-            ),
+            Preview::new(&behind(2.0), &w),
             Err(PreviewError::TooShort(_))
         ));
     }

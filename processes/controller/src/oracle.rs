@@ -156,7 +156,7 @@ pub struct Oracle {
     design: Box<Design>,
     corner: usize,
     max_current_a: f64,
-    /// The road ahead, when it is given one (see [`Oracle::with_road_ahead`]).
+    /// The road ahead, when it is given one (see [`Oracle::set_road_ahead`]).
     ahead: Option<Box<RoadAhead>>,
 }
 
@@ -190,11 +190,22 @@ impl Oracle {
         })
     }
 
-    /// Makes it read the road ahead as well: `velocities[k]` is the road's mean velocity under
-    /// each wheel over step k. It adds the optimal feed-forward of the next `horizon` steps' road
-    /// (see [`crate::lqr::preview_gains`]: the rear corners' preview, here for every wheel and
-    /// from the true road), so that no corner controller with a preview beats it either.
-    pub fn set_road_ahead(&mut self, velocities: Vec<[f64; 4]>, horizon: usize) {
+    /// Makes it read the road ahead as well, over a run of `steps` steps of `dt_s`:
+    /// `heights_m(t)` is the road's height under each wheel at time t. It adds the optimal
+    /// feed-forward of the road's mean velocity under each wheel over the next
+    /// [`crate::lqr::MAX_PREVIEW_STEPS`] steps (see [`crate::lqr::preview_gains`]: the rear
+    /// corners' preview, here for every wheel and from the true road), so that no corner
+    /// controller with a preview beats it either.
+    pub fn set_road_ahead(&mut self, heights_m: impl Fn(f64) -> [f64; 4], steps: u64, dt_s: f64) {
+        let horizon = crate::lqr::MAX_PREVIEW_STEPS;
+        // Over step k the plant sees the road from t_k to t_k + dt.
+        let velocities = (0..steps + 1 + horizon as u64)
+            .map(|k| {
+                let t = k as f64 * dt_s;
+                let (a, b) = (heights_m(t), heights_m(t + dt_s));
+                std::array::from_fn(|i| (b[i] - a[i]) / dt_s)
+            })
+            .collect();
         let gains = feed_forward_gains(&self.design, horizon)
             .iter()
             .map(|k| std::array::from_fn(|i| k[(self.corner, i)]))

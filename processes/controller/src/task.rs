@@ -111,23 +111,12 @@ impl ControllerTask {
     }
 
     /// Gives an oracle the road ahead (`heights_m(t)`: the road's heights under the four wheels
-    /// at time t, for the run of scenario `s`): it then adds the optimal feed-forward of the
-    /// road's next [`crate::lqr::MAX_PREVIEW_STEPS`] steps. Other kinds do not read the road.
+    /// at time t, for the run of scenario `s`; see [`crate::oracle::Oracle::set_road_ahead`]).
+    /// Other kinds do not read the road.
     pub fn with_road_ahead(mut self, heights_m: impl Fn(f64) -> [f64; 4], s: &Scenario) -> Self {
-        let Controller::Oracle(o) = &mut self.controller else {
-            return self;
-        };
-        let horizon = crate::lqr::MAX_PREVIEW_STEPS;
-        let dt = self.dt_s;
-        // Over step k the plant sees the road from t_k to t_k + dt.
-        let velocities = (0..s.steps() + 1 + horizon as u64)
-            .map(|k| {
-                let t = k as f64 * dt;
-                let (a, b) = (heights_m(t), heights_m(t + dt));
-                std::array::from_fn(|i| (b[i] - a[i]) / dt)
-            })
-            .collect();
-        o.set_road_ahead(velocities, horizon);
+        if let Controller::Oracle(o) = &mut self.controller {
+            o.set_road_ahead(heights_m, s.steps(), self.dt_s);
+        }
         self
     }
 

@@ -153,14 +153,15 @@ pub struct ControllerParams {
     /// skyhook-groundhook: groundhook damping of the wheel's absolute velocity (N s/m). Default
     /// 250 (a tenth of the skyhook's).
     pub groundhook_n_s_per_m: Option<f64>,
-    /// lqr, lqr-preview, oracle: weight on the body acceleration (per (m/s^2)^2: the corner's, the oracle's
-    /// heave). Default 1.
+    /// lqr, lqr-preview, oracle: weight on the body acceleration (per (m/s^2)^2: the corner's,
+    /// the oracle's heave). Default 1.
     pub q_body_acc: Option<f64>,
     /// lqr, lqr-preview, oracle: weight on the deflection (per m^2). Default 1000.
     pub q_deflection: Option<f64>,
     /// lqr, lqr-preview, oracle: weight on the dynamic tyre load (per N^2). Default 1e-7.
     pub q_tyre_load: Option<f64>,
-    /// lqr, lqr-preview, oracle: weight on the current (per A^2). Default 0.05, the oracle's 0.005.
+    /// lqr, lqr-preview, oracle: weight on the current (per A^2). Default 0.05, the oracle's
+    /// 0.005.
     pub r_current: Option<f64>,
     /// lqr: rear-axle preview. The front corners publish their estimate of the road under them
     /// (`emsus/road-preview/FL`, `/FR`); each rear corner meets that road a wheelbase / v later

@@ -225,8 +225,8 @@ pub struct Summary {
     /// controller's return) and `missing` (none came: a dead or stalled controller, a lost
     /// command).
     pub commands: std::collections::BTreeMap<&'static str, CommandCounts>,
-    /// With `controller.preview`: what each rear corner's preview did (steps with it, without
-    /// it, samples of a wrong step).
+    /// With `controller.preview`: what each rear corner's preview did (steps with it and
+    /// without it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub preview: Option<std::collections::BTreeMap<&'static str, emsus_controller::PreviewCounts>>,
     /// With faults: the metrics before the first fault's step.

@@ -851,10 +851,10 @@ const CHANGES: [(&str, &[&str]); 7] = [
 ];
 
 /// Each non-passive group's change against the passive car, paired run by run (the same values of
-/// every other axis, seed included; axes zipped with `controller.kind` go with the controller): per quantity the mean of (active - passive) / passive in %
-/// with the half-width of its 95 % interval (Student's t); the energy drawn as itself (J), the
-/// passive car drawing none. `None` unless the sweep has a `controller.kind` axis with
-/// `passive` among its values.
+/// every other axis, seed included; axes zipped with `controller.kind` go with the controller):
+/// per quantity the mean of (active - passive) / passive in % with the half-width of its 95 %
+/// interval (Student's t); the energy drawn as itself (J), the passive car drawing none. `None`
+/// unless the sweep has a `controller.kind` axis with `passive` among its values.
 pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
     const KIND: &str = "controller.kind";
     let axis = sweep.axes.iter().find(|a| a.key == KIND)?;

@@ -144,29 +144,29 @@ pub struct Score {
 pub fn score(active: &[Metrics], passive: &[Metrics], margin: f64) -> Score {
     let n = active.len().max(1) as f64;
     let mean4 = |v: [f64; 4], p: [f64; 4]| (0..4).map(|i| v[i] / p[i]).sum::<f64>() / 4.0;
-    let (mut heave, mut tyre, mut defl) = (0.0, 0.0, 0.0);
-    let mut each: [Vec<f64>; 3] = Default::default();
-    for (a, p) in active.iter().zip(passive) {
-        let ratios = [
-            a.heave_acc_rms / p.heave_acc_rms,
-            mean4(a.tyre_load_rms, p.tyre_load_rms),
-            mean4(a.deflection_rms, p.deflection_rms),
-        ];
-        heave += ratios[0];
-        tyre += ratios[1];
-        defl += ratios[2];
-        for (e, r) in each.iter_mut().zip(ratios) {
-            e.push((r - 1.0) * 100.0);
-        }
-    }
-    let (heave, tyre, defl) = (heave / n, tyre / n, defl / n);
+    // Per seed, the ratios to passive of heave, tyre load and deflection.
+    let ratios: [Vec<f64>; 3] = std::array::from_fn(|q| {
+        active
+            .iter()
+            .zip(passive)
+            .map(|(a, p)| match q {
+                0 => a.heave_acc_rms / p.heave_acc_rms,
+                1 => mean4(a.tyre_load_rms, p.tyre_load_rms),
+                _ => mean4(a.deflection_rms, p.deflection_rms),
+            })
+            .collect()
+    });
+    let [heave, tyre, defl] = ratios.each_ref().map(|r| r.iter().sum::<f64>() / n);
     let over = |r: f64| (r - 1.0 - margin).max(0.0);
     Score {
         objective: heave + 10.0 * (over(tyre) + over(defl)),
         heave_pct: (heave - 1.0) * 100.0,
         tyre_pct: (tyre - 1.0) * 100.0,
         deflection_pct: (defl - 1.0) * 100.0,
-        ci95_pct: each.map(|xs| crate::sweep::stats(&xs)[2]),
+        ci95_pct: ratios.map(|r| {
+            let pct: Vec<f64> = r.iter().map(|r| (r - 1.0) * 100.0).collect();
+            crate::sweep::stats(&pct)[2]
+        }),
     }
 }
 
