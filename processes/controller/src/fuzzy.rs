@@ -107,10 +107,66 @@ fn strengths(rules: &RuleTable, e: &[(usize, f64); 2], ec: &[(usize, f64); 2]) -
     w
 }
 
+/// `N` values side by side, one per table, with the arithmetic of one applied to each: the
+/// centroid of several tables is written once and computed in SIMD lanes, each lane the same
+/// operations in the same order as alone (so the same bits).
+#[derive(Clone, Copy)]
+struct Lanes<const N: usize>([f64; N]);
+
+impl<const N: usize> Lanes<N> {
+    #[inline(always)]
+    fn zip(mut self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        for (a, b) in self.0.iter_mut().zip(other.0) {
+            *a = f(*a, b);
+        }
+        self
+    }
+
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Lanes([x; N])
+    }
+
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        self.zip(other, min)
+    }
+}
+
+macro_rules! lanes_op {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl<const N: usize> std::ops::$trait for Lanes<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                self.zip(other, |a, b| a $op b)
+            }
+        }
+        impl<const N: usize> std::ops::$trait<f64> for Lanes<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: f64) -> Self {
+                self.zip(Lanes::splat(other), |a, b| a $op b)
+            }
+        }
+        impl<const N: usize> std::ops::$trait<Lanes<N>> for f64 {
+            type Output = Lanes<N>;
+            #[inline(always)]
+            fn $method(self, other: Lanes<N>) -> Lanes<N> {
+                Lanes::splat(self).zip(other, |a, b| a $op b)
+            }
+        }
+    };
+}
+lanes_op!(Add, add, +);
+lanes_op!(Sub, sub, -);
+lanes_op!(Mul, mul, *);
+lanes_op!(Div, div, /);
+
 /// Area and first moment about its centre of an edge set (NB or PB: only the half of the triangle
 /// inside the universe) clipped at `w`, measured towards the inside of the universe.
-#[inline]
-fn half_set(w: f64) -> (f64, f64) {
+#[inline(always)]
+fn half_set<const N: usize>(w: Lanes<N>) -> (Lanes<N>, Lanes<N>) {
     let r = 1.0 - w;
     // Plateau w on [0, 1 - w], then the ramp 1 - x on [1 - w, 1].
     let area = w - w * w / 2.0;
@@ -126,14 +182,19 @@ fn half_set(w: f64) -> (f64, f64) {
 /// m (1 - m), m = min(a, b, 1/2), centred half-way between them.
 #[inline]
 pub fn centroid(w: &[f64; 7]) -> f64 {
-    // Independent terms summed as a tree: the sums are short dependency chains, so the three
-    // tables' centroids of a step overlap in the pipeline.
+    centroids(&w.map(|x| Lanes([x]))).0[0]
+}
+
+/// [`centroid`] of `N` sets of strengths at once, `w[term]` holding a lane per set.
+#[inline(always)]
+fn centroids<const N: usize>(w: &[Lanes<N>; 7]) -> Lanes<N> {
+    // Independent terms summed as a tree: the sums are short dependency chains.
     let set = |k: usize| w[k] * (2.0 - w[k]);
     let (s1, s2, s3, s4, s5) = (set(1), set(2), set(3), set(4), set(5));
     let (a0, m0) = half_set(w[0]);
     let (a6, m6) = half_set(w[6]);
     let overlap = |j: usize| {
-        let m = min(min(w[j], w[j + 1]), 0.5);
+        let m = w[j].min(w[j + 1]).min(Lanes::splat(0.5));
         m * (1.0 - m)
     };
     let (o0, o1, o2, o3, o4, o5) = (
@@ -149,7 +210,10 @@ pub fn centroid(w: &[f64; 7]) -> f64 {
         + 3.0 * (a6 - a0)
         + (m0 - m6)
         + (((o0 - o5) * 2.5 + (o1 - o4) * 1.5) + (o2 - o3) * 0.5);
-    if area > 1e-15 { moment / area } else { 0.0 }
+    area.zip(
+        moment,
+        |area, moment| if area > 1e-15 { moment / area } else { 0.0 },
+    )
 }
 
 /// Crisp output in [-3, 3] for inputs `e`, `ec` (saturated to [-3, 3]).
@@ -157,10 +221,17 @@ pub fn infer(rules: &RuleTable, e: f64, ec: f64) -> f64 {
     centroid(&firing_strengths(rules, e, ec))
 }
 
-/// [`infer`] for several tables at the same inputs, fuzzifying them once.
+/// [`infer`] for several tables at the same inputs, fuzzifying them once and taking the centroids
+/// side by side, a lane per table.
 pub fn infer_all<const N: usize>(tables: [&RuleTable; N], e: f64, ec: f64) -> [f64; N] {
     let (fe, fec) = (fuzzify(e), fuzzify(ec));
-    tables.map(|rules| centroid(&strengths(rules, &fe, &fec)))
+    let mut w = [Lanes([0.0; N]); 7];
+    for (i, rules) in tables.iter().enumerate() {
+        for (k, s) in strengths(rules, &fe, &fec).into_iter().enumerate() {
+            w[k].0[i] = s;
+        }
+    }
+    centroids(&w).0
 }
 
 #[cfg(test)]
@@ -219,6 +290,30 @@ mod tests {
             }
         }
         assert_eq!(checked, 7 * 512);
+    }
+
+    #[test]
+    fn the_tables_side_by_side_give_each_table_alone_bit_for_bit() {
+        // Cell edges, centres, the saturation and the plateau's edge at 1/2, and a walk of
+        // irregular values through every cell of both inputs.
+        let mut inputs = vec![
+            -4.0, -3.0, -2.5, -1.0, -0.5, 0.0, 1e-300, 0.5, 2.0, 3.0, 7.0,
+        ];
+        inputs.extend((0..701).map(|i| -3.5 + 7.0 * (i as f64 * 0.618_033_988_749).fract()));
+        let tables = [&PAPER_TABLE_8, &CLASSIC_DELTA_KI, &CLASSIC_DELTA_KD];
+        for &e in &inputs {
+            for &ec in &inputs {
+                let side_by_side = infer_all(tables, e, ec);
+                for (rules, got) in tables.iter().zip(side_by_side) {
+                    let alone = infer(rules, e, ec);
+                    assert_eq!(
+                        got.to_bits(),
+                        alone.to_bits(),
+                        "e {e}, ec {ec}: {got} vs {alone}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
