@@ -193,10 +193,21 @@ impl Road {
         let d = Corner::ALL.map(|c| self.distance_m(c, t_s));
         // The surface's kind once, not at each wheel: a random road's grid lookups inline (the
         // distances first: 1 % fewer instructions in a run than computing them in the lookups).
+        // A loop, not `map`, whose closure stayed a call of its own.
+        let mut h = [0.0; 4];
         match &self.surface {
-            Surface::Iso(road) => Corner::ALL.map(|c| road.height_m(c.is_left(), d[c.index()])),
-            surface => Corner::ALL.map(|c| surface.height_m(c.is_left(), d[c.index()])),
+            Surface::Iso(road) => {
+                for c in Corner::ALL {
+                    h[c.index()] = road.height_m(c.is_left(), d[c.index()]);
+                }
+            }
+            surface => {
+                for c in Corner::ALL {
+                    h[c.index()] = surface.height_m(c.is_left(), d[c.index()]);
+                }
+            }
         }
+        h
     }
 
     /// The road sample of step `k`: heights at t_k, t_k + dt/2 and t_k + dt.
