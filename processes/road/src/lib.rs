@@ -193,21 +193,10 @@ impl Road {
         let d = Corner::ALL.map(|c| self.distance_m(c, t_s));
         // The surface's kind once, not at each wheel: a random road's grid lookups inline (the
         // distances first: 1 % fewer instructions in a run than computing them in the lookups).
-        // A loop, not `map`, whose closure stayed a call of its own.
-        let mut h = [0.0; 4];
         match &self.surface {
-            Surface::Iso(road) => {
-                for c in Corner::ALL {
-                    h[c.index()] = road.height_m(c.is_left(), d[c.index()]);
-                }
-            }
-            surface => {
-                for c in Corner::ALL {
-                    h[c.index()] = surface.height_m(c.is_left(), d[c.index()]);
-                }
-            }
+            Surface::Iso(road) => under_wheels(&d, |left, s_m| road.height_m(left, s_m)),
+            surface => under_wheels(&d, |left, s_m| surface.height_m(left, s_m)),
         }
-        h
     }
 
     /// The road sample of step `k`: heights at t_k, t_k + dt/2 and t_k + dt.
@@ -219,6 +208,17 @@ impl Road {
             end_m: self.heights_m(t + dt_s),
         }
     }
+}
+
+/// `height_m(left, s_m)` at each wheel's distance `d`: a loop, not `Corner::ALL.map`, whose
+/// closure stayed a call of its own (three a step).
+#[inline(always)]
+fn under_wheels(d: &[f64; 4], height_m: impl Fn(bool, f64) -> f64) -> [f64; 4] {
+    let mut h = [0.0; 4];
+    for c in Corner::ALL {
+        h[c.index()] = height_m(c.is_left(), d[c.index()]);
+    }
+    h
 }
 
 /// The road role's step (see `emsus_bus::protocol`): the road under the wheels for each step.
