@@ -144,18 +144,19 @@ pub struct Score {
 pub fn score(active: &[Metrics], passive: &[Metrics], margin: f64) -> Score {
     let n = active.len().max(1) as f64;
     let mean4 = |v: [f64; 4], p: [f64; 4]| (0..4).map(|i| v[i] / p[i]).sum::<f64>() / 4.0;
-    // Per seed, the ratios to passive of heave, tyre load and deflection.
-    let ratios: [Vec<f64>; 3] = std::array::from_fn(|q| {
-        active
-            .iter()
-            .zip(passive)
-            .map(|(a, p)| match q {
-                0 => a.heave_acc_rms / p.heave_acc_rms,
-                1 => mean4(a.tyre_load_rms, p.tyre_load_rms),
-                _ => mean4(a.deflection_rms, p.deflection_rms),
-            })
-            .collect()
-    });
+    // Per seed, the ratios to passive of heave, tyre load and deflection; then per quantity.
+    let per_seed: Vec<[f64; 3]> = active
+        .iter()
+        .zip(passive)
+        .map(|(a, p)| {
+            [
+                a.heave_acc_rms / p.heave_acc_rms,
+                mean4(a.tyre_load_rms, p.tyre_load_rms),
+                mean4(a.deflection_rms, p.deflection_rms),
+            ]
+        })
+        .collect();
+    let ratios: [Vec<f64>; 3] = std::array::from_fn(|q| per_seed.iter().map(|r| r[q]).collect());
     let [heave, tyre, defl] = ratios.each_ref().map(|r| r.iter().sum::<f64>() / n);
     let over = |r: f64| (r - 1.0 - margin).max(0.0);
     Score {
