@@ -258,6 +258,85 @@ fn the_shares_of_a_sweeps_tasks_collect_to_the_local_sweeps_tables() {
 }
 
 #[test]
+fn a_scenario_axis_gives_the_same_tables_wherever_the_sweep_is_started_from() {
+    // Base scenarios beside the sweep file, named relative to it, as the shipped sweeps do.
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let studies = t.join("studies");
+    std::fs::create_dir_all(studies.join("cases")).expect("mkdir");
+    for s in ["c-grade-road.toml", "speed-bump.toml"] {
+        std::fs::copy(
+            support::root().join("scenarios").join(s),
+            studies.join("cases").join(s),
+        )
+        .expect("copy a scenario");
+    }
+    std::fs::write(
+        studies.join("sweep.toml"),
+        "[axes]\nscenario = [\"cases/c-grade-road.toml\", \"cases/speed-bump.toml\"]\n\
+         seed = [1, 2]\nduration_s = [0.3]\n",
+    )
+    .expect("write sweep");
+    let sweep_in = |cwd: &Path, file: &str, out: &Path, extra: &[&str]| {
+        let mut args = vec!["sweep", file, "--out", path_arg(out)];
+        args.extend(extra);
+        let r = support::emsus_in(cwd, &args, DEADLINE);
+        assert_eq!(r.code, Some(0), "{args:?}\n{}\n{}", r.stdout, r.stderr);
+    };
+    // From the sweep's own directory; from its parent; by its absolute path (as a Slurm task
+    // names it), in two shares collected.
+    let (here, above, shares) = (t.join("here"), t.join("above"), t.join("shares"));
+    sweep_in(&studies, "sweep.toml", &here, &[]);
+    sweep_in(t, "studies/sweep.toml", &above, &[]);
+    let absolute = studies.join("sweep.toml");
+    for task in ["0", "1"] {
+        sweep_in(
+            &support::root(),
+            path_arg(&absolute),
+            &shares,
+            &["--task", task, "--of", "2"],
+        );
+    }
+    let r = emsus(&["sweep", "collect", path_arg(&shares)], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let runs = read(&here.join("runs.csv"));
+    let rows: Vec<&str> = runs.lines().collect();
+    assert_eq!(rows.len(), 5);
+    // The value as the sweep file writes it.
+    assert!(
+        rows[1].starts_with("0,cases/c-grade-road.toml,1,0.3,"),
+        "{}",
+        rows[1]
+    );
+    assert!(
+        rows[4].starts_with("3,cases/speed-bump.toml,2,0.3,"),
+        "{}",
+        rows[4]
+    );
+    // A result made by an older emsus, which wrote the path joined to the sweep file's as given.
+    let old = shares.join("runs/000000.json");
+    let text = read(&old);
+    assert!(text.contains(r#""\"cases/c-grade-road.toml\"""#), "{text}");
+    std::fs::write(
+        &old,
+        text.replace("cases/c-grade-road.toml", "studies/cases/c-grade-road.toml"),
+    )
+    .expect("rewrite a result");
+    let r = emsus(&["sweep", "collect", path_arg(&shares)], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    for dir in [&above, &shares] {
+        for table in ["runs.csv", "summary.csv"] {
+            assert_eq!(
+                read(&here.join(table)),
+                read(&dir.join(table)),
+                "{table} of {}",
+                dir.display()
+            );
+        }
+    }
+}
+
+#[test]
 fn a_sweep_with_the_passive_car_reports_each_controllers_paired_change_against_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();

@@ -69,6 +69,8 @@ pub struct RunSpec {
 pub struct Sweep {
     /// The sweep file.
     pub file: PathBuf,
+    /// The sweep file's directory, which its scenario paths are relative to.
+    base_dir: PathBuf,
     /// FNV-1a of the sweep file's text and of every base scenario's (a changed sweep is refused
     /// in a directory of the old one).
     pub hash: u64,
@@ -183,19 +185,12 @@ impl Sweep {
         let base_dir = file.parent().unwrap_or(Path::new("."));
         let mut axes = Vec::new();
         for (key, v) in &flat {
-            let mut values = axis_values(file, key, v)?;
-            if key == "scenario" {
-                values = values
-                    .iter()
-                    .map(|s| {
-                        let p = base_dir.join(s.trim_matches('"'));
-                        format!("{:?}", p.display().to_string())
-                    })
-                    .collect();
-            }
+            // A `scenario` value stays as written (relative to the sweep file), so the tables do
+            // not depend on the directory the sweep was started from, nor on how its file was
+            // named: a Slurm task names it by its absolute path.
             axes.push(Axis {
                 key: key.clone(),
-                values,
+                values: axis_values(file, key, v)?,
             });
         }
         if parsed.scenario.is_none() && !axes.iter().any(|a| a.key == "scenario") {
@@ -266,7 +261,7 @@ impl Sweep {
         let mut hashed = text.clone();
         let mut bases: Vec<PathBuf> = base.iter().cloned().collect();
         if let Some(a) = axes.iter().find(|a| a.key == "scenario") {
-            bases.extend(a.values.iter().map(|v| PathBuf::from(v.trim_matches('"'))));
+            bases.extend(a.values.iter().map(|v| base_dir.join(v.trim_matches('"'))));
         }
         for b in &bases {
             hashed += &std::fs::read_to_string(b).unwrap_or_default();
@@ -280,6 +275,7 @@ impl Sweep {
             );
         Ok(Sweep {
             file: file.to_path_buf(),
+            base_dir: base_dir.to_path_buf(),
             hash: emsus_bus::scenario::fnv1a(hashed.as_bytes()),
             axes,
             runs,
@@ -296,7 +292,7 @@ impl Sweep {
         let mut kind = None;
         for (key, value) in &run.values {
             match key.as_str() {
-                "scenario" => base = Some(PathBuf::from(value.trim_matches('"'))),
+                "scenario" => base = Some(self.base_dir.join(value.trim_matches('"'))),
                 "controller.kind" => {
                     let name = value.trim_matches('"');
                     kind = Some(name.parse::<ControllerKind>().map_err(|e| {
@@ -532,8 +528,21 @@ pub fn collect(sweep: &Sweep, dir: &Path) -> anyhow::Result<(Results, Vec<usize>
             missing.push(run.index);
             continue;
         };
-        let r: RunResult = serde_json::from_str(&text)
+        let mut r: RunResult = serde_json::from_str(&text)
             .with_context(|| format!("{} is damaged; run with --restart", path.display()))?;
+        if r.index != run.index {
+            bail!(
+                "{} holds run {}, not run {}; run with --restart",
+                path.display(),
+                r.index,
+                run.index
+            );
+        }
+        // The run's axis values as this sweep file gives them (the directory's hash says it is
+        // the file the results were made by): the tables of a directory whose runs were made from
+        // other working directories, or by an older emsus spelling a scenario path otherwise,
+        // are still the same.
+        r.values.clone_from(&run.values);
         results.push(&r);
     }
     Ok((results, missing))
