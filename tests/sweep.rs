@@ -201,6 +201,25 @@ fn a_bad_sweep_is_refused_before_anything_runs() {
     let r = run(&file, &t.join("out"), &[]);
     assert_eq!(r.code, Some(2));
     assert!(r.stderr.contains("repeat"), "{}", r.stderr);
+    // No worker, no task: refused, not taken as one.
+    let file = sweep_file(t, AXES);
+    for flags in [
+        &["--workers", "0"][..],
+        &["--task", "0", "--of", "0"],
+        &["--slurm", "--tasks", "0"],
+    ] {
+        let out = t.join("out");
+        let r = run(&file, &out, flags);
+        assert_eq!(r.code, Some(2), "{flags:?}: {}\n{}", r.stdout, r.stderr);
+        assert!(
+            r.stderr
+                .contains(&format!("for '{} ", flags[flags.len() - 2]))
+                && r.stderr.contains("at least 1, got `0`"),
+            "{flags:?}: {}",
+            r.stderr
+        );
+        assert!(!out.exists(), "{flags:?}: the sweep directory was made");
+    }
 }
 
 #[test]

@@ -19,7 +19,7 @@ pub struct SweepArgs {
     /// After `collect`: the sweep directory.
     pub dir: Option<PathBuf>,
     /// Worker threads (default: the machine's cores).
-    #[arg(long)]
+    #[arg(long, value_parser = at_least_one)]
     pub workers: Option<usize>,
     /// The sweep directory (default runs/<sweep file name>-sweep); a sweep resumes in it.
     #[arg(long)]
@@ -33,7 +33,7 @@ pub struct SweepArgs {
     #[arg(long, requires = "of")]
     pub task: Option<usize>,
     /// The number of tasks (with --task).
-    #[arg(long, requires = "task")]
+    #[arg(long, requires = "task", value_parser = at_least_one)]
     pub of: Option<usize>,
     /// Also write each run's recording, `recordings/NNNNNN.rrd` in the sweep directory (a few MB per
     /// run of 5 s: mind the disk for a large sweep).
@@ -44,7 +44,7 @@ pub struct SweepArgs {
     #[arg(long)]
     pub slurm: bool,
     /// The array's tasks (with --slurm; default 4).
-    #[arg(long, requires = "slurm")]
+    #[arg(long, requires = "slurm", value_parser = at_least_one)]
     pub tasks: Option<usize>,
     /// The Slurm partition (with --slurm).
     #[arg(long, requires = "slurm")]
@@ -61,6 +61,14 @@ pub struct SweepArgs {
     /// Submit only the tasks whose runs are missing (with --submit).
     #[arg(long, requires = "submit")]
     pub missing: bool,
+}
+
+/// A count of workers or tasks: a whole number, 1 or more (0 would run nothing, or be taken as 1).
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("expected a whole number of at least 1, got `{s}`")),
+    }
 }
 
 fn write_tables(sweep: &Sweep, dir: &Path, results: &Results) -> anyhow::Result<String> {
@@ -94,7 +102,7 @@ const TASKS_FILE: &str = "slurm.tasks";
 /// `--slurm`: writes `slurm.sbatch`; with `--submit`, submits it (`--missing`: only the tasks with
 /// missing runs), and with `--wait` waits for the array and collects.
 fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
-    let tasks = a.tasks.unwrap_or(4).max(1);
+    let tasks = a.tasks.unwrap_or(4);
     if a.missing && a.restart {
         bail!(InputError(
             "error: --missing keeps what is done; it cannot be combined with --restart".into()
@@ -308,8 +316,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
     sweep::claim_dir(&sweep, &dir, a.restart)?;
     let workers = a
         .workers
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let bar = indicatif::ProgressBar::new(sweep.runs.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {per_sec}, {eta} left")
