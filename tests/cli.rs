@@ -266,7 +266,7 @@ fn bad_scenarios_are_rejected_with_file_line_and_key() {
 
 #[test]
 fn bad_command_lines_are_rejected_with_exit_code_2() {
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
         (
             &[
                 "run",
@@ -300,6 +300,10 @@ fn bad_command_lines_are_rejected_with_exit_code_2() {
         (
             &["run", "scenarios/c-grade-road.toml", "--stall-ms", "0"],
             "--stall-ms must be a positive number",
+        ),
+        (
+            &["bench", "--in-process", "--repeats", "0"],
+            "for '--repeats <REPEATS>'",
         ),
     ];
     for (args, fragment) in cases {

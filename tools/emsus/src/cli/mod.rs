@@ -79,7 +79,7 @@ pub enum Command {
         #[arg(long)]
         scenario: Option<PathBuf>,
         /// How many times to run it; the best and median are reported.
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
         repeats: u32,
         /// Use this controller instead of the scenario's (`python` needs --controller-script or
         /// the scenario's `controller.script`).
