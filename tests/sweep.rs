@@ -356,6 +356,60 @@ fn a_scenario_axis_gives_the_same_tables_wherever_the_sweep_is_started_from() {
 }
 
 #[test]
+fn a_run_and_a_sweep_are_the_same_bits_with_the_c_librarys_fma_code_turned_off() {
+    // glibc chooses its sin, cos, exp, ... by the CPU when a program starts, FMA and AVX2 code
+    // where the CPU has them, and their last bits differ from the other code's: this turns that
+    // code off, as on a CPU without them (where the variable changes nothing). A run on the C road
+    // (its road synthesised, its spectra taken) and a sweep must not notice.
+    let off = [("GLIBC_TUNABLES", "glibc.cpu.hwcaps=-AVX2,-FMA")];
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let file = sweep_file(t, AXES);
+    for (name, vars) in [("on", &[][..]), ("off", &off[..])] {
+        let run_dir = t.join(format!("run-{name}"));
+        let r = support::emsus_with(
+            vars,
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--in-process",
+                "--no-record",
+                "--set",
+                "duration_s=2",
+                "--out",
+                path_arg(&run_dir),
+            ],
+            DEADLINE,
+        );
+        assert_eq!(r.code, Some(0), "{name}: {}", r.stderr);
+        let out = t.join(format!("sweep-{name}"));
+        let args = ["sweep", path_arg(&file), "--out", path_arg(&out)];
+        let r = support::emsus_with(vars, &args, DEADLINE);
+        assert_eq!(r.code, Some(0), "{name}: {}", r.stderr);
+    }
+    let (on, off) = (t.join("run-on"), t.join("run-off"));
+    for file in ["psd.csv", "bands.csv", "controller_inputs.bin"] {
+        let bytes = |d: &Path| std::fs::read(d.join(file)).expect("a run's file");
+        assert!(bytes(&on) == bytes(&off), "{file} differs");
+    }
+    // The summary but its wall-clock figures.
+    let timeless = |d: &Path| {
+        let mut s = support::summary(d);
+        let o = s.as_object_mut().expect("an object");
+        assert!(o.remove("wall_s").is_some() && o.remove("steps_per_s").is_some());
+        s
+    };
+    assert_eq!(timeless(&on), timeless(&off));
+    for table in ["runs.csv", "summary.csv", "changes.csv"] {
+        let (a, b) = (
+            t.join("sweep-on").join(table),
+            t.join("sweep-off").join(table),
+        );
+        assert_eq!(read(&a), read(&b), "{table}");
+    }
+}
+
+#[test]
 fn a_sweep_with_the_passive_car_reports_each_controllers_paired_change_against_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();

@@ -57,7 +57,18 @@ pub fn emsus(args: &[&str], deadline: Duration) -> Run {
 
 /// Runs `emsus ARGS` in `cwd`; kills it and fails the test past `deadline`.
 pub fn emsus_in(cwd: &Path, args: &[&str], deadline: Duration) -> Run {
-    let child = command_in(cwd, args).spawn().expect("start emsus");
+    wait_for(command_in(cwd, args), args, deadline)
+}
+
+/// Runs `emsus ARGS` in the workspace root with the variables `vars` set.
+pub fn emsus_with(vars: &[(&str, &str)], args: &[&str], deadline: Duration) -> Run {
+    let mut c = command_in(&root(), args);
+    c.envs(vars.iter().copied());
+    wait_for(c, args, deadline)
+}
+
+fn wait_for(mut command: Command, args: &[&str], deadline: Duration) -> Run {
+    let child = command.spawn().expect("start emsus");
     let pid = child.id();
     let (tx, rx) = mpsc::channel::<std::io::Result<Output>>();
     std::thread::spawn(move || {

@@ -239,7 +239,11 @@ impl Actuator {
         dt_s: f64,
     ) -> [CornerOutput; 4] {
         let tau = self.current_time_constant_s;
-        let decay = if tau > 0.0 { (-dt_s / tau).exp() } else { 0.0 };
+        let decay = if tau > 0.0 {
+            emsus_math::exp(-dt_s / tau)
+        } else {
+            0.0
+        };
         // Mean of (i0 - c) e^(-t/tau) over the step, relative to (i0 - c).
         let mean_factor = if tau > 0.0 {
             tau / dt_s * (1.0 - decay)
@@ -440,7 +444,7 @@ mod tests {
         let out = a.step(&[1.0; 4], &[0.0; 4], &[0.0; 4], 0.001);
         // Mean over the first ms of 1 - e^(-t/tau) with tau = 0.159 ms.
         let tau = p.current_time_constant_s;
-        let want = 1.0 - tau / 0.001 * (1.0 - (-0.001 / tau).exp());
+        let want = 1.0 - tau / 0.001 * (1.0 - emsus_math::exp(-0.001 / tau));
         assert!((out[0].current_a - want).abs() < 1e-12);
         let out = a.step(&[1.0; 4], &[0.0; 4], &[0.0; 4], 0.001);
         assert!((out[0].current_a - 1.0).abs() < 0.01);
@@ -472,7 +476,7 @@ mod tests {
             a.current_now_a(0)
         };
         let one = at(tau, &mut a);
-        assert!((one - (1.0 - (-1.0f64).exp())).abs() < 0.01, "{one}");
+        assert!((one - (1.0 - emsus_math::exp(-1.0))).abs() < 0.01, "{one}");
         let five = at(4.0 * tau, &mut a);
         assert!((five - 1.0).abs() < 0.01, "{five}");
         // The 1 A step asks L w = 18.8 V at first: below the supply, so no clipping.
@@ -487,8 +491,8 @@ mod tests {
         let (mut drawn, mut lost, mut work, mut moved) = (0.0, 0.0, 0.0, 0.0);
         for k in 0..3000 {
             let t = k as f64 * dt;
-            let command = 1.7 * (7.0 * t).sin() * (0.9 + 0.1 * (31.0 * t).cos());
-            let v = 0.3 * (11.0 * t).cos();
+            let command = 1.7 * emsus_math::sin(7.0 * t) * (0.9 + 0.1 * emsus_math::cos(31.0 * t));
+            let v = 0.3 * emsus_math::cos(11.0 * t);
             let out = a.step(&[command; 4], &[0.0; 4], &[v; 4], dt);
             drawn += out[0].power_w * dt;
             lost += out[0].copper_w * dt;

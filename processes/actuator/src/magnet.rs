@@ -89,7 +89,7 @@ impl MagnetArray {
             if den == 0.0 {
                 (PI / 2.0).copysign(num)
             } else {
-                (num / den).atan()
+                emsus_math::atan(num / den)
             }
         };
         let k = self.remanence_t / (2.0 * PI); // mu_0 k_v / (2 pi) with k_v = B_r / mu_0
@@ -223,11 +223,12 @@ mod tests {
         let (rs, l) = m.small;
         let y = m.radius_m - rs;
         let h2 = m.ring_height_m / 2.0;
-        let one = m.remanence_t / PI * (((y + l / 2.0) / h2).atan() - ((y - l / 2.0) / h2).atan());
+        let one = m.remanence_t / PI
+            * (emsus_math::atan((y + l / 2.0) / h2) - emsus_math::atan((y - l / 2.0) / h2));
         let (rl, ll) = m.large;
         let y2 = rl - m.radius_m;
-        let two =
-            m.remanence_t / PI * (((y2 + ll / 2.0) / h2).atan() - ((y2 - ll / 2.0) / h2).atan());
+        let two = m.remanence_t / PI
+            * (emsus_math::atan((y2 + ll / 2.0) / h2) - emsus_math::atan((y2 - ll / 2.0) / h2));
         assert!((m.by_t(0.0) - (one + two)).abs() < 1e-12);
     }
 

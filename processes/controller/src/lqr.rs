@@ -730,7 +730,7 @@ mod tests {
             // The plant over the step with u held, at a fine step.
             for j in 0..sub {
                 let tt = t + j as f64 * m.dt_s / sub as f64;
-                let road_rate = amplitude * tau * (tau * tt).cos();
+                let road_rate = amplitude * tau * emsus_math::cos(tau * tt);
                 x += (a * x + b * u + e * road_rate) * (m.dt_s / sub as f64);
             }
             let y = c * x + d * u;

@@ -292,7 +292,7 @@ pub fn gain(
     // deflections and tyre deflections no velocity changes) is a mode at 1 no current can move,
     // so the undiscounted equation has no stabilising solution; over a run's seconds the
     // discount changes nothing else.
-    let root = (-DISCOUNT_PER_S * dt_s).exp();
+    let root = emsus_math::exp(-DISCOUNT_PER_S * dt_s);
     let ad = e.view((0, 0), (STATES, STATES)).into_owned() * root;
     let bd = e.view((0, STATES), (STATES, 4)).into_owned() * root;
     let ed = e_road.view((0, STATES), (STATES, 4)).into_owned() * root;

@@ -335,8 +335,8 @@ impl Scene {
         let e = v.exaggeration;
         let y0 = self.offset_y_m;
         // Angles as drawn: the corners' heights are `e` times theirs.
-        let pitch = (e * p.pitch_rad.tan()).atan();
-        let roll = (e * p.roll_rad.tan()).atan();
+        let pitch = emsus_math::atan(e * emsus_math::tan(p.pitch_rad));
+        let roll = emsus_math::atan(e * emsus_math::tan(p.roll_rad));
         // Pitch positive lowers the front: about +y; roll positive raises the left: about +x.
         let q = quat_mul(
             axis_quat([0.0, 1.0, 0.0], pitch),
@@ -531,7 +531,7 @@ fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 /// The quaternion (x, y, z, w) of a rotation by `angle` about the unit `axis`.
 fn axis_quat(axis: [f64; 3], angle: f64) -> [f64; 4] {
-    let (s, c) = (angle / 2.0).sin_cos();
+    let (s, c) = emsus_math::sin_cos(angle / 2.0);
     [axis[0] * s, axis[1] * s, axis[2] * s, c]
 }
 
@@ -767,12 +767,12 @@ mod tests {
     fn quaternions_rotate_as_stated() {
         let q = axis_quat([0.0, 1.0, 0.0], 0.1);
         let r = rotate(q, [1.0, 0.0, 0.0]);
-        assert!((r[2] + 0.1f64.sin()).abs() < 1e-12, "{r:?}");
+        assert!((r[2] + emsus_math::sin(0.1)).abs() < 1e-12, "{r:?}");
         let q = quat_mul(
             axis_quat([0.0, 0.0, 1.0], 0.3),
             axis_quat([0.0, 0.0, 1.0], 0.2),
         );
         let r = rotate(q, [1.0, 0.0, 0.0]);
-        assert!((r[1] - 0.5f64.sin()).abs() < 1e-12, "{r:?}");
+        assert!((r[1] - emsus_math::sin(0.5)).abs() < 1e-12, "{r:?}");
     }
 }

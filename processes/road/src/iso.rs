@@ -11,7 +11,7 @@
 //!   never repeats within a run; lines are phased from s = 0, so a seed's road does not depend on
 //!   where the grid starts, nor on the run's length while the road is shorter than P (709 m by
 //!   default). Both tracks come out of one complex transform (left real part, right imaginary).
-//!   The transform is rustfft's scalar one: the same bits on every CPU.
+//!   The transform is emsus-math's, as are the phases' sines: the same bits on every machine.
 //! - `sum`: `harmonics` log-spaced intervals, each a cosine at a seeded random frequency inside it,
 //!   evaluated point by point (O(harmonics x points), seconds for a long road): the roads of
 //!   earlier emsus.
@@ -25,8 +25,7 @@
 //! and linearly interpolated, so a step costs a lookup instead of thousands of cosines.
 
 use emsus_bus::scenario::{Synthesis, Tracks};
-use rustfft::FftPlannerScalar;
-use rustfft::num_complex::Complex64;
+use emsus_math::{Complex64, Fft};
 
 use crate::track_correlation;
 use emsus_bus::rng::SplitMix64;
@@ -181,8 +180,8 @@ fn lines(spec: &IsoSpec, n: usize) -> Vec<Line> {
         let own = (1.0 - gamma * gamma).max(0.0).sqrt();
         // Phased from s = 0: the grid's first point is at from_m.
         let anchor = tau * line * spec.from_m;
-        let left = Complex64::from_polar(amplitude_m, phase_left + anchor);
-        let right = left * gamma + Complex64::from_polar(amplitude_m * own, phase_right + anchor);
+        let left = emsus_math::from_polar(amplitude_m, phase_left + anchor);
+        let right = left * gamma + emsus_math::from_polar(amplitude_m * own, phase_right + anchor);
         out.push(Line { k, left, right });
     }
     out
@@ -199,7 +198,8 @@ fn ifft(spec: &IsoSpec, points: usize, progress: &mut dyn FnMut(f64)) -> (Vec<f6
         z[n - k] += 0.5 * (left.conj() + i * right.conj());
     }
     progress(0.5);
-    FftPlannerScalar::new().plan_fft_inverse(n).process(&mut z);
+    let mut scratch = vec![Complex64::new(0.0, 0.0); n];
+    Fft::new(n).inverse(&mut z, &mut scratch);
     progress(1.0);
     z.truncate(points);
     let (left, right): (Vec<f64>, Vec<f64>) = z.into_iter().map(|c| (c.re, c.im)).unzip();
@@ -220,8 +220,8 @@ fn sum(spec: &IsoSpec, points: usize, progress: &mut dyn FnMut(f64)) -> (Vec<f64
     let ratio = hi / lo;
     let tau = 2.0 * std::f64::consts::PI;
     for j in 0..spec.harmonics {
-        let n_lo = lo * ratio.powf(j as f64 / spec.harmonics as f64);
-        let n_hi = lo * ratio.powf((j + 1) as f64 / spec.harmonics as f64);
+        let n_lo = lo * emsus_math::powf(ratio, j as f64 / spec.harmonics as f64);
+        let n_hi = lo * emsus_math::powf(ratio, (j + 1) as f64 / spec.harmonics as f64);
         let n = n_lo + freq_rng.next_f64() * (n_hi - n_lo);
         let amplitude_m = (2.0 * iso_band_variance_m2(spec.gd_n0_m3, n_lo, n_hi)).sqrt();
         let phase_left = tau * left_rng.next_f64();
@@ -231,15 +231,15 @@ fn sum(spec: &IsoSpec, points: usize, progress: &mut dyn FnMut(f64)) -> (Vec<f64
         let theta0_left = tau * n * spec.from_m + phase_left;
         let theta0_right = tau * n * spec.from_m + phase_right;
         let delta = tau * n * spec.grid_step_m;
-        let (sin_d, cos_d) = delta.sin_cos();
+        let (sin_d, cos_d) = emsus_math::sin_cos(delta);
         let (mut sl, mut cl, mut sr, mut cr) = (0.0, 0.0, 0.0, 0.0);
         for m in 0..points {
             // Rotate the phasors point by point, re-anchoring exactly every 256 points so that
             // round-off cannot build up over a long grid.
             if m % 256 == 0 {
                 let mm = m as f64;
-                (sl, cl) = (theta0_left + mm * delta).sin_cos();
-                (sr, cr) = (theta0_right + mm * delta).sin_cos();
+                (sl, cl) = emsus_math::sin_cos(theta0_left + mm * delta);
+                (sr, cr) = emsus_math::sin_cos(theta0_right + mm * delta);
             } else {
                 (sl, cl) = (sl * cos_d + cl * sin_d, cl * cos_d - sl * sin_d);
                 (sr, cr) = (sr * cos_d + cr * sin_d, cr * cos_d - sr * sin_d);
@@ -298,7 +298,7 @@ mod tests {
         for m in [0, 1, 17, 999, points / 2, points - 1] {
             let (mut l, mut r) = (0.0, 0.0);
             for line in &lines {
-                let e = Complex64::from_polar(1.0, tau * (line.k * m) as f64 / n as f64);
+                let e = emsus_math::from_polar(1.0, tau * (line.k * m) as f64 / n as f64);
                 l += (line.left * e).re;
                 r += (line.right * e).re;
             }
@@ -392,7 +392,7 @@ mod tests {
         let n = 16_384;
         let length = n as f64 * dx;
         let window: Vec<f64> = (0..n)
-            .map(|m| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * m as f64 / n as f64).cos())
+            .map(|m| 0.5 - 0.5 * emsus_math::cos(2.0 * std::f64::consts::PI * m as f64 / n as f64))
             .collect();
         let window_power = window.iter().map(|w| w * w).sum::<f64>() / n as f64;
         let edges = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6];
@@ -415,7 +415,7 @@ mod tests {
                     let w = 2.0 * std::f64::consts::PI * bin as f64 / n as f64;
                     let (mut re, mut im) = (0.0, 0.0);
                     for (m, (xm, wm)) in x.iter().zip(&window).enumerate() {
-                        let (s, c) = (w * m as f64).sin_cos();
+                        let (s, c) = emsus_math::sin_cos(w * m as f64);
                         re += xm * wm * c;
                         im -= xm * wm * s;
                     }

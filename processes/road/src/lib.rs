@@ -71,7 +71,7 @@ impl Surface {
             Surface::Sine {
                 amplitude_m,
                 wavelength_m,
-            } => amplitude_m * (2.0 * std::f64::consts::PI * s_m / wavelength_m).sin(),
+            } => amplitude_m * emsus_math::sin(2.0 * std::f64::consts::PI * s_m / wavelength_m),
             Surface::Bump {
                 start_m,
                 top_m,
@@ -253,7 +253,7 @@ pub fn track_correlation(tracks: Tracks, coherence_length_m: f64, n_cycles_per_m
     match tracks {
         Tracks::Independent => 0.0,
         Tracks::Identical => 1.0,
-        Tracks::Correlated => (-n_cycles_per_m * coherence_length_m).exp(),
+        Tracks::Correlated => emsus_math::exp(-n_cycles_per_m * coherence_length_m),
     }
 }
 

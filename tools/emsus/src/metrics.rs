@@ -193,7 +193,7 @@ impl MetricsAccumulator {
             } else {
                 (self.wk_sum2 / n as f64).sqrt()
             },
-            heave_acc_vdv: self.wk_sum4.powf(0.25),
+            heave_acc_vdv: emsus_math::powf(self.wk_sum4, 0.25),
             current_rms: per(&self.current, Stat::rms),
             force_rms: per(&self.force, Stat::rms),
             saturated_fraction: std::array::from_fn(|i| {

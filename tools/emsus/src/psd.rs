@@ -2,14 +2,13 @@
 //! overlap, each segment's mean removed, one-sided), the active / passive ratio per frequency, and
 //! the ISO 2631-1 one-third-octave band RMS of W_k-weighted heave acceleration.
 //!
-//! The transforms are rustfft's scalar ones, so `psd.csv` has the same bits on every CPU.
+//! The transforms and the window are emsus-math's, so `psd.csv` has the same bits on every machine.
 
 use std::path::Path;
 
 use anyhow::Context as _;
 use emsus_bus::columns::StepRow;
-use rustfft::FftPlannerScalar;
-use rustfft::num_complex::Complex64;
+use emsus_math::{Complex64, Fft};
 
 use crate::wk::WkFilter;
 
@@ -43,13 +42,10 @@ fn unit(signal: &str) -> &'static str {
 struct Welch {
     window: Vec<f64>,
     power: f64,
-    fft: std::sync::Arc<dyn rustfft::Fft<f64>>,
-    /// The windowed segment (the transform's input, overwritten by it).
+    fft: Fft,
+    /// The windowed segment, and its transform after it (in place).
     buf: Vec<Complex64>,
-    /// The transform.
-    out: Vec<Complex64>,
-    /// The transform's working space, kept between segments (`process` allocates and zeroes it
-    /// on every call, and copies its result back into its input).
+    /// The transform's working space, kept between segments.
     scratch: Vec<Complex64>,
 }
 
@@ -57,18 +53,16 @@ impl Welch {
     fn new(segment: usize) -> Self {
         let l = segment.max(1);
         let window: Vec<f64> = (0..l)
-            .map(|m| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * m as f64 / l as f64).cos())
+            .map(|m| 0.5 - 0.5 * emsus_math::cos(2.0 * std::f64::consts::PI * m as f64 / l as f64))
             .collect();
         let power = window.iter().map(|w| w * w).sum();
-        let fft = FftPlannerScalar::new().plan_fft_forward(l);
         let zero = Complex64::new(0.0, 0.0);
         Self {
             window,
             power,
+            fft: Fft::new(l),
             buf: vec![zero; l],
-            out: vec![zero; l],
-            scratch: vec![zero; fft.get_outofplace_scratch_len()],
-            fft,
+            scratch: vec![zero; l],
         }
     }
 
@@ -82,11 +76,10 @@ impl Welch {
         for (((b, u), v), w) in self.buf.iter_mut().zip(x).zip(y).zip(&self.window) {
             *b = Complex64::new((u - mean_x) * w, (v - mean_y) * w);
         }
-        self.fft
-            .process_outofplace_with_scratch(&mut self.buf, &mut self.out, &mut self.scratch);
+        self.fft.forward(&mut self.buf, &mut self.scratch);
         let (denominator, bins) = (4.0 * self.power, acc_x.len());
         let mut add = |k: usize, mirror: usize, twice: f64| {
-            let (z, m) = (self.out[k], self.out[mirror].conj());
+            let (z, m) = (self.buf[k], self.buf[mirror].conj());
             acc_x[k] += twice * (z + m).norm_sqr() / denominator;
             acc_y[k] += twice * (z - m).norm_sqr() / denominator;
         };
@@ -363,8 +356,8 @@ pub struct Band {
 pub fn third_octave_bands(fs_hz: f64) -> Vec<Band> {
     (-3..=19)
         .map(|k| {
-            let centre_hz = 10f64.powf(k as f64 / 10.0);
-            let half = 10f64.powf(1.0 / 20.0);
+            let centre_hz = emsus_math::powf(10.0, k as f64 / 10.0);
+            let half = emsus_math::powf(10.0, 1.0 / 20.0);
             Band {
                 centre_hz,
                 lo_hz: centre_hz / half,
@@ -622,7 +615,7 @@ mod tests {
         let fs = 1000.0;
         for f0 in [1.3, 3.3, 12.0] {
             let x: Vec<f64> = (0..20_000)
-                .map(|m| (2.0 * std::f64::consts::PI * f0 * m as f64 / fs).sin())
+                .map(|m| emsus_math::sin(2.0 * std::f64::consts::PI * f0 * m as f64 / fs))
                 .collect();
             let seg = segment_length(x.len());
             let psd = welch(&x, fs, seg);
@@ -648,7 +641,7 @@ mod tests {
         let psd = welch(&x, 100.0, 1024);
         let mean = x.iter().sum::<f64>() / 1024.0;
         let w: Vec<f64> = (0..1024)
-            .map(|m| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * m as f64 / 1024.0).cos())
+            .map(|m| 0.5 - 0.5 * emsus_math::cos(2.0 * std::f64::consts::PI * m as f64 / 1024.0))
             .collect();
         let windowed: f64 = x
             .iter()

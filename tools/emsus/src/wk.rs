@@ -79,7 +79,7 @@ impl Biquad {
     fn from_analog(s: &Analog, dt_s: f64) -> Self {
         let wp = 2.0 * PI * s.prewarp_hz;
         // Bilinear transform s = K (1 - z^-1) / (1 + z^-1), prewarped so that wp maps exactly.
-        let k = wp / (wp * dt_s / 2.0).tan();
+        let k = wp / emsus_math::tan(wp * dt_s / 2.0);
         let k2 = k * k;
         let [b0, b1, b2] = s.b;
         let [a0, a1, a2] = s.a;
@@ -155,7 +155,7 @@ mod tests {
             let n = 20_000;
             let mut sum2 = 0.0;
             for k in 0..n {
-                let y = filt.next((2.0 * PI * f * k as f64 * dt).sin());
+                let y = filt.next(emsus_math::sin(2.0 * PI * f * k as f64 * dt));
                 if k >= n / 2 {
                     sum2 += y * y;
                 }
