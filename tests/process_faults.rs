@@ -366,9 +366,25 @@ fn another_user_writing_into_every_domain_segment_cannot_make_a_run_fail() {
         })
         .collect();
     let results: Vec<_> = runs.into_iter().map(|r| r.join().expect("run")).collect();
+    // Killing runuser leaves its shell writing into the segments of the other tests' runs (one
+    // of them then found a file of its run left behind): end every process of the user, and
+    // remove the user once nothing of it is left (a killed child stays a zombie for a moment,
+    // and userdel refuses a user with a process, zombie or not).
     let _ = attacker.kill();
     let _ = attacker.wait();
-    let _ = std::process::Command::new("userdel").arg(&user).status();
+    let quiet = |program: &str, args: &[&str]| {
+        std::process::Command::new(program)
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    support::wait_until(DEADLINE, "the attacker and its user are gone", || {
+        quiet("pkill", &["-KILL", "-u", &user]);
+        quiet("userdel", &[&user]);
+        !quiet("id", &["-u", &user])
+    });
     for r in results {
         assert_eq!(r.code, Some(0), "a run failed under attack:\n{}", r.stderr);
     }
