@@ -356,6 +356,40 @@ fn a_scenario_axis_gives_the_same_tables_wherever_the_sweep_is_started_from() {
 }
 
 #[test]
+fn the_slurm_script_gives_each_task_its_workers_and_a_share_cannot_be_an_array() {
+    // Writing the script needs no cluster (submitting does: tests/slurm.rs).
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let file = sweep_file(t, AXES);
+    let dir = t.join("array");
+    let r = run(&file, &dir, &["--slurm", "--tasks", "3", "--workers", "2"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let script = read(&dir.join("slurm.sbatch"));
+    for line in ["#SBATCH --array=0,1,2\n", "#SBATCH --cpus-per-task=2\n"] {
+        assert!(script.contains(line), "{line}: {script}");
+    }
+    assert!(script.contains("--of 3 --out"), "{script}");
+    assert!(script.contains(" --workers 2\n"), "{script}");
+    // One worker a task unless asked.
+    let dir = t.join("default");
+    assert_eq!(run(&file, &dir, &["--slurm"]).code, Some(0));
+    let script = read(&dir.join("slurm.sbatch"));
+    assert!(script.contains("#SBATCH --cpus-per-task=1\n"), "{script}");
+    assert!(script.contains(" --workers 1\n"), "{script}");
+    // A share of the runs is one task of an array, not an array of its own.
+    let dir = t.join("share");
+    let r = run(&file, &dir, &["--slurm", "--task", "0", "--of", "2"]);
+    assert_eq!(r.code, Some(2), "{}\n{}", r.stdout, r.stderr);
+    assert!(
+        r.stderr
+            .contains("'--slurm' cannot be used with '--task <TASK>'"),
+        "{}",
+        r.stderr
+    );
+    assert!(!dir.exists());
+}
+
+#[test]
 fn a_run_and_a_sweep_are_the_same_bits_with_the_c_librarys_fma_code_turned_off() {
     // glibc chooses its sin, cos, exp, ... by the CPU when a program starts, FMA and AVX2 code
     // where the CPU has them, and their last bits differ from the other code's: this turns that

@@ -18,7 +18,8 @@ pub struct SweepArgs {
     pub sweep: PathBuf,
     /// After `collect`: the sweep directory.
     pub dir: Option<PathBuf>,
-    /// Worker threads (default: the machine's cores).
+    /// Worker threads (default: the machine's cores; with --slurm, each array task's, default 1,
+    /// and the CPUs it asks for).
     #[arg(long, value_parser = at_least_one)]
     pub workers: Option<usize>,
     /// The sweep directory (default runs/<sweep file name>-sweep); a sweep resumes in it.
@@ -30,7 +31,7 @@ pub struct SweepArgs {
     pub restart: bool,
     /// Run only this task's share of the runs (run i is task i mod N's), e.g. one task of a
     /// cluster's job array; the tables are made by `emsus sweep collect DIR`.
-    #[arg(long, requires = "of")]
+    #[arg(long, requires = "of", conflicts_with = "slurm")]
     pub task: Option<usize>,
     /// The number of tasks (with --task).
     #[arg(long, requires = "task", value_parser = at_least_one)]
@@ -103,6 +104,7 @@ const TASKS_FILE: &str = "slurm.tasks";
 /// missing runs), and with `--wait` waits for the array and collects.
 fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
     let tasks = a.tasks.unwrap_or(4);
+    let workers = a.workers.unwrap_or(1);
     if a.missing && a.restart {
         bail!(InputError(
             "error: --missing keeps what is done; it cannot be combined with --restart".into()
@@ -137,7 +139,7 @@ fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
     let mut script = String::from("#!/bin/bash\n");
     script += &format!("#SBATCH --job-name=emsus-sweep\n#SBATCH --array={array}\n");
     script += &format!(
-        "#SBATCH --output={}/task-%a.log\n#SBATCH --cpus-per-task=1\n",
+        "#SBATCH --output={}/task-%a.log\n#SBATCH --cpus-per-task={workers}\n",
         logs.display()
     );
     if let Some(p) = &a.partition {
@@ -148,7 +150,7 @@ fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
     }
     script += &format!(
         "# Task I runs the sweep's runs i with i mod {tasks} = I; `emsus sweep collect {}` makes the tables.\n\
-         exec {} sweep {} --task \"$SLURM_ARRAY_TASK_ID\" --of {tasks} --out {} --workers 1{}\n",
+         exec {} sweep {} --task \"$SLURM_ARRAY_TASK_ID\" --of {tasks} --out {} --workers {workers}{}\n",
         dir.display(),
         exe.display(),
         file.display(),
