@@ -351,8 +351,8 @@ fn a_role_that_never_comes_is_reported_after_the_ready_deadline() {
 #[test]
 fn a_road_that_takes_longer_to_make_than_the_ready_deadline_is_waited_for_while_it_shows_progress()
 {
-    // 100 000 harmonics summed one by one make a few seconds of synthesis against a 1 s ready
-    // deadline; the
+    // 100 000 harmonics summed one by one over 8 s of road make a few seconds of synthesis (3.6 s
+    // here) against a 1 s ready deadline (the road tells its progress every 0.25 s); the
     // in-process run of the same road is the reference.
     let tmp = tempfile::tempdir().expect("temp dir");
     let mut csvs = Vec::new();
@@ -363,7 +363,7 @@ fn a_road_that_takes_longer_to_make_than_the_ready_deadline_is_waited_for_while_
                 "run",
                 "scenarios/c-grade-road.toml",
                 "--set",
-                "duration_s=4",
+                "duration_s=8",
                 "--set",
                 "road.harmonics=100000",
                 "--set",
@@ -377,7 +377,7 @@ fn a_road_that_takes_longer_to_make_than_the_ready_deadline_is_waited_for_while_
             DEADLINE,
         );
         assert_eq!(run.code, Some(0), "{runner}: {}", run.stderr);
-        assert_eq!(read_csv(&dir.join("timeseries.csv")).rows, 4001);
+        assert_eq!(read_csv(&dir.join("timeseries.csv")).rows, 8001);
         if runner != "--in-process" {
             assert!(
                 run.stderr.contains("waiting for the road: preparing"),

@@ -167,7 +167,9 @@ pub(super) fn wait_for_state(
     let mut until = Instant::now() + timeout;
     let slice = Duration::from_millis(20);
     let mut seen = BTreeMap::new();
-    let mut told = Instant::now();
+    // The first word on a preparing role comes once the wait outlasts its deadline (or after
+    // the usual interval, if that is sooner), then one every interval.
+    let mut tell_at = Instant::now() + timeout.min(TELL_PREPARING_EVERY);
     while roles().iter().any(|r| !seen.contains_key(r)) {
         if watch.interrupted() {
             return Ok(None);
@@ -199,8 +201,8 @@ pub(super) fn wait_for_state(
         {
             // A role that shows progress is waited for: the deadline counts from its last word.
             until = Instant::now() + timeout;
-            if told.elapsed() >= TELL_PREPARING_EVERY || s.handled >= 1000 {
-                told = Instant::now();
+            if Instant::now() >= tell_at || s.handled >= 1000 {
+                tell_at = Instant::now() + TELL_PREPARING_EVERY;
                 let pct = s.handled as f64 / 10.0;
                 eprintln!("waiting for the {role}: preparing, {pct:.0}% done");
                 tracing::info!(%role, pct, "preparing");
