@@ -85,6 +85,9 @@ JobAcctGatherType=jobacct_gather/none
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core
 SchedulerType=sched/backfill
+# Tasks start once a CPU is free: the default batch_sched_delay (3 s) held the second wave of an
+# array on this node's CPUs for 3 s.
+SchedulerParameters=batch_sched_delay=0
 MpiDefault=none
 ReturnToService=2
 MaxArraySize=100000
