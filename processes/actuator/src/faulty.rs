@@ -102,17 +102,7 @@ impl Actuator {
             Kind::ShortCircuit => {
                 // The healthy step above already moved the state: redo it from the state before,
                 // with the back-EMF current as the loop's target and no limit.
-                let tau = self.current_time_constant_s;
-                let decay = if tau > 0.0 {
-                    emsus_math::exp(-dt_s / tau)
-                } else {
-                    0.0
-                };
-                let mean = if tau > 0.0 {
-                    tau / dt_s * (1.0 - decay)
-                } else {
-                    0.0
-                };
+                let (decay, mean) = self.lag(dt_s);
                 let target = if r > 0.0 { -kf * v / r } else { 0.0 };
                 let start = self.before_step[i];
                 self.current_a[i] = target + (start - target) * decay;

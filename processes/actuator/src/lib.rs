@@ -81,6 +81,17 @@ pub struct Actuator {
     stuck_a: [Option<f64>; 4],
     /// The coil currents at the start of the last step.
     before_step: [f64; 4],
+    /// The current source's factors over a step, for the step length they were made for.
+    lag: Option<Lag>,
+}
+
+/// A current source's first-order lag over one step of `dt_s`: the current's decay towards its
+/// target, and the mean of that decay over the step.
+#[derive(Debug, Clone, Copy)]
+struct Lag {
+    dt_s: f64,
+    decay: f64,
+    mean: f64,
 }
 
 impl Actuator {
@@ -119,6 +130,32 @@ impl Actuator {
             faults: Vec::new(),
             stuck_a: [None; 4],
             before_step: [0.0; 4],
+            lag: None,
+        }
+    }
+
+    /// The current source's decay over a step of `dt_s`, e^(-dt/tau), and its mean over the
+    /// step relative to the start, tau / dt (1 - e^(-dt/tau)) (both 0 for tau = 0: the current
+    /// follows at once). Made once per step length: the same values every step of a run.
+    fn lag(&mut self, dt_s: f64) -> (f64, f64) {
+        match self.lag {
+            Some(l) if l.dt_s == dt_s => (l.decay, l.mean),
+            _ => {
+                let tau = self.current_time_constant_s;
+                let decay = if tau > 0.0 {
+                    emsus_math::exp(-dt_s / tau)
+                } else {
+                    0.0
+                };
+                // Mean of (i0 - c) e^(-t/tau) over the step, relative to (i0 - c).
+                let mean = if tau > 0.0 {
+                    tau / dt_s * (1.0 - decay)
+                } else {
+                    0.0
+                };
+                self.lag = Some(Lag { dt_s, decay, mean });
+                (decay, mean)
+            }
         }
     }
 
@@ -238,18 +275,7 @@ impl Actuator {
         stroke_m_per_s: &[f64; 4],
         dt_s: f64,
     ) -> [CornerOutput; 4] {
-        let tau = self.current_time_constant_s;
-        let decay = if tau > 0.0 {
-            emsus_math::exp(-dt_s / tau)
-        } else {
-            0.0
-        };
-        // Mean of (i0 - c) e^(-t/tau) over the step, relative to (i0 - c).
-        let mean_factor = if tau > 0.0 {
-            tau / dt_s * (1.0 - decay)
-        } else {
-            0.0
-        };
+        let (decay, mean_factor) = self.lag(dt_s);
         let limit = self.max_current_a;
         let mut out = [CornerOutput::default(); 4];
         self.before_step = self.current_a;
