@@ -55,10 +55,16 @@ impl Fft {
             scratch.len()
         );
         let (mut a, mut b) = (data, scratch);
-        // After each stage the values are in the other buffer.
+        // After each stage the values are in the other buffer; of an odd number of stages the
+        // last is done in place, so that the result ends in the caller's buffer without a copy.
         let (mut stride, mut len) = (1, self.n);
-        for &r in &self.factors {
+        let stages = self.factors.len();
+        for (i, &r) in self.factors.iter().enumerate() {
             let m = len / r;
+            if i + 1 == stages && stages % 2 == 1 {
+                self.last_in_place(r, a, stride);
+                break;
+            }
             match r {
                 4 => self.stage4(a, b, m, stride),
                 2 => self.stage2(a, b, m, stride),
@@ -70,9 +76,66 @@ impl Fft {
             stride *= r;
             len = m;
         }
-        if self.factors.len() % 2 == 1 {
-            // The result is in the scratch buffer, `a` now; `b` is the caller's data.
-            b.copy_from_slice(a);
+    }
+
+    /// The last stage (m = 1, stride s = n / r) in place: its butterfly q takes x[q + s j] and
+    /// gives output k to the same x[q + s k], all with position 0's twiddles. The arithmetic of
+    /// each radix is its out-of-place stage's at p = 0, so the bits are the same.
+    fn last_in_place(&self, r: usize, x: &mut [Complex64], s: usize) {
+        let minus_i = |z: Complex64| Complex64::new(z.im, -z.re);
+        match r {
+            4 => {
+                for q in 0..s {
+                    let (a0, a1, a2, a3) = (x[q], x[q + s], x[q + 2 * s], x[q + 3 * s]);
+                    let (e0, e1) = (a0 + a2, a0 - a2);
+                    let (o0, o1) = (a1 + a3, minus_i(a1 - a3));
+                    x[q] = e0 + o0;
+                    x[q + s] = e1 + o1;
+                    x[q + 2 * s] = e0 - o0;
+                    x[q + 3 * s] = e1 - o1;
+                }
+            }
+            2 => {
+                let (x0, x1) = x.split_at_mut(s);
+                for (a, b) in x0.iter_mut().zip(&mut x1[..s]) {
+                    (*a, *b) = (*a + *b, *a - *b);
+                }
+            }
+            3 => self.last_of::<3>(x, s, |a| self.butterfly3(a)),
+            5 => self.last_of::<5>(x, s, |a| self.butterfly5(a)),
+            _ => {
+                // As `stage` at p = 0, its multiplication by twiddle 0 included.
+                let omega: Vec<Complex64> =
+                    (0..r).map(|t| self.twiddles[t * (self.n / r)]).collect();
+                let mut a = vec![Complex64::new(0.0, 0.0); r];
+                for q in 0..s {
+                    for (j, aj) in a.iter_mut().enumerate() {
+                        *aj = x[q + s * j];
+                    }
+                    for k in 0..r {
+                        let mut sum = a[0];
+                        for (j, aj) in a.iter().enumerate().skip(1) {
+                            sum += aj * omega[(j * k) % r];
+                        }
+                        x[q + s * k] = sum * self.twiddles[0];
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`Self::last_in_place`] of radix `R` with `butterfly`, the DFT of R points.
+    fn last_of<const R: usize>(
+        &self,
+        x: &mut [Complex64],
+        s: usize,
+        butterfly: impl Fn([Complex64; R]) -> [Complex64; R],
+    ) {
+        for q in 0..s {
+            let b = butterfly(std::array::from_fn(|j| x[q + s * j]));
+            for (k, bk) in b.into_iter().enumerate() {
+                x[q + s * k] = bk;
+            }
         }
     }
 
@@ -300,6 +363,47 @@ mod tests {
                     "inverse, n {n}, j {j}"
                 );
             }
+        }
+    }
+
+    /// The transform as it was before the in-place last stage: every stage out of place, the
+    /// result copied back after an odd number of them.
+    fn forward_by_copy(plan: &Fft, data: &mut [Complex64], scratch: &mut [Complex64]) {
+        let (mut a, mut b) = (data, scratch);
+        let (mut stride, mut len) = (1, plan.n);
+        for &r in &plan.factors {
+            let m = len / r;
+            match r {
+                4 => plan.stage4(a, b, m, stride),
+                2 => plan.stage2(a, b, m, stride),
+                3 => plan.stage_of::<3>(a, b, m, stride, |a| plan.butterfly3(a)),
+                5 => plan.stage_of::<5>(a, b, m, stride, |a| plan.butterfly5(a)),
+                _ => plan.stage(r, a, b, m, stride),
+            }
+            std::mem::swap(&mut a, &mut b);
+            stride *= r;
+            len = m;
+        }
+        if plan.factors.len() % 2 == 1 {
+            b.copy_from_slice(a);
+        }
+    }
+
+    #[test]
+    fn the_last_stage_in_place_gives_the_same_bits_as_out_of_place() {
+        // Odd and even numbers of stages, every radix last, a generic prime last.
+        let lengths = (1..=64).chain([96, 100, 120, 125, 243, 256, 360, 1000, 1024, 4096, 8192]);
+        for n in lengths.chain([2 * 7 * 11, 4 * 4 * 3, 4 * 5, 8 * 9 * 25, 144_000]) {
+            let plan = Fft::new(n);
+            let x = signal(n);
+            let mut scratch = vec![Complex64::new(0.0, 0.0); n];
+            let (mut new, mut old) = (x.clone(), x);
+            plan.forward(&mut new, &mut scratch);
+            forward_by_copy(&plan, &mut old, &mut scratch);
+            let bits = |v: &[Complex64]| -> Vec<(u64, u64)> {
+                v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+            };
+            assert!(bits(&new) == bits(&old), "n {n} ({:?})", plan.factors);
         }
     }
 
