@@ -62,10 +62,18 @@ impl Record {
 
     fn bytes(&self) -> [u8; RECORD] {
         let mut b = [0u8; RECORD];
-        b[..8].copy_from_slice(&self.step.to_le_bytes());
-        let values = self.measured.iter().flatten().chain(&self.command_a);
-        for (i, v) in values.enumerate() {
-            b[8 + 8 * i..16 + 8 * i].copy_from_slice(&v.to_le_bytes());
+        let (step, values) = b.split_at_mut(8);
+        step.copy_from_slice(&self.step.to_le_bytes());
+        // Fixed-size chunks, not a chained iterator: a record a step, 20 values each.
+        let (measured, commands) = values.split_at_mut(16 * 8);
+        for (out, v) in measured
+            .chunks_exact_mut(8)
+            .zip(self.measured.as_flattened())
+        {
+            out.copy_from_slice(&v.to_le_bytes());
+        }
+        for (out, v) in commands.chunks_exact_mut(8).zip(&self.command_a) {
+            out.copy_from_slice(&v.to_le_bytes());
         }
         b
     }
