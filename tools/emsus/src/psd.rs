@@ -66,14 +66,22 @@ impl Welch {
         }
     }
 
-    /// Adds the periodograms of two real segments `x` and `y` (of the segment's length) into
-    /// `acc_x` and `acc_y` (unscaled by fs), with one complex transform of x + i y: X_k = (Z_k +
-    /// conj Z_(L-k)) / 2 and Y_k = (Z_k - conj Z_(L-k)) / 2i.
-    fn add_pair(&mut self, x: &[f64], y: &[f64], acc_x: &mut [f64], acc_y: &mut [f64]) {
+    /// Adds the periodograms of two real segments `x` and `y` (of the segment's length, each
+    /// as two parts, the second following the first) into `acc_x` and `acc_y` (unscaled by fs),
+    /// with one complex transform of x + i y: X_k = (Z_k + conj Z_(L-k)) / 2 and Y_k = (Z_k -
+    /// conj Z_(L-k)) / 2i.
+    fn add_pair(&mut self, x: Parts, y: Parts, acc_x: &mut [f64], acc_y: &mut [f64]) {
         let l = self.window.len();
+        // Summed in the segment's order, as over one slice.
         let mean_x = x.iter().sum::<f64>() / l as f64;
         let mean_y = y.iter().sum::<f64>() / l as f64;
-        for (((b, u), v), w) in self.buf.iter_mut().zip(x).zip(y).zip(&self.window) {
+        for (((b, u), v), w) in self
+            .buf
+            .iter_mut()
+            .zip(x.iter())
+            .zip(y.iter())
+            .zip(&self.window)
+        {
             *b = Complex64::new((u - mean_x) * w, (v - mean_y) * w);
         }
         self.fft.forward(&mut self.buf, &mut self.scratch);
@@ -96,6 +104,16 @@ impl Welch {
     }
 }
 
+/// A segment in two parts, the second following the first (a ring buffer's two halves).
+#[derive(Clone, Copy)]
+struct Parts<'a>(&'a [f64], &'a [f64]);
+
+impl<'a> Parts<'a> {
+    fn iter(self) -> impl Iterator<Item = &'a f64> {
+        self.0.iter().chain(self.1)
+    }
+}
+
 /// One-sided PSD of `x` sampled at `fs_hz` (unit^2/Hz at f_k = k fs / segment, k = 0 ..= segment
 /// / 2): Hann-windowed segments of `segment` samples overlapping by half, each with its mean
 /// removed, their periodograms averaged. Integrated over frequency it gives the variance.
@@ -108,7 +126,8 @@ pub fn welch(x: &[f64], fs_hz: f64, segment: usize) -> Vec<f64> {
     let mut segments = 0;
     let mut start = 0;
     while start + l <= x.len() && l >= 2 {
-        w.add_pair(&x[start..start + l], &zeros, &mut acc, &mut unused);
+        let (x, zeros) = (Parts(&x[start..start + l], &[]), Parts(&zeros, &[]));
+        w.add_pair(x, zeros, &mut acc, &mut unused);
         segments += 1;
         start += (l / 2).max(1);
     }
@@ -133,7 +152,10 @@ pub struct Series {
     segment: usize,
     wk: WkFilter,
     welch: Welch,
+    /// Per signal, a ring of the segment's length: `count` samples from `head` on, wrapping.
     pending: [Vec<f64>; 12],
+    head: usize,
+    count: usize,
     acc: [Vec<f64>; 12],
     segments: usize,
     rows: usize,
@@ -148,7 +170,9 @@ impl Series {
             segment,
             wk: WkFilter::new(dt_s),
             welch: Welch::new(segment),
-            pending: Default::default(),
+            pending: std::array::from_fn(|_| vec![0.0; segment]),
+            head: 0,
+            count: 0,
             acc: std::array::from_fn(|_| vec![0.0; segment / 2 + 1]),
             segments: 0,
             rows: 0,
@@ -175,19 +199,28 @@ impl Series {
         ];
         self.rows += 1;
         let l = self.segment;
-        for (p, v) in self.pending.iter_mut().zip(values) {
-            p.push(v);
+        if l < 2 {
+            return;
         }
-        if l >= 2 && self.pending[0].len() == l {
-            for (p, acc) in self.pending.chunks_mut(2).zip(self.acc.chunks_mut(2)) {
+        // A ring instead of a queue: the half of a segment that the next one shares is not
+        // moved (l / 2 values of each signal a segment).
+        let at = (self.head + self.count) % l;
+        for (p, v) in self.pending.iter_mut().zip(values) {
+            p[at] = v;
+        }
+        self.count += 1;
+        if self.count == l {
+            let head = self.head;
+            for (p, acc) in self.pending.chunks(2).zip(self.acc.chunks_mut(2)) {
                 let ([x, y], [ax, ay]) = (p, acc) else {
                     continue;
                 };
+                let (x, y) = (Parts(&x[head..], &x[..head]), Parts(&y[head..], &y[..head]));
                 self.welch.add_pair(x, y, ax, ay);
             }
-            for p in &mut self.pending {
-                p.drain(..(l / 2).max(1));
-            }
+            let hop = (l / 2).max(1);
+            self.head = (head + hop) % l;
+            self.count -= hop;
             self.segments += 1;
         }
     }
