@@ -462,10 +462,26 @@ pub fn plot(
     modes: &[emsus_plant::Mode],
     title: &str,
 ) -> anyhow::Result<()> {
-    use plotters::prelude::*;
     crate::sweep::register_font();
     let fail = |e: String| anyhow::anyhow!("cannot draw {}: {e}", path.display());
-    let root = BitMapBackend::new(path, (1400, 1000)).into_drawing_area();
+    const SIZE: (u32, u32) = (1400, 1000);
+    let mut rgb = vec![0u8; 3 * SIZE.0 as usize * SIZE.1 as usize];
+    draw(&mut rgb, SIZE, active, passive, modes, title).map_err(|e| fail(e.to_string()))?;
+    crate::sweep::save_png(path, &rgb, SIZE)
+}
+
+/// [`plot`]'s picture, drawn into `rgb`.
+fn draw(
+    rgb: &mut [u8],
+    size: (u32, u32),
+    active: &Spectra,
+    passive: Option<&Spectra>,
+    modes: &[emsus_plant::Mode],
+    title: &str,
+) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let fail = |e: String| anyhow::anyhow!("{e}");
+    let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let (top, body) = root.split_vertically(50);
     top.draw(&Text::new(

@@ -1059,6 +1059,24 @@ pub(crate) fn register_font() {
     });
 }
 
+/// Writes an 8-bit RGB picture (`rgb`, `width` x `height`, row by row) as a PNG, every row with
+/// the Paeth filter: plotters' own file (the image crate's defaults) tries every filter on each
+/// row, which took 44 M instructions of a 120 s run for psd.png; this takes 24 M, for the same
+/// pixels and about the same size (232 against 225 KB; the Sub filter's file was 493 KB).
+pub(crate) fn save_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> anyhow::Result<()> {
+    let fail = |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot write {}: {e}", path.display());
+    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Fast);
+    encoder.set_filter(png::FilterType::Paeth);
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
+    let mut writer = encoder.write_header().map_err(|e| fail(&e))?;
+    writer.write_image_data(rgb).map_err(|e| fail(&e))?;
+    writer.finish().map_err(|e| fail(&e))
+}
+
 /// Draws `plot.png`: body acceleration RMS against the first numeric axis, a line per controller
 /// with its 95 % confidence band. `Ok(false)` when the sweep has no such axis.
 pub fn plot(sweep: &Sweep, results: &Results, path: &Path) -> anyhow::Result<bool> {
@@ -1075,7 +1093,9 @@ pub fn plot(sweep: &Sweep, results: &Results, path: &Path) -> anyhow::Result<boo
         });
     let y1 = all.iter().map(|p| p.1 + p.2).fold(0.0_f64, f64::max) * 1.1;
     let fail = |e: String| anyhow::anyhow!("cannot draw {}: {e}", path.display());
-    let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
+    const SIZE: (u32, u32) = (1000, 620);
+    let mut rgb = vec![0u8; 3 * SIZE.0 as usize * SIZE.1 as usize];
+    let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -1120,5 +1140,8 @@ pub fn plot(sweep: &Sweep, results: &Results, path: &Path) -> anyhow::Result<boo
         .draw()
         .map_err(|e| fail(e.to_string()))?;
     root.present().map_err(|e| fail(e.to_string()))?;
+    drop(chart);
+    drop(root);
+    save_png(path, &rgb, SIZE)?;
     Ok(true)
 }

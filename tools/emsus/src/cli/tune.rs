@@ -458,7 +458,9 @@ fn plot(path: &Path, history: &[(Vec<f64>, Score)]) -> anyhow::Result<()> {
             (l.min(*v), h.max(*v))
         });
     let pad = ((hi - lo) * 0.05).max(1e-6);
-    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    const SIZE: (u32, u32) = (900, 500);
+    let mut rgb = vec![0u8; 3 * SIZE.0 as usize * SIZE.1 as usize];
+    let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("history.png: {e}");
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
@@ -495,7 +497,9 @@ fn plot(path: &Path, history: &[(Vec<f64>, Score)]) -> anyhow::Result<()> {
         .draw_series(LineSeries::new(line, RED.stroke_width(2)))
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
-    Ok(())
+    drop(chart);
+    drop(root);
+    crate::sweep::save_png(path, &rgb, SIZE)
 }
 
 #[cfg(test)]
