@@ -17,16 +17,23 @@ impl Fft {
     /// A plan for transforms of length `n` (n >= 1).
     pub fn new(n: usize) -> Self {
         let n = n.max(1);
+        let factors = factors(n);
         let tau = 2.0 * std::f64::consts::PI;
+        // Only the twiddles the stages read are made (about half of them for the lengths emsus
+        // takes: a sine and a cosine each); the others stay zero and are never read.
+        let used = used_twiddles(n, &factors);
         let twiddles = (0..n)
-            .map(|t| {
-                let (s, c) = crate::sin_cos(tau * t as f64 / n as f64);
-                Complex64::new(c, -s)
+            .map(|t| match used[t] {
+                true => {
+                    let (s, c) = crate::sin_cos(tau * t as f64 / n as f64);
+                    Complex64::new(c, -s)
+                }
+                false => Complex64::new(0.0, 0.0),
             })
             .collect();
         Self {
             n,
-            factors: factors(n),
+            factors,
             twiddles,
         }
     }
@@ -288,6 +295,29 @@ fn times(z: Complex64, w: Option<Complex64>) -> Complex64 {
         Some(w) => z * w,
         None => z,
     }
+}
+
+/// Which twiddles the stages of `factors` read: p k s of every butterfly (p, k) of a stage at
+/// stride s, and a stage's own roots of unity t n / r (the butterflies of 3 and 5 and the direct
+/// DFT of other radices read those).
+fn used_twiddles(n: usize, factors: &[usize]) -> Vec<bool> {
+    let mut used = vec![false; n];
+    used[0] = true;
+    let (mut stride, mut len) = (1, n);
+    for &r in factors {
+        let m = len / r;
+        for p in 0..m {
+            for k in 1..r {
+                used[p * k * stride] = true;
+            }
+        }
+        for t in 0..r {
+            used[t * (n / r)] = true;
+        }
+        stride *= r;
+        len = m;
+    }
+    used
 }
 
 /// The radices of `n`: fours first, then a two, threes, fives and any other primes.
