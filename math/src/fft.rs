@@ -64,69 +64,47 @@ impl Fft {
         let (mut a, mut b) = (data, scratch);
         // After each stage the values are in the other buffer; of an odd number of stages the
         // last is done in place, so that the result ends in the caller's buffer without a copy.
-        let (mut stride, mut len) = (1, self.n);
-        let stages = self.factors.len();
-        for (i, &r) in self.factors.iter().enumerate() {
-            let m = len / r;
-            if i + 1 == stages && stages % 2 == 1 {
-                self.last_in_place(r, a, stride);
+        let count = self.factors.len();
+        for (i, st) in stages(self.n, &self.factors).enumerate() {
+            if i + 1 == count && count % 2 == 1 {
+                self.last_in_place(st.r, a, st.s);
                 break;
             }
-            match r {
-                4 => self.stage4(a, b, m, stride),
-                2 => self.stage2(a, b, m, stride),
-                3 => self.stage_of::<3>(a, b, m, stride, |a| self.butterfly3(a)),
-                5 => self.stage_of::<5>(a, b, m, stride, |a| self.butterfly5(a)),
-                _ => self.stage(r, a, b, m, stride),
-            }
+            self.stage_any(st, a, b);
             std::mem::swap(&mut a, &mut b);
-            stride *= r;
-            len = m;
+        }
+    }
+
+    /// One stage, out of place from `x` into `y`, by its radix.
+    fn stage_any(&self, Stage { r, m, s }: Stage, x: &[Complex64], y: &mut [Complex64]) {
+        match r {
+            4 => self.stage4(x, y, m, s),
+            2 => self.stage2(x, y, m, s),
+            3 => self.stage_of::<3>(x, y, m, s, |a| self.butterfly3(a)),
+            5 => self.stage_of::<5>(x, y, m, s, |a| self.butterfly5(a)),
+            _ => self.stage(r, x, y, m, s),
         }
     }
 
     /// The last stage (m = 1, stride s = n / r) in place: its butterfly q takes x[q + s j] and
-    /// gives output k to the same x[q + s k], all with position 0's twiddles. The arithmetic of
-    /// each radix is its out-of-place stage's at p = 0, so the bits are the same.
+    /// gives output k to the same x[q + s k], all with position 0's twiddles. Each radix's
+    /// butterfly is its out-of-place stage's, so the bits are the same.
     fn last_in_place(&self, r: usize, x: &mut [Complex64], s: usize) {
-        let minus_i = |z: Complex64| Complex64::new(z.im, -z.re);
         match r {
-            4 => {
-                for q in 0..s {
-                    let (a0, a1, a2, a3) = (x[q], x[q + s], x[q + 2 * s], x[q + 3 * s]);
-                    let (e0, e1) = (a0 + a2, a0 - a2);
-                    let (o0, o1) = (a1 + a3, minus_i(a1 - a3));
-                    x[q] = e0 + o0;
-                    x[q + s] = e1 + o1;
-                    x[q + 2 * s] = e0 - o0;
-                    x[q + 3 * s] = e1 - o1;
-                }
-            }
+            4 => self.last_of::<4>(x, s, butterfly4),
+            // The last stage of every power of two past 4^k: its halves as slices, unchecked.
             2 => {
                 let (x0, x1) = x.split_at_mut(s);
                 for (a, b) in x0.iter_mut().zip(&mut x1[..s]) {
-                    (*a, *b) = (*a + *b, *a - *b);
+                    [*a, *b] = butterfly2([*a, *b]);
                 }
             }
             3 => self.last_of::<3>(x, s, |a| self.butterfly3(a)),
             5 => self.last_of::<5>(x, s, |a| self.butterfly5(a)),
+            // A direct DFT (a prime emsus never takes): out of place from a copy.
             _ => {
-                // As `stage` at p = 0, its multiplication by twiddle 0 included.
-                let omega: Vec<Complex64> =
-                    (0..r).map(|t| self.twiddles[t * (self.n / r)]).collect();
-                let mut a = vec![Complex64::new(0.0, 0.0); r];
-                for q in 0..s {
-                    for (j, aj) in a.iter_mut().enumerate() {
-                        *aj = x[q + s * j];
-                    }
-                    for k in 0..r {
-                        let mut sum = a[0];
-                        for (j, aj) in a.iter().enumerate().skip(1) {
-                            sum += aj * omega[(j * k) % r];
-                        }
-                        x[q + s * k] = sum * self.twiddles[0];
-                    }
-                }
+                let source = x.to_vec();
+                self.stage(r, &source, x, 1, s);
             }
         }
     }
@@ -245,15 +223,14 @@ impl Fft {
             let w = (p > 0).then(|| self.twiddles[p * s]);
             let (y0, y1) = out.split_at_mut(s);
             for (((y0, y1), &a), &b) in y0.iter_mut().zip(y1).zip(a).zip(b) {
-                *y0 = a + b;
-                *y1 = times(a - b, w);
+                let [b0, b1] = butterfly2([a, b]);
+                *y0 = b0;
+                *y1 = times(b1, w);
             }
         }
     }
 
     fn stage4(&self, x: &[Complex64], y: &mut [Complex64], m: usize, s: usize) {
-        // -i z, without a multiplication.
-        let minus_i = |z: Complex64| Complex64::new(z.im, -z.re);
         let (x01, x23) = x.split_at(2 * m * s);
         let (x0, x1) = x01.split_at(m * s);
         let (x2, x3) = x23.split_at(m * s);
@@ -277,15 +254,50 @@ impl Fft {
             let (y1, y2, y3) = (&mut y1[..s], &mut y2[..s], &mut y3[..s]);
             let (a0, a1, a2, a3) = (&a0[..s], &a1[..s], &a2[..s], &a3[..s]);
             for (q, y0) in y0.iter_mut().enumerate() {
-                let (e0, e1) = (a0[q] + a2[q], a0[q] - a2[q]);
-                let (o0, o1) = (a1[q] + a3[q], minus_i(a1[q] - a3[q]));
-                *y0 = e0 + o0;
-                y1[q] = times(e1 + o1, w1);
-                y2[q] = times(e0 - o0, w2);
-                y3[q] = times(e1 - o1, w3);
+                let [b0, b1, b2, b3] = butterfly4([a0[q], a1[q], a2[q], a3[q]]);
+                *y0 = b0;
+                y1[q] = times(b1, w1);
+                y2[q] = times(b2, w2);
+                y3[q] = times(b3, w3);
             }
         }
     }
+}
+
+/// The DFT of two points.
+#[inline(always)]
+fn butterfly2([a0, a1]: [Complex64; 2]) -> [Complex64; 2] {
+    [a0 + a1, a0 - a1]
+}
+
+/// The DFT of four points, -i z without a multiplication.
+#[inline(always)]
+fn butterfly4([a0, a1, a2, a3]: [Complex64; 4]) -> [Complex64; 4] {
+    let minus_i = |z: Complex64| Complex64::new(z.im, -z.re);
+    let (e0, e1) = (a0 + a2, a0 - a2);
+    let (o0, o1) = (a1 + a3, minus_i(a1 - a3));
+    [e0 + o0, e1 + o1, e0 - o0, e1 - o1]
+}
+
+/// One stage of a transform: radix r, m butterflies' positions p, stride s (n = r m s).
+#[derive(Debug, Clone, Copy)]
+struct Stage {
+    r: usize,
+    m: usize,
+    s: usize,
+}
+
+/// The stages of a transform of length `n` with radices `factors`, in order.
+fn stages(n: usize, factors: &[usize]) -> impl Iterator<Item = Stage> + '_ {
+    factors.iter().scan((1, n), |(stride, len), &r| {
+        let st = Stage {
+            r,
+            m: *len / r,
+            s: *stride,
+        };
+        (*stride, *len) = (*stride * r, *len / r);
+        Some(st)
+    })
 }
 
 /// `z w`, or `z` where the twiddle is 1.
@@ -303,19 +315,15 @@ fn times(z: Complex64, w: Option<Complex64>) -> Complex64 {
 fn used_twiddles(n: usize, factors: &[usize]) -> Vec<bool> {
     let mut used = vec![false; n];
     used[0] = true;
-    let (mut stride, mut len) = (1, n);
-    for &r in factors {
-        let m = len / r;
+    for Stage { r, m, s } in stages(n, factors) {
         for p in 0..m {
             for k in 1..r {
-                used[p * k * stride] = true;
+                used[p * k * s] = true;
             }
         }
         for t in 0..r {
             used[t * (n / r)] = true;
         }
-        stride *= r;
-        len = m;
     }
     used
 }
@@ -400,19 +408,9 @@ mod tests {
     /// result copied back after an odd number of them.
     fn forward_by_copy(plan: &Fft, data: &mut [Complex64], scratch: &mut [Complex64]) {
         let (mut a, mut b) = (data, scratch);
-        let (mut stride, mut len) = (1, plan.n);
-        for &r in &plan.factors {
-            let m = len / r;
-            match r {
-                4 => plan.stage4(a, b, m, stride),
-                2 => plan.stage2(a, b, m, stride),
-                3 => plan.stage_of::<3>(a, b, m, stride, |a| plan.butterfly3(a)),
-                5 => plan.stage_of::<5>(a, b, m, stride, |a| plan.butterfly5(a)),
-                _ => plan.stage(r, a, b, m, stride),
-            }
+        for st in stages(plan.n, &plan.factors) {
+            plan.stage_any(st, a, b);
             std::mem::swap(&mut a, &mut b);
-            stride *= r;
-            len = m;
         }
         if plan.factors.len() % 2 == 1 {
             b.copy_from_slice(a);
