@@ -12,6 +12,7 @@ pub mod lowerexp;
 pub mod magnet;
 pub mod metrics;
 pub mod output;
+pub mod picture;
 pub mod psd;
 pub mod python;
 pub mod replay;

@@ -152,10 +152,8 @@ pub struct Series {
     segment: usize,
     wk: WkFilter,
     welch: Welch,
-    /// Per signal, a ring of the segment's length: `count` samples from `head` on, wrapping.
+    /// Per signal, a ring of the segment's length: row r in slot r mod the length.
     pending: [Vec<f64>; 12],
-    head: usize,
-    count: usize,
     acc: [Vec<f64>; 12],
     segments: usize,
     rows: usize,
@@ -171,8 +169,6 @@ impl Series {
             wk: WkFilter::new(dt_s),
             welch: Welch::new(segment),
             pending: std::array::from_fn(|_| vec![0.0; segment]),
-            head: 0,
-            count: 0,
             acc: std::array::from_fn(|_| vec![0.0; segment / 2 + 1]),
             segments: 0,
             rows: 0,
@@ -203,14 +199,15 @@ impl Series {
             return;
         }
         // A ring instead of a queue: the half of a segment that the next one shares is not
-        // moved (l / 2 values of each signal a segment).
-        let at = (self.head + self.count) % l;
+        // moved (l / 2 values of each signal a segment). Segment j starts at row j hop.
+        let at = (self.rows - 1) % l;
         for (p, v) in self.pending.iter_mut().zip(values) {
             p[at] = v;
         }
-        self.count += 1;
-        if self.count == l {
-            let head = self.head;
+        let hop = (l / 2).max(1);
+        let first = self.segments * hop;
+        if self.rows - first == l {
+            let head = first % l;
             for (p, acc) in self.pending.chunks(2).zip(self.acc.chunks_mut(2)) {
                 let ([x, y], [ax, ay]) = (p, acc) else {
                     continue;
@@ -218,9 +215,6 @@ impl Series {
                 let (x, y) = (Parts(&x[head..], &x[..head]), Parts(&y[head..], &y[..head]));
                 self.welch.add_pair(x, y, ax, ay);
             }
-            let hop = (l / 2).max(1);
-            self.head = (head + hop) % l;
-            self.count -= hop;
             self.segments += 1;
         }
     }
@@ -462,34 +456,27 @@ pub fn plot(
     modes: &[emsus_plant::Mode],
     title: &str,
 ) -> anyhow::Result<()> {
-    crate::sweep::register_font();
-    let fail = |e: String| anyhow::anyhow!("cannot draw {}: {e}", path.display());
-    const SIZE: (u32, u32) = (1400, 1000);
-    let mut rgb = vec![0u8; 3 * SIZE.0 as usize * SIZE.1 as usize];
-    draw(&mut rgb, SIZE, active, passive, modes, title).map_err(|e| fail(e.to_string()))?;
-    crate::sweep::save_png(path, &rgb, SIZE)
+    crate::picture::png(path, (1400, 1000), |root| {
+        draw(root, active, passive, modes, title)
+    })
 }
 
-/// [`plot`]'s picture, drawn into `rgb`.
+/// [`plot`]'s picture, drawn on `root`.
 fn draw(
-    rgb: &mut [u8],
-    size: (u32, u32),
+    root: &crate::picture::Area<'_>,
     active: &Spectra,
     passive: Option<&Spectra>,
     modes: &[emsus_plant::Mode],
     title: &str,
 ) -> anyhow::Result<()> {
     use plotters::prelude::*;
-    let fail = |e: String| anyhow::anyhow!("{e}");
-    let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+    root.fill(&WHITE)?;
     let (top, body) = root.split_vertically(50);
     top.draw(&Text::new(
         format!("{title}: {}", active.describe()),
         (20, 15),
         ("sans-serif", 20),
-    ))
-    .map_err(|e| fail(e.to_string()))?;
+    ))?;
     let panels = body.split_evenly((2, 2));
     let freqs = active.freqs_hz();
     let (f_lo, f_hi) = (active.df_hz().max(0.1), (active.fs_hz / 2.0).min(50.0));
@@ -527,15 +514,13 @@ fn draw(
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(75)
-            .build_cartesian_2d((f_lo..f_hi).log_scale(), (y0 * 0.5..y1 * 2.0).log_scale())
-            .map_err(|e| fail(e.to_string()))?;
+            .build_cartesian_2d((f_lo..f_hi).log_scale(), (y0 * 0.5..y1 * 2.0).log_scale())?;
         chart
             .configure_mesh()
             .x_desc("frequency (Hz)")
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|e| fail(e.to_string()))?;
+            .draw()?;
         // Body modes labelled one under the other; the four wheel-hop modes (within a few
         // percent of each other) as one label.
         let wheels: Vec<f64> = modes
@@ -561,34 +546,28 @@ fn draw(
         }
         let colour = RGBColor(60, 110, 200).mix(0.6);
         for m in modes {
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(m.frequency_hz, y0 * 0.5), (m.frequency_hz, y1 * 2.0)],
-                    colour.stroke_width(1),
-                )))
-                .map_err(|e| fail(e.to_string()))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(m.frequency_hz, y0 * 0.5), (m.frequency_hz, y1 * 2.0)],
+                colour.stroke_width(1),
+            )))?;
         }
         for (i, (f, text)) in labels.iter().enumerate() {
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    text.clone(),
-                    (f * 1.03, y1 * 1.6 / 4f64.powi(i as i32)),
-                    ("sans-serif", 12).into_font().color(&colour),
-                )))
-                .map_err(|e| fail(e.to_string()))?;
+            chart.draw_series(std::iter::once(Text::new(
+                text.clone(),
+                (f * 1.03, y1 * 1.6 / 4f64.powi(i as i32)),
+                ("sans-serif", 12).into_font().color(&colour),
+            )))?;
         }
         if passive.is_some() {
             chart
-                .draw_series(LineSeries::new(p, passive_colour.stroke_width(2)))
-                .map_err(|e| fail(e.to_string()))?
+                .draw_series(LineSeries::new(p, passive_colour.stroke_width(2)))?
                 .label("passive")
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], passive_colour.stroke_width(2))
                 });
         }
         chart
-            .draw_series(LineSeries::new(a, active_colour.stroke_width(2)))
-            .map_err(|e| fail(e.to_string()))?
+            .draw_series(LineSeries::new(a, active_colour.stroke_width(2)))?
             .label(if passive.is_some() { "active" } else { "run" })
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], active_colour.stroke_width(2))
@@ -599,10 +578,8 @@ fn draw(
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| fail(e.to_string()))?;
+            .draw()?;
     }
-    root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
 }
 

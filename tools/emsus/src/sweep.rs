@@ -69,8 +69,6 @@ pub struct RunSpec {
 pub struct Sweep {
     /// The sweep file.
     pub file: PathBuf,
-    /// The sweep file's directory, which its scenario paths are relative to.
-    base_dir: PathBuf,
     /// FNV-1a of the sweep file's text and of every base scenario's (a changed sweep is refused
     /// in a directory of the old one).
     pub hash: u64,
@@ -162,6 +160,12 @@ fn flatten(
         }
     }
     Ok(())
+}
+
+/// The base scenario a `scenario` axis value names: relative to the sweep file's directory.
+fn scenario_path(sweep_file: &Path, value: &str) -> PathBuf {
+    let dir = sweep_file.parent().unwrap_or(Path::new("."));
+    dir.join(value.trim_matches('"'))
 }
 
 impl Sweep {
@@ -261,7 +265,7 @@ impl Sweep {
         let mut hashed = text.clone();
         let mut bases: Vec<PathBuf> = base.iter().cloned().collect();
         if let Some(a) = axes.iter().find(|a| a.key == "scenario") {
-            bases.extend(a.values.iter().map(|v| base_dir.join(v.trim_matches('"'))));
+            bases.extend(a.values.iter().map(|v| scenario_path(file, v)));
         }
         for b in &bases {
             hashed += &std::fs::read_to_string(b).unwrap_or_default();
@@ -275,7 +279,6 @@ impl Sweep {
             );
         Ok(Sweep {
             file: file.to_path_buf(),
-            base_dir: base_dir.to_path_buf(),
             hash: emsus_bus::scenario::fnv1a(hashed.as_bytes()),
             axes,
             runs,
@@ -292,7 +295,7 @@ impl Sweep {
         let mut kind = None;
         for (key, value) in &run.values {
             match key.as_str() {
-                "scenario" => base = Some(self.base_dir.join(value.trim_matches('"'))),
+                "scenario" => base = Some(scenario_path(&self.file, value)),
                 "controller.kind" => {
                     let name = value.trim_matches('"');
                     kind = Some(name.parse::<ControllerKind>().map_err(|e| {
@@ -993,9 +996,6 @@ pub fn claim_dir(sweep: &Sweep, dir: &Path, restart: bool) -> anyhow::Result<()>
     Ok(())
 }
 
-/// The font of the plot, bundled (DejaVu Sans; its licence is in `assets/DejaVu-LICENSE`).
-const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-
 /// One line of the plot: its name and per x its mean and the half-width of its 95 % interval.
 type Line = (String, Vec<(f64, f64, f64)>);
 
@@ -1050,33 +1050,6 @@ pub fn plot_lines(sweep: &Sweep, results: &Results) -> Option<(String, Vec<Line>
     Some((axis.key.clone(), lines))
 }
 
-/// Registers the bundled font as plotters' "sans-serif" (once per process).
-pub(crate) fn register_font() {
-    static FONT_SET: std::sync::Once = std::sync::Once::new();
-    FONT_SET.call_once(|| {
-        let _ =
-            plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT);
-    });
-}
-
-/// Writes an 8-bit RGB picture (`rgb`, `width` x `height`, row by row) as a PNG, every row with
-/// the Paeth filter: plotters' own file (the image crate's defaults) tries every filter on each
-/// row, which took 44 M instructions of a 120 s run for psd.png; this takes 24 M, for the same
-/// pixels and about the same size (232 against 225 KB; the Sub filter's file was 493 KB).
-pub(crate) fn save_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> anyhow::Result<()> {
-    let fail = |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot write {}: {e}", path.display());
-    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::Fast);
-    encoder.set_filter(png::FilterType::Paeth);
-    encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
-    let mut writer = encoder.write_header().map_err(|e| fail(&e))?;
-    writer.write_image_data(rgb).map_err(|e| fail(&e))?;
-    writer.finish().map_err(|e| fail(&e))
-}
-
 /// Draws `plot.png`: body acceleration RMS against the first numeric axis, a line per controller
 /// with its 95 % confidence band. `Ok(false)` when the sweep has no such axis.
 pub fn plot(sweep: &Sweep, results: &Results, path: &Path) -> anyhow::Result<bool> {
@@ -1084,7 +1057,6 @@ pub fn plot(sweep: &Sweep, results: &Results, path: &Path) -> anyhow::Result<boo
     let Some((axis, lines)) = plot_lines(sweep, results) else {
         return Ok(false);
     };
-    register_font();
     let all: Vec<&(f64, f64, f64)> = lines.iter().flat_map(|(_, p)| p).collect();
     let (x0, x1) = all
         .iter()
@@ -1092,56 +1064,45 @@ pub fn plot(sweep: &Sweep, results: &Results, path: &Path) -> anyhow::Result<boo
             (a.min(p.0), b.max(p.0))
         });
     let y1 = all.iter().map(|p| p.1 + p.2).fold(0.0_f64, f64::max) * 1.1;
-    let fail = |e: String| anyhow::anyhow!("cannot draw {}: {e}", path.display());
-    const SIZE: (u32, u32) = (1000, 620);
-    let mut rgb = vec![0u8; 3 * SIZE.0 as usize * SIZE.1 as usize];
-    let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("body acceleration RMS against {axis} (95 % confidence band)"),
-            ("sans-serif", 22),
-        )
-        .margin(20)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1.max(x0 + 1e-9), 0.0..y1.max(1e-9))
-        .map_err(|e| fail(e.to_string()))?;
-    chart
-        .configure_mesh()
-        .x_desc(axis.clone())
-        .y_desc("body acceleration RMS (m/s^2)")
-        .label_style(("sans-serif", 15))
-        .draw()
-        .map_err(|e| fail(e.to_string()))?;
-    for (i, (name, points)) in lines.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        let mut band: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1 + p.2)).collect();
-        band.extend(points.iter().rev().map(|p| (p.0, p.1 - p.2)));
+    crate::picture::png(path, (1000, 620), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("body acceleration RMS against {axis} (95 % confidence band)"),
+                ("sans-serif", 22),
+            )
+            .margin(20)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1.max(x0 + 1e-9), 0.0..y1.max(1e-9))?;
         chart
-            .draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled())))
-            .map_err(|e| fail(e.to_string()))?;
+            .configure_mesh()
+            .x_desc(axis.clone())
+            .y_desc("body acceleration RMS (m/s^2)")
+            .label_style(("sans-serif", 15))
+            .draw()?;
+        for (i, (name, points)) in lines.iter().enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            let mut band: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1 + p.2)).collect();
+            band.extend(points.iter().rev().map(|p| (p.0, p.1 - p.2)));
+            chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled())))?;
+            chart
+                .draw_series(LineSeries::new(
+                    points.iter().map(|p| (p.0, p.1)),
+                    color.stroke_width(2),
+                ))?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
         chart
-            .draw_series(LineSeries::new(
-                points.iter().map(|p| (p.0, p.1)),
-                color.stroke_width(2),
-            ))
-            .map_err(|e| fail(e.to_string()))?
-            .label(name.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(|e| fail(e.to_string()))?;
-    root.present().map_err(|e| fail(e.to_string()))?;
-    drop(chart);
-    drop(root);
-    save_png(path, &rgb, SIZE)?;
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()?;
+        Ok(())
+    })?;
     Ok(true)
 }

@@ -450,7 +450,6 @@ fn write_outputs(
 /// `history.png`: the objective of every evaluation and the best so far.
 fn plot(path: &Path, history: &[(Vec<f64>, Score)]) -> anyhow::Result<()> {
     use plotters::prelude::*;
-    crate::sweep::register_font();
     let values: Vec<f64> = history.iter().map(|(_, s)| s.objective).collect();
     let (lo, hi) = values
         .iter()
@@ -458,48 +457,37 @@ fn plot(path: &Path, history: &[(Vec<f64>, Score)]) -> anyhow::Result<()> {
             (l.min(*v), h.max(*v))
         });
     let pad = ((hi - lo) * 0.05).max(1e-6);
-    const SIZE: (u32, u32) = (900, 500);
-    let mut rgb = vec![0u8; 3 * SIZE.0 as usize * SIZE.1 as usize];
-    let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("history.png: {e}");
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption("tune: objective per evaluation", ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0..values.len().max(1), (lo - pad)..(hi + pad))
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("evaluation")
-        .y_desc("mean heave RMS / passive + penalty")
-        .draw()
-        .map_err(|e| err(&e))?;
-    chart
-        .draw_series(
+    crate::picture::png(path, (900, 500), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption("tune: objective per evaluation", ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0..values.len().max(1), (lo - pad)..(hi + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc("evaluation")
+            .y_desc("mean heave RMS / passive + penalty")
+            .draw()?;
+        chart.draw_series(
             values
                 .iter()
                 .enumerate()
                 .map(|(i, v)| Circle::new((i, *v), 3, BLUE.filled())),
-        )
-        .map_err(|e| err(&e))?;
-    let mut best = f64::INFINITY;
-    let line: Vec<(usize, f64)> = values
-        .iter()
-        .enumerate()
-        .map(|(i, v)| {
-            best = best.min(*v);
-            (i, best)
-        })
-        .collect();
-    chart
-        .draw_series(LineSeries::new(line, RED.stroke_width(2)))
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    drop(chart);
-    drop(root);
-    crate::sweep::save_png(path, &rgb, SIZE)
+        )?;
+        let mut best = f64::INFINITY;
+        let line: Vec<(usize, f64)> = values
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                best = best.min(*v);
+                (i, best)
+            })
+            .collect();
+        chart.draw_series(LineSeries::new(line, RED.stroke_width(2)))?;
+        Ok(())
+    })
 }
 
 #[cfg(test)]
