@@ -89,18 +89,24 @@ fn fuzzify(x: f64) -> [(usize, f64); 2] {
 
 /// Firing strength of each output term (index 0 = NB .. 6 = PB) for inputs `e`, `ec`.
 pub fn firing_strengths(rules: &RuleTable, e: f64, ec: f64) -> [f64; 7] {
-    strengths(rules, &fuzzify(e), &fuzzify(ec))
+    strengths([rules], e, ec).map(|w| w.0[0])
 }
 
+/// [`firing_strengths`] of `N` tables at once, `w[term]` holding a lane per table. Each
+/// strength goes straight into its lane: built per table and copied into the lanes after, they
+/// cost an eighth of the inference's time more (the copy through the stack, and each 16-byte
+/// load of two lanes waiting for the two 8-byte stores behind it).
 #[inline(always)]
-fn strengths(rules: &RuleTable, e: &[(usize, f64); 2], ec: &[(usize, f64); 2]) -> [f64; 7] {
-    let mut w = [0.0; 7];
-    for &(re, me) in e {
-        for &(rc, mc) in ec {
+fn strengths<const N: usize>(tables: [&RuleTable; N], e: f64, ec: f64) -> [Lanes<N>; 7] {
+    let (fe, fec) = (fuzzify(e), fuzzify(ec));
+    let mut w = [Lanes([0.0; N]); 7];
+    for (re, me) in fe {
+        for (rc, mc) in fec {
             let strength = min(me, mc);
-            let out = (rules[re][rc] as i8 + 3) as usize;
-            if strength > w[out] {
-                w[out] = strength;
+            for (lane, rules) in tables.iter().enumerate() {
+                let out = &mut w[(rules[re][rc] as i8 + 3) as usize].0[lane];
+                // The larger as one `maxsd` (never NaN), not a branch: 5 % of the inference.
+                *out = if strength > *out { strength } else { *out };
             }
         }
     }
@@ -221,17 +227,10 @@ pub fn infer(rules: &RuleTable, e: f64, ec: f64) -> f64 {
     centroid(&firing_strengths(rules, e, ec))
 }
 
-/// [`infer`] for several tables at the same inputs, fuzzifying them once and taking the centroids
-/// side by side, a lane per table.
+/// [`infer`] for several tables at the same inputs, fuzzifying them once and taking the strengths
+/// and the centroids side by side, a lane per table.
 pub fn infer_all<const N: usize>(tables: [&RuleTable; N], e: f64, ec: f64) -> [f64; N] {
-    let (fe, fec) = (fuzzify(e), fuzzify(ec));
-    let mut w = [Lanes([0.0; N]); 7];
-    for (i, rules) in tables.iter().enumerate() {
-        for (k, s) in strengths(rules, &fe, &fec).into_iter().enumerate() {
-            w[k].0[i] = s;
-        }
-    }
-    centroids(&w).0
+    centroids(&strengths(tables, e, ec)).0
 }
 
 #[cfg(test)]
