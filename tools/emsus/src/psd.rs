@@ -67,22 +67,25 @@ impl Welch {
     }
 
     /// Adds the periodograms of two real segments `x` and `y` (of the segment's length, each
-    /// as two parts, the second following the first) into `acc_x` and `acc_y` (unscaled by fs),
+    /// as two parts, the second following the first, both split at the same point) into `acc_x`
+    /// and `acc_y` (unscaled by fs),
     /// with one complex transform of x + i y: X_k = (Z_k + conj Z_(L-k)) / 2 and Y_k = (Z_k -
     /// conj Z_(L-k)) / 2i.
     fn add_pair(&mut self, x: Parts, y: Parts, acc_x: &mut [f64], acc_y: &mut [f64]) {
         let l = self.window.len();
+        debug_assert_eq!(x.0.len(), y.0.len(), "segments split at different points");
         // Summed in the segment's order, as over one slice.
         let mean_x = x.iter().sum::<f64>() / l as f64;
         let mean_y = y.iter().sum::<f64>() / l as f64;
-        for (((b, u), v), w) in self
-            .buf
-            .iter_mut()
-            .zip(x.iter())
-            .zip(y.iter())
-            .zip(&self.window)
-        {
-            *b = Complex64::new((u - mean_x) * w, (v - mean_y) * w);
+        // Part by part, as slices: zipped through the chains of parts the loop was not
+        // vectorised.
+        let mut at = 0;
+        for (x, y) in [(x.0, y.0), (x.1, y.1)] {
+            let (buf, window) = (&mut self.buf[at..], &self.window[at..]);
+            for (((b, u), v), w) in buf.iter_mut().zip(x).zip(y).zip(window) {
+                *b = Complex64::new((u - mean_x) * w, (v - mean_y) * w);
+            }
+            at += x.len();
         }
         self.fft.forward(&mut self.buf, &mut self.scratch);
         let (denominator, bins) = (4.0 * self.power, acc_x.len());
