@@ -197,8 +197,14 @@ fn centroids<const N: usize>(w: &[Lanes<N>; 7]) -> Lanes<N> {
     // Independent terms summed as a tree: the sums are short dependency chains.
     let set = |k: usize| w[k] * (2.0 - w[k]);
     let (s1, s2, s3, s4, s5) = (set(1), set(2), set(3), set(4), set(5));
-    let (a0, m0) = half_set(w[0]);
-    let (a6, m6) = half_set(w[6]);
+    // An edge set that no rule fired, at every lane (most inferences: the inputs seldom reach
+    // the universe's edges), takes the values of a set clipped at zero, folded at compile time.
+    let edge = |w: Lanes<N>| match w.0.iter().all(|&x| x == 0.0) {
+        true => half_set(Lanes::splat(0.0)),
+        false => half_set(w),
+    };
+    let (a0, m0) = edge(w[0]);
+    let (a6, m6) = edge(w[6]);
     let overlap = |j: usize| {
         let m = w[j].min(w[j + 1]).min(Lanes::splat(0.5));
         m * (1.0 - m)
