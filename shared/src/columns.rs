@@ -8,24 +8,25 @@ use std::fmt::Write as _;
 use crate::Corner;
 use crate::samples::{ActuatorOutput, PlantState};
 
-/// Everything of one step that leaves the runner: `PlantState{k}` and `ActuatorOutput{k}`.
+/// Everything of one step that leaves the runner: `PlantState{k}` and `ActuatorOutput{k}`, read
+/// where they are (a step's two samples, or a sample received on the bus), not copied.
 #[derive(Debug, Clone, Copy)]
-pub struct StepRow {
+pub struct StepRow<'a> {
     /// Step index.
     pub k: u64,
     /// t_k = k dt (s).
     pub t_s: f64,
     /// The plant state at t_k (outputs with the force held over the previous step).
-    pub state: PlantState,
+    pub state: &'a PlantState,
     /// The actuator output held over step k (with the commands it acted on).
-    pub output: ActuatorOutput,
+    pub output: &'a ActuatorOutput,
     /// False for the last row, which no step follows.
     pub held_over_step: bool,
 }
 
-impl StepRow {
+impl<'a> StepRow<'a> {
     /// The row of the step the two samples describe, of a run of `steps` steps of `dt_s`.
-    pub fn new(state: PlantState, output: ActuatorOutput, steps: u64, dt_s: f64) -> Self {
+    pub fn new(state: &'a PlantState, output: &'a ActuatorOutput, steps: u64, dt_s: f64) -> Self {
         Self {
             k: state.step,
             t_s: state.step as f64 * dt_s,
@@ -321,7 +322,7 @@ mod tests {
             ..ActuatorOutput::default()
         };
         output.corners[3].mechanical_w = 9.0;
-        let row = StepRow::new(state, output, 10, 0.5);
+        let row = StepRow::new(&state, &output, 10, 0.5);
         let mut line = String::new();
         csv_line(&row, &mut line);
         let values: Vec<&str> = line.trim_end().split(',').collect();

@@ -84,7 +84,7 @@ pub fn run(
         let Some(output) = wait(&mut outputs, k, timeout, stop)? else {
             break;
         };
-        let row = StepRow::new(state, output, steps, dt_s);
+        let row = StepRow::new(&state, &output, steps, dt_s);
         writer.frame(0, Frame::of(&row), realtime)?;
         for e in watcher.step(k, &health::of_sample(&output)) {
             writer.log(0, &e, dt_s)?;

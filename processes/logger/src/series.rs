@@ -271,7 +271,8 @@ mod tests {
         };
         state.corners[0].deflection_m = 7.0;
         state.corners[3].deflection_m = 10.0;
-        let row = StepRow::new(state, ActuatorOutput::default(), 1, 0.001);
+        let output = ActuatorOutput::default();
+        let row = StepRow::new(&state, &output, 1, 0.001);
         let v = Frame::of(&row).values;
         let s = series();
         let at = |csv: &str| v[s.iter().position(|x| x.csv == csv).expect(csv)];

@@ -621,8 +621,8 @@ mod tests {
                 ..Default::default()
             };
             series.add(&StepRow::new(
-                state,
-                Default::default(),
+                &state,
+                &Default::default(),
                 n as u64 - 1,
                 0.001,
             ));

@@ -84,7 +84,7 @@ impl<'a> Simulation<'a> {
                 .each_mut()
                 .map(|c| Some(c.step(&state).current_a));
             let output = self.actuator.step(k, &commands, &state);
-            on_row(&StepRow::new(state, output, self.steps, self.dt_s));
+            on_row(&StepRow::new(&state, &output, self.steps, self.dt_s));
             self.plant.integrate(&road, &output);
         }
         (

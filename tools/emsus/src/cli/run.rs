@@ -391,7 +391,7 @@ impl supervisor::Collector for Outputs {
             None if self.manual_faults_possible => self.before.add(row),
             None => {}
         }
-        for e in self.watcher.step(row.k, &health::of_sample(&row.output)) {
+        for e in self.watcher.step(row.k, &health::of_sample(row.output)) {
             tracing::info!(step = row.k, "{}", e.text);
             if e.kind.is_fault() {
                 eprintln!("{}", e.text);

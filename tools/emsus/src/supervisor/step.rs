@@ -93,7 +93,7 @@ pub(super) fn supervise(
             report.interrupted = true;
             break;
         };
-        sink.row(&StepRow::new(state, output, steps, scenario.dt_s));
+        sink.row(&StepRow::new(&state, &output, steps, scenario.dt_s));
         report.rows += 1;
         progress.step(k);
         watch.step.set(k);
