@@ -322,6 +322,37 @@ mod tests {
     }
 
     #[test]
+    fn no_strength_is_minus_zero_so_an_unfired_edge_set_is_a_zero_one() {
+        // The centroid takes an edge set whose lanes all compare equal to 0 as clipped at +0;
+        // a -0 there would be another set's bits. Inputs of either zero, the edges, cells' ends.
+        let mut inputs = vec![
+            -0.0,
+            0.0,
+            -3.0,
+            3.0,
+            -4.0,
+            4.0,
+            -1.0,
+            1.0,
+            -2.0 - 1e-16,
+            2.5,
+        ];
+        inputs.extend((0..301).map(|i| -3.5 + 7.0 * (i as f64 * 0.618_033_988_749).fract()));
+        for &e in &inputs {
+            for &ec in &inputs {
+                for rules in [&PAPER_TABLE_8, &CLASSIC_DELTA_KI, &CLASSIC_DELTA_KD] {
+                    for w in firing_strengths(rules, e, ec) {
+                        assert!(
+                            w >= 0.0 && !(w == 0.0 && w.is_sign_negative()),
+                            "{e} {ec}: {w}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn table_9_differs_from_table_8_only_in_row_pm() {
         for r in 0..7 {
             assert_eq!(PAPER_TABLE_8[r] == PAPER_TABLE_9[r], r != 5, "row {r}");
