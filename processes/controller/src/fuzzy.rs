@@ -94,8 +94,8 @@ pub fn firing_strengths(rules: &RuleTable, e: f64, ec: f64) -> [f64; 7] {
 
 /// [`firing_strengths`] of `N` tables at once, `w[term]` holding a lane per table. Each
 /// strength goes straight into its lane: built per table and copied into the lanes after, they
-/// cost an eighth of the inference's time more (the copy through the stack, and each 16-byte
-/// load of two lanes waiting for the two 8-byte stores behind it).
+/// made the inference an eighth slower (the copy through the stack, and each 16-byte load of two
+/// lanes waiting for the two 8-byte stores behind it).
 #[inline(always)]
 fn strengths<const N: usize>(tables: [&RuleTable; N], e: f64, ec: f64) -> [Lanes<N>; 7] {
     let (fe, fec) = (fuzzify(e), fuzzify(ec));

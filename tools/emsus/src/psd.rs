@@ -68,9 +68,8 @@ impl Welch {
 
     /// Adds the periodograms of two real segments `x` and `y` (of the segment's length, each
     /// as two parts, the second following the first, both split at the same point) into `acc_x`
-    /// and `acc_y` (unscaled by fs),
-    /// with one complex transform of x + i y: X_k = (Z_k + conj Z_(L-k)) / 2 and Y_k = (Z_k -
-    /// conj Z_(L-k)) / 2i.
+    /// and `acc_y` (unscaled by fs), with one complex transform of x + i y: X_k = (Z_k + conj
+    /// Z_(L-k)) / 2 and Y_k = (Z_k - conj Z_(L-k)) / 2i.
     fn add_pair(&mut self, x: Parts, y: Parts, acc_x: &mut [f64], acc_y: &mut [f64]) {
         let l = self.window.len();
         debug_assert_eq!(x.0.len(), y.0.len(), "segments split at different points");
