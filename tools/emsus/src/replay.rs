@@ -61,20 +61,19 @@ impl Record {
     }
 
     fn bytes(&self) -> [u8; RECORD] {
+        // Fixed-size chunks, not a chained iterator: a record a step, 20 values each.
+        let put = |out: &mut [u8], values: &[f64]| {
+            for (o, v) in out.chunks_exact_mut(8).zip(values) {
+                o.copy_from_slice(&v.to_le_bytes());
+            }
+        };
         let mut b = [0u8; RECORD];
         let (step, values) = b.split_at_mut(8);
         step.copy_from_slice(&self.step.to_le_bytes());
-        // Fixed-size chunks, not a chained iterator: a record a step, 20 values each.
-        let (measured, commands) = values.split_at_mut(16 * 8);
-        for (out, v) in measured
-            .chunks_exact_mut(8)
-            .zip(self.measured.as_flattened())
-        {
-            out.copy_from_slice(&v.to_le_bytes());
-        }
-        for (out, v) in commands.chunks_exact_mut(8).zip(&self.command_a) {
-            out.copy_from_slice(&v.to_le_bytes());
-        }
+        let measured = self.measured.as_flattened();
+        let (m, commands) = values.split_at_mut(8 * measured.len());
+        put(m, measured);
+        put(commands, &self.command_a);
         b
     }
 
