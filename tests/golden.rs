@@ -1,5 +1,5 @@
 //! Golden tests: emsus against vectors computed by independent implementations
-//! (`../shared/golden/README.md`). A failure here is a finding to explain, not a tolerance to widen.
+//! (`tests/golden/README.md`). A failure here is a finding to explain, not a tolerance to widen.
 
 mod support;
 

@@ -14,14 +14,14 @@ pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// `../shared/golden` beside the checkout, or `EMSUS_GOLDEN_DIR`.
+/// The golden vectors: `tests/golden/` in the checkout, or `EMSUS_GOLDEN_DIR`.
 pub fn golden_dir() -> PathBuf {
     let dir = std::env::var_os("EMSUS_GOLDEN_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared/golden"));
+        .unwrap_or_else(|| root().join("tests/golden"));
     assert!(
         dir.join("passive_bump.csv").is_file(),
-        "golden vectors not found in {}: put ../shared beside the checkout or set EMSUS_GOLDEN_DIR",
+        "golden vectors not found in {} (tests/golden/ of the checkout, or EMSUS_GOLDEN_DIR)",
         dir.display()
     );
     dir

@@ -1,4 +1,4 @@
-//! Mamdani inference on the universe [-3, 3], exactly as `../shared/golden/README.md` defines it:
+//! Mamdani inference on the universe [-3, 3], exactly as `tests/golden/README.md` defines it:
 //! seven triangular sets NB..PB centred at -3..3 with half-width 1, inputs saturated to the
 //! universe, AND = min, implication = min (clipping), aggregation = max, centroid.
 //!
