@@ -825,11 +825,11 @@ fn a_full_disk_fails_the_run_naming_the_file_it_could_not_write() {
 }
 
 #[test]
-fn layout_json_lists_every_sample_type_with_its_fields() {
+fn layout_json_lists_every_sample_type_with_its_fields_and_the_protocol() {
     let r = emsus(&["layout", "--json"], DEADLINE);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
-    let types: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
-    let types = types.as_array().expect("a list");
+    let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
+    let types = doc["types"].as_array().expect("a list of types");
     let find = |rust: &str| {
         types
             .iter()
@@ -855,6 +855,17 @@ fn layout_json_lists_every_sample_type_with_its_fields() {
         corners["size"],
         find("PlantCorner")["size"].as_u64().expect("size") * 4
     );
+    // The protocol a role in another language needs, beside the layouts.
+    let p = &doc["protocol"];
+    assert_eq!(
+        p["services"]["current_command"]["name"],
+        "emsus/current-command/{corner}"
+    );
+    assert_eq!(p["services"]["plant_state"]["name"], "emsus/plant-state");
+    assert_eq!(p["progress_prefix"], "emsus/progress/");
+    assert_eq!(p["control_commands"]["refuse"], 3);
+    assert_eq!(p["replay"]["record_bytes"], 168);
+    assert_eq!(p["corners"], serde_json::json!(["FL", "FR", "RL", "RR"]));
 }
 
 #[test]

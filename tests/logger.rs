@@ -75,7 +75,7 @@ fn assert_car_follows_csv(
     exaggeration: f64,
 ) -> usize {
     use emsus_logger::scene::{FORCE_DOWN, FORCE_UP, WHEEL_RADIUS_M};
-    let v = emsus_bus::scenario::VehicleParams::default();
+    let v = emsus_types::scenario::VehicleParams::default();
     let wheels = &rec.shapes[&format!("{prefix}car/wheels")];
     let arrows = &rec.shapes[&format!("{prefix}car/force")];
     let arrow_colours = &rec.colours[&format!("{prefix}car/force")];
@@ -187,7 +187,7 @@ fn the_recording_of_a_multi_process_run_equals_its_csv() {
     // The car in 3D, by the logger role and by the in-process recorder alike, at the default
     // rate and scale, with arrows that push in both directions over the bump.
     let csv = read_csv(&dir.join("timeseries.csv"));
-    let view = emsus_bus::scenario::ViewParams::default();
+    let view = emsus_types::scenario::ViewParams::default();
     let every = view.every_steps as usize;
     assert_eq!(
         assert_car_follows_csv(&rec, &csv, "", every, view.exaggeration),
@@ -483,7 +483,7 @@ fn compare_records_the_passive_and_the_active_car_side_by_side() {
     // The two cars side by side over the same road, at the default rate.
     let body = |run: &str| rec.shapes[&format!("{run}/car/body")].clone();
     let (passive, active) = (body("passive"), body("active"));
-    let poses = 5000 / emsus_bus::scenario::ViewParams::default().every_steps as usize + 1;
+    let poses = 5000 / emsus_types::scenario::ViewParams::default().every_steps as usize + 1;
     assert_eq!(passive.len(), poses);
     assert_eq!(active.len(), poses);
     assert!(

@@ -13,6 +13,7 @@
 //! not read a clock, do I/O or know about the bus.
 
 mod fft;
+pub mod welch;
 
 pub use fft::Fft;
 pub use num_complex::Complex64;

@@ -402,7 +402,7 @@ pub fn sweep_file(dir: &Path, head: &str, axes: &str) -> PathBuf {
 /// timeseries.csv, from heave, pitch and roll by the corner equation of the default car, from
 /// row `from` on.
 pub fn corner_body_acc_rms(csv: &Csv, i: usize, from: usize) -> f64 {
-    let v = emsus_bus::scenario::VehicleParams::default();
+    let v = emsus_types::scenario::VehicleParams::default();
     let (lp, lr) = (v.pitch_lever_m()[i], v.roll_lever_m()[i]);
     let c = |n: &str| &csv.columns[n][from..];
     let sum: f64 = c("heave_acc")
@@ -417,6 +417,6 @@ pub fn corner_body_acc_rms(csv: &Csv, i: usize, from: usize) -> f64 {
 /// Steps a rear corner of the default car on `scenario` runs without its preview at the start:
 /// until it holds the front's road of a wheelbase (whole steps of wheelbase / (v dt), plus one).
 pub fn preview_warm_up_steps(speed_kmh: f64, dt_s: f64) -> u64 {
-    let v = emsus_bus::scenario::VehicleParams::default();
+    let v = emsus_types::scenario::VehicleParams::default();
     (v.wheelbase_m() / (speed_kmh / 3.6 * dt_s)).floor() as u64 + 1
 }

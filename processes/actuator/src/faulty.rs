@@ -1,10 +1,10 @@
 //! The actuator's hardware faults: which are scheduled at a step and what the faulty hardware
 //! does instead of the healthy step.
 
-use emsus_bus::faults::{Fault, Kind, SampleAt, Target};
-use emsus_bus::scenario::CoilModel;
-use emsus_bus::topics::stream;
-use emsus_bus::{Corner, Health};
+use emsus_types::faults::{Fault, Kind, SampleAt, Target};
+use emsus_types::scenario::CoilModel;
+use emsus_types::stream;
+use emsus_types::{Corner, Health};
 
 use crate::{Actuator, CornerOutput};
 
@@ -47,7 +47,7 @@ impl Actuator {
                 step: k,
                 corner,
             };
-            if emsus_bus::faults::dropped(&self.faults, at) {
+            if emsus_types::faults::dropped(&self.faults, at) {
                 *c = self.checked_command(None);
             }
         }

@@ -24,17 +24,15 @@
 //! Pure model: no bus, no clock.
 
 mod faulty;
-pub mod links;
 pub mod magnet;
 pub mod orthogonal;
-pub mod role;
 mod task;
 
 pub use task::{ActuatorTask, stroke, to_sample};
 
-use emsus_bus::Health;
-use emsus_bus::faults::Fault;
-use emsus_bus::scenario::{ActuatorParams, CoilModel};
+use emsus_types::Health;
+use emsus_types::faults::Fault;
+use emsus_types::scenario::{ActuatorParams, CoilModel};
 
 /// What one corner's actuator did over a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -348,7 +346,7 @@ impl Ripple {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use emsus_bus::faults::{Kind, Target};
+    use emsus_types::faults::{Kind, Target};
 
     #[test]
     fn force_map_passes_the_papers_points() {
@@ -383,7 +381,7 @@ mod tests {
             index: 0,
             target_name: "actuator:FL".into(),
             kind_name: "test",
-            target: Target::Actuator(emsus_bus::Corner::FrontLeft),
+            target: Target::Actuator(emsus_types::Corner::FrontLeft),
             kind,
             start_step,
             end_step: None,

@@ -1,10 +1,10 @@
-//! The actuator role's step (see `emsus_bus::protocol`): the four corners' actuators with their
+//! The actuator role's step (see `emsus_types::protocol`): the four corners' actuators with their
 //! fault schedule, from the commands and `PlantState{k}` to `ActuatorOutput{k}`; and the
 //! conversions between the model's outputs and the sample.
 
-use emsus_bus::Scenario;
-use emsus_bus::bus::RunId;
-use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState};
+use emsus_types::RunId;
+use emsus_types::Scenario;
+use emsus_types::samples::{ActuatorCorner, ActuatorOutput, PlantState};
 
 use crate::{Actuator, CornerOutput};
 

@@ -19,16 +19,17 @@
 //!
 //! Pure models: no bus, no clock. Time enters as `dt_s`.
 
+pub mod design;
 pub mod fuzzy;
 pub mod lqr;
 pub mod oracle;
-pub mod role;
+pub mod riccati;
 mod task;
 
 pub use task::{ControllerTask, PreviewCounts};
 
-use emsus_bus::samples::PlantCorner;
-use emsus_bus::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};
+use emsus_types::samples::PlantCorner;
+use emsus_types::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};
 
 use fuzzy::{
     CLASSIC_DELTA_KD, CLASSIC_DELTA_KI, PAPER_TABLE_8, PAPER_TABLE_9, RuleTable, infer_all,
@@ -174,7 +175,7 @@ pub enum ControllerError {
     #[error("the {corner} LQR cannot be designed: {reason}")]
     Design {
         /// The corner.
-        corner: emsus_bus::Corner,
+        corner: emsus_types::Corner,
         /// Why.
         reason: lqr::RiccatiError,
     },
@@ -182,7 +183,7 @@ pub enum ControllerError {
     #[error("the {corner} LQR cannot have controller.preview: {reason}")]
     Preview {
         /// The corner.
-        corner: emsus_bus::Corner,
+        corner: emsus_types::Corner,
         /// Why.
         reason: lqr::PreviewError,
     },
@@ -197,7 +198,7 @@ pub enum ControllerError {
 )]
 pub struct NotBuiltin {
     /// The corner.
-    pub corner: emsus_bus::Corner,
+    pub corner: emsus_types::Corner,
     /// Its kind.
     pub kind: ControllerKind,
 }
@@ -213,7 +214,7 @@ impl Controller {
         max_current_a: f64,
     ) -> Result<Self, ControllerError> {
         let force_constant_n_per_a = model.force_constant_n_per_a;
-        let corner = emsus_bus::Corner::ALL[model.corner];
+        let corner = emsus_types::Corner::ALL[model.corner];
         let design = |reason| ControllerError::Design { corner, reason };
         let base = Gains {
             kp: p.kp(),
@@ -286,7 +287,7 @@ impl Controller {
     pub fn command(
         &mut self,
         m: &CornerMeasurement,
-        state: Option<&emsus_bus::samples::PlantState>,
+        state: Option<&emsus_types::samples::PlantState>,
         dt_s: f64,
     ) -> f64 {
         let error = -m.body_acc_m_per_s2;

@@ -12,141 +12,15 @@
 //! cost per second is q_a (heave acceleration)^2 + q_d sum d_i^2 + q_t sum (k_t t_i)^2 + r sum
 //! u_i^2, with the weights of the `lqr` kind.
 
-use emsus_bus::samples::PlantState;
-use emsus_bus::scenario::VehicleParams;
-use nalgebra::{DMatrix, DVector};
+use emsus_types::samples::PlantState;
+use nalgebra::DMatrix;
 
-use crate::lqr::{RiccatiError, Weights, dare};
-
-/// Number of states.
-pub const STATES: usize = 15;
+use crate::design::Weights;
+pub use crate::design::{CarModel, STATES};
+use crate::riccati::{RiccatiError, dare};
 
 /// The design's discount rate (1/s): cost at time t weighs exp(-2 DISCOUNT_PER_S t).
 pub const DISCOUNT_PER_S: f64 = 0.01;
-
-/// The car as the oracle sees it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CarModel {
-    /// Body mass (kg), pitch and roll inertia (kg m^2).
-    pub body_mass_kg: f64,
-    /// Pitch inertia (kg m^2).
-    pub pitch_inertia_kg_m2: f64,
-    /// Roll inertia (kg m^2).
-    pub roll_inertia_kg_m2: f64,
-    /// Per corner FL FR RL RR: wheel mass (kg).
-    pub wheel_mass_kg: [f64; 4],
-    /// Spring (N/m).
-    pub spring_n_per_m: [f64; 4],
-    /// Damper (N s/m).
-    pub damping_n_s_per_m: [f64; 4],
-    /// Tyre (N/m).
-    pub tyre_n_per_m: [f64; 4],
-    /// d x_bi / d theta: -a front, +b rear (m/rad), as the plant's.
-    pub pitch_lever_m: [f64; 4],
-    /// d x_bi / d phi: +t left, -t right (m/rad).
-    pub roll_lever_m: [f64; 4],
-}
-
-impl CarModel {
-    /// The car of vehicle parameters `v`, with the plant's levers.
-    pub fn of(v: &VehicleParams) -> Self {
-        Self {
-            body_mass_kg: v.body_mass_kg,
-            pitch_inertia_kg_m2: v.pitch_inertia_kg_m2,
-            roll_inertia_kg_m2: v.roll_inertia_kg_m2,
-            wheel_mass_kg: v.wheel_mass_kg,
-            spring_n_per_m: v.spring_n_per_m,
-            damping_n_s_per_m: v.damping_n_s_per_m,
-            tyre_n_per_m: v.tyre_n_per_m,
-            pitch_lever_m: v.pitch_lever_m(),
-            roll_lever_m: v.roll_lever_m(),
-        }
-    }
-
-    /// The continuous model s' = A s + B u (u the four currents) for an actuator of
-    /// `force_constant_n_per_a`, and the rows of the body's three accelerations as C s + D u.
-    fn continuous(
-        &self,
-        force_constant_n_per_a: f64,
-    ) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
-        let (d, t, v, w) = (0, 4, 8, 11);
-        let mut a = DMatrix::<f64>::zeros(STATES, STATES);
-        let mut b = DMatrix::<f64>::zeros(STATES, 4);
-        // The strut force on the body at corner i, as a row over the states and the inputs:
-        // F_i = -k_s d_i - c_s d_i' + k_f u_i, d_i' = v_z + l_p v_theta + l_r v_phi - w_i.
-        let rate = |i: usize| {
-            let mut r = DVector::<f64>::zeros(STATES);
-            r[v] = 1.0;
-            r[v + 1] = self.pitch_lever_m[i];
-            r[v + 2] = self.roll_lever_m[i];
-            r[w + i] = -1.0;
-            r
-        };
-        let strut = |i: usize| {
-            let mut r = rate(i) * -self.damping_n_s_per_m[i];
-            r[d + i] -= self.spring_n_per_m[i];
-            r
-        };
-        let mut body = DMatrix::<f64>::zeros(3, STATES);
-        let mut body_u = DMatrix::<f64>::zeros(3, 4);
-        let inertia = [
-            self.body_mass_kg,
-            self.pitch_inertia_kg_m2,
-            self.roll_inertia_kg_m2,
-        ];
-        for i in 0..4 {
-            a.set_row(d + i, &rate(i).transpose());
-            a[(t + i, w + i)] = 1.0;
-            let f = strut(i);
-            let lever = [1.0, self.pitch_lever_m[i], self.roll_lever_m[i]];
-            for (j, l) in lever.iter().enumerate() {
-                let row = f.transpose() * (*l / inertia[j]);
-                let sum = body.row(j) + row;
-                body.set_row(j, &sum);
-                body_u[(j, i)] += l * force_constant_n_per_a / inertia[j];
-            }
-            // Wheel: (tyre load - F_i) / m_w, tyre load = -k_t t_i.
-            let mut wheel = f.transpose() * (-1.0 / self.wheel_mass_kg[i]);
-            wheel[t + i] -= self.tyre_n_per_m[i] / self.wheel_mass_kg[i];
-            a.set_row(w + i, &wheel);
-            b[(w + i, i)] = -force_constant_n_per_a / self.wheel_mass_kg[i];
-        }
-        for j in 0..3 {
-            a.set_row(v + j, &body.row(j));
-            for i in 0..4 {
-                b[(v + j, i)] = body_u[(j, i)];
-            }
-        }
-        (a, b, body, body_u)
-    }
-
-    /// The oracle's state from a plant sample: deflections and their rates and the body corners'
-    /// velocities as the sample gives them, the tyre deflections from the tyre loads, the body's
-    /// rates from its corners' velocities (least squares over the four), the wheels' velocities
-    /// as the corners' less the deflection rates.
-    pub fn state_of(&self, p: &PlantState) -> DVector<f64> {
-        let mut s = DVector::<f64>::zeros(STATES);
-        let mut g = DMatrix::<f64>::zeros(4, 3);
-        let mut vb = DVector::<f64>::zeros(4);
-        for (i, c) in p.corners.iter().enumerate() {
-            s[i] = c.deflection_m;
-            s[4 + i] = -c.tyre_load_n / self.tyre_n_per_m[i];
-            s[11 + i] = c.body_m_per_s - c.deflection_m_per_s;
-            g[(i, 0)] = 1.0;
-            g[(i, 1)] = self.pitch_lever_m[i];
-            g[(i, 2)] = self.roll_lever_m[i];
-            vb[i] = c.body_m_per_s;
-        }
-        let gt = g.transpose();
-        if let Some(inv) = (&gt * &g).try_inverse() {
-            let rates = inv * gt * vb;
-            for j in 0..3 {
-                s[8 + j] = rates[j];
-            }
-        }
-        s
-    }
-}
 
 /// The oracle at one corner.
 #[derive(Debug, Clone)]
@@ -323,7 +197,9 @@ pub fn gain(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use emsus_bus::samples::PlantCorner;
+    use emsus_types::samples::PlantCorner;
+    use emsus_types::scenario::VehicleParams;
+    use nalgebra::DVector;
 
     fn weights() -> Weights {
         Weights::lqr_defaults()
@@ -428,7 +304,7 @@ mod tests {
         };
         let u = [1.0, -0.5, 0.3, 1.8];
         let force = u.map(|i| 122.2 * i);
-        let road = emsus_bus::samples::RoadWindow::default();
+        let road = emsus_types::samples::RoadWindow::default();
         let h = 1e-6;
         let sample = |s: &CarState| {
             car.state_of(

@@ -1,11 +1,11 @@
-//! The controller role's step (see `emsus_bus::protocol`): one corner's controller with its
+//! The controller role's step (see `emsus_types::protocol`): one corner's controller with its
 //! fault schedule and its memory, used by the in-process runner and the controller process alike.
 
-use emsus_bus::faults::{self, Fault, Target};
-use emsus_bus::samples::{CurrentCommand, PlantState, RoadPreview};
-use emsus_bus::scenario::{ControllerKind, PreviewSource};
-use emsus_bus::topics::stream;
-use emsus_bus::{Corner, Scenario};
+use emsus_types::faults::{self, Fault, Target};
+use emsus_types::samples::{CurrentCommand, PlantState, RoadPreview};
+use emsus_types::scenario::{ControllerKind, PreviewSource};
+use emsus_types::stream;
+use emsus_types::{Corner, Scenario};
 
 use crate::{Controller, ControllerError, CornerMeasurement, measurement};
 
@@ -61,7 +61,7 @@ pub struct PreviewCounts {
 
 impl ControllerTask {
     /// The controller of `corner` for a validated scenario, stamping `run_id`: the kind the
-    /// scenario gives that corner ([`emsus_bus::scenario::ControllerParams::at`]), or `kind` at
+    /// scenario gives that corner ([`emsus_types::scenario::ControllerParams::at`]), or `kind` at
     /// every corner. A kind that is not built in (`python`) is an error: it runs as a process
     /// of its own; so is an LQR that cannot be designed.
     pub fn new(

@@ -1,10 +1,10 @@
 //! What a recording holds: one scalar series per recorded quantity of the column table
-//! ([`emsus_bus::columns::COLUMNS`], its `entity`), grouped by entity, for the writer, the
+//! ([`emsus_types::columns::COLUMNS`], its `entity`), grouped by entity, for the writer, the
 //! blueprint, the reader and the tests.
 
 use std::sync::OnceLock;
 
-use emsus_bus::columns::{self, RECORDED, Recorded, StepRow};
+use emsus_types::columns::{self, RECORDED, Recorded, StepRow};
 
 /// Number of scalar series of one run.
 pub const SERIES: usize = RECORDED;
@@ -203,7 +203,7 @@ impl Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use emsus_bus::samples::{ActuatorOutput, PlantState};
+    use emsus_types::samples::{ActuatorOutput, PlantState};
 
     #[test]
     fn every_series_has_a_distinct_name_and_csv_column_and_a_unit() {

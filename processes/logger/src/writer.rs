@@ -150,7 +150,7 @@ impl Writer {
     pub fn log(
         &mut self,
         run: usize,
-        e: &emsus_bus::events::Event,
+        e: &emsus_types::events::Event,
         dt_s: f64,
     ) -> Result<(), WriterGone> {
         self.event(Item::Event {

@@ -5,18 +5,16 @@
 //! States are deviations from static equilibrium: gravity and the spring preload cancel there, and
 //! the static tyre loads come from the weight distribution (front corner m_s g b / 2(a+b) + m_w g).
 //! Integration is classic RK4 with the road evaluated at t, t + dt/2, t + dt and the actuator force
-//! held over the step, as the step protocol (`emsus_bus::protocol`) says.
+//! held over the step, as the step protocol (`emsus_types::protocol`) says.
 //!
 //! This crate must not do I/O, read a clock or know about the bus: it is a pure model.
 
-use emsus_bus::bus::RunId;
-use emsus_bus::samples::{PlantCorner, PlantState};
-use emsus_bus::scenario::VehicleParams;
-use emsus_bus::{Corner, RoadWindow};
+use emsus_types::RunId;
+use emsus_types::samples::{PlantCorner, PlantState};
+use emsus_types::scenario::VehicleParams;
+use emsus_types::{Corner, RoadWindow};
 
 mod modal;
-mod pacer;
-pub mod role;
 mod task;
 pub use modal::{Mode, ModeShape, natural_modes};
 pub use task::PlantTask;

@@ -2,7 +2,7 @@
 //! independent check of the parameters against the paper's vehicle: heave about 1.60 Hz,
 //! pitch 1.79 Hz, roll 2.15 Hz, wheel hop 12.1 Hz.
 
-use emsus_bus::scenario::VehicleParams;
+use emsus_types::scenario::VehicleParams;
 use nalgebra::{DMatrix, SymmetricEigen};
 
 /// Which coordinate dominates a mode.

@@ -1,10 +1,10 @@
-//! The plant role's step (see `emsus_bus::protocol`): the car with its state, in two halves of
+//! The plant role's step (see `emsus_types::protocol`): the car with its state, in two halves of
 //! the step, `PlantState{k}` from `RoadSample{k}` and the integration with `ActuatorOutput{k}`.
 
-use emsus_bus::Health;
-use emsus_bus::bus::RunId;
-use emsus_bus::samples::{ActuatorCorner, ActuatorOutput, PlantState, RoadSample};
-use emsus_bus::scenario::VehicleParams;
+use emsus_types::Health;
+use emsus_types::RunId;
+use emsus_types::samples::{ActuatorCorner, ActuatorOutput, PlantState, RoadSample};
+use emsus_types::scenario::VehicleParams;
 
 use crate::Plant;
 

@@ -24,11 +24,11 @@
 //! The sum is evaluated once onto a grid (default 5 mm, 70 points per wavelength at 2.83 cycle/m)
 //! and linearly interpolated, so a step costs a lookup instead of thousands of cosines.
 
-use emsus_bus::scenario::{Synthesis, Tracks};
 use emsus_math::{Complex64, Fft};
+use emsus_types::scenario::{Synthesis, Tracks};
 
 use crate::track_correlation;
-use emsus_bus::rng::SplitMix64;
+use emsus_types::rng::SplitMix64;
 
 /// Reference spatial frequency n0 (cycle/m).
 pub const N0_CYCLES_PER_M: f64 = 0.1;
@@ -255,7 +255,7 @@ fn sum(spec: &IsoSpec, points: usize, progress: &mut dyn FnMut(f64)) -> (Vec<f64
 #[cfg(test)]
 mod tests {
     use super::*;
-    use emsus_bus::scenario::IsoClass;
+    use emsus_types::scenario::IsoClass;
 
     #[test]
     fn lookups_interpolate_on_the_grid_and_hold_its_ends_outside_it() {

@@ -8,15 +8,13 @@
 //! This crate is a pure model: no bus, no files (a profile is parsed from text), no clock. Every
 //! random number comes from the scenario's seed through [`SplitMix64`].
 
-use emsus_bus::scenario::{RoadKind, RoadParams, Tracks, VehicleParams};
-use emsus_bus::{Corner, RoadWindow};
+use emsus_types::scenario::{RoadKind, RoadParams, Tracks, VehicleParams};
+use emsus_types::{Corner, RoadWindow};
 
 mod iso;
 mod profile;
 
-pub mod role;
-
-pub use emsus_bus::rng::SplitMix64;
+pub use emsus_types::rng::SplitMix64;
 pub use iso::{IsoRoad, iso_band_variance_m2};
 pub use profile::{Profile, ProfileError};
 
@@ -221,24 +219,24 @@ fn under_wheels(d: &[f64; 4], height_m: impl Fn(bool, f64) -> f64) -> [f64; 4] {
     h
 }
 
-/// The road role's step (see `emsus_bus::protocol`): the road under the wheels for each step.
+/// The road role's step (see `emsus_types::protocol`): the road under the wheels for each step.
 #[derive(Debug, Clone)]
 pub struct RoadTask<'a> {
     road: &'a Road,
     dt_s: f64,
-    run_id: emsus_bus::bus::RunId,
+    run_id: emsus_types::RunId,
 }
 
 impl<'a> RoadTask<'a> {
     /// `road` on a grid of `dt_s`, stamping `run_id`.
-    pub fn new(road: &'a Road, dt_s: f64, run_id: emsus_bus::bus::RunId) -> Self {
+    pub fn new(road: &'a Road, dt_s: f64, run_id: emsus_types::RunId) -> Self {
         Self { road, dt_s, run_id }
     }
 
     /// `RoadSample{k}`: the heights at t_k, t_k + dt/2 and t_k + dt.
-    pub fn step(&mut self, k: u64) -> emsus_bus::samples::RoadSample {
+    pub fn step(&mut self, k: u64) -> emsus_types::samples::RoadSample {
         let w = self.road.window(k, self.dt_s);
-        emsus_bus::samples::RoadSample {
+        emsus_types::samples::RoadSample {
             run_id: self.run_id,
             step: k,
             start_m: w.start_m,

@@ -1,28 +1,38 @@
-"""The faults a controller applies itself, as the Rust controller does (`emsus_bus::faults`).
+"""The faults a controller applies itself, as the Rust controller does (`emsus_types::faults`).
 
 The supervisor hands a Python controller the faults of its corner on the step grid: output faults
 (`nan`, `out-of-range`), drops of the plant states it receives (`stream:plant-state drop`) and
 delays of the commands it sends (`stream:current-command delay`). Which states are lost is a hash
 of the fault's index, the corner and the step (SplitMix64, as in Rust), so a Python corner loses
-the same steps as a Rust one.
+the same steps as a Rust one. The hash's constants come from `emsus layout --json`
+(`protocol.drop_hash`), as the role file carries them.
 """
 
 import math
 
 _MASK = (1 << 64) - 1
-_GAMMA = 0x9E3779B97F4A7C15
 
 
-def _mix(z):
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
-    return z ^ (z >> 31)
+class DropHash:
+    """The hash that chooses the dropped samples, from its description (`protocol.drop_hash`)."""
 
+    def __init__(self, spec):
+        self.gamma = spec["splitmix64_gamma"]
+        self.rounds = [(shift, multiplier) for shift, multiplier in spec["mix_rounds"]]
+        self.last_shift = spec["mix_last_shift"]
+        self.index_shift = spec["key_index_shift"]
+        self.corner_shift = spec["key_corner_shift"]
 
-def uniform(key):
-    """A uniform number in [0, 1) from a key: one SplitMix64 step from it (rng.rs)."""
-    z = _mix((key + _GAMMA) & _MASK)
-    return (z >> 11) * (1.0 / (1 << 53))
+    def key(self, index, corner, k):
+        return ((index << self.index_shift) ^ (corner << self.corner_shift) ^ k) & _MASK
+
+    def uniform(self, key):
+        """A uniform number in [0, 1) from a key: one SplitMix64 step from it (rng.rs)."""
+        z = (key + self.gamma) & _MASK
+        for shift, multiplier in self.rounds:
+            z = ((z ^ (z >> shift)) * multiplier) & _MASK
+        z ^= z >> self.last_shift
+        return (z >> 11) * (1.0 / (1 << 53))
 
 
 class Fault:
@@ -42,8 +52,9 @@ class Fault:
 class CornerFaults:
     """The faults of one corner's controller."""
 
-    def __init__(self, specs, corner_index, limit_a):
+    def __init__(self, specs, corner_index, limit_a, drop_hash):
         faults = [Fault(s) for s in specs]
+        self.hash = DropHash(drop_hash)
         self.output = [f for f in faults if f.kind in ("nan", "out-of-range")]
         self.drops = [f for f in faults if f.kind == "drop"]
         self.delays = [f for f in faults if f.kind == "delay"]
@@ -57,8 +68,7 @@ class CornerFaults:
         if self.drops and self.held is not None:
             for f in self.drops:
                 if f.active(k):
-                    key = ((f.index << 56) ^ (self.corner << 48) ^ k) & _MASK
-                    if uniform(key) < f.value:
+                    if self.hash.uniform(self.hash.key(f.index, self.corner, k)) < f.value:
                         return self.held
         self.held = fresh
         return fresh

@@ -1,8 +1,10 @@
 """The bus's sample layouts as ctypes structures, checked against the Rust definitions.
 
-The layouts exist once, in Rust (`emsus-bus`'s `samples.rs`). `emsus layout --json` prints every
-sample type as iceoryx2 sees it: its type name, size, alignment and each field's name, offset, size
-and type. The structures here mirror the ones a controller uses, and `check` compares them with
+The layouts exist once, in Rust (`emsus-types`'s `samples.rs`). `emsus layout --json` prints every
+sample type as iceoryx2 sees it (`types`: its type name, size, alignment and each field's name,
+offset, size and type) and the protocol's names and numbers (`protocol`: service names and
+settings, state and command codes, waits, the drop hash, the replay format), which the role reads
+from there instead of a copy of its own. The structures here mirror the ones a controller uses, and `check` compares them with
 that output field by field: a controller refuses to start on any difference, naming the field.
 """
 
@@ -108,10 +110,6 @@ class Control(ctypes.Structure):
     ]
 
 
-# RoleStatus.state and Control.command codes (samples.rs: RoleState, ControlCommand).
-READY, DONE = 1, 2
-START, FINISH, REFUSE = 1, 2, 3
-
 #: Every structure a Python controller puts on the bus or reads from it, by its Rust name.
 STRUCTURES = {
     cls.__name__: cls
@@ -146,11 +144,17 @@ class LayoutMismatch(Exception):
     """A Python structure differs from the Rust definition."""
 
 
+def types_of(document):
+    """The sample types of `emsus layout --json`'s document (or a list of them)."""
+    return document["types"] if isinstance(document, dict) else document
+
+
 def differences(rust_layouts, structures=None):
     """Every difference between `structures` (default `STRUCTURES`) and the layouts of
-    `emsus layout --json` (a list of types), one sentence each naming the type and the field."""
+    `emsus layout --json` (its document, or its list of types), one sentence each naming the type
+    and the field."""
     structures = STRUCTURES if structures is None else structures
-    by_name = {t["rust"]: t for t in rust_layouts}
+    by_name = {t["rust"]: t for t in types_of(rust_layouts)}
     found = []
     for name, cls in structures.items():
         rust = by_name.get(name)

@@ -4,7 +4,7 @@
     python -m emsus.replay REPLAY.json
 
 REPLAY.json (written by emsus): the inputs file (`controller_inputs.bin` of the run), the output
-file, and per corner the script, class, params, faults and the actuator's limits, as a role file
+file, the protocol of `emsus layout --json` (the record format, the drop hash), and per corner the script, class, params, faults and the actuator's limits, as a role file
 has them. The commands are written as little-endian f64, corner after corner, one per record, with
 the same handling as on the bus: the corner's faults, and NaN for a return that is not a finite
 number within the limit.
@@ -18,28 +18,27 @@ import sys
 from .faults import CornerFaults
 from .user import ControllerError, Corner, Measurement, command, load, reset
 
-CORNERS = ("FL", "FR", "RL", "RR")
-MAGIC = b"emsus-ci"
-
-
-def read_records(path):
+def read_records(path, fmt):
+    """The records of a controller-inputs file in the format `fmt` (`protocol.replay`)."""
     with open(path, "rb") as f:
         data = f.read()
-    if data[:8] != MAGIC:
+    if data[:8] != fmt["magic"].encode():
         raise ControllerError(f"{path}: not a controller-inputs file")
     version, size = struct.unpack_from("<II", data, 8)
-    record = struct.Struct("<Q16d4d")
-    if version != 1 or size != record.size:
-        raise ControllerError(f"{path}: version {version}, {size}-byte records; expected 1, {record.size}")
+    record = struct.Struct(fmt["record_struct"])
+    if version != fmt["version"] or size != record.size:
+        raise ControllerError(
+            f"{path}: version {version}, {size}-byte records; expected {fmt['version']}, {record.size}"
+        )
     return list(record.iter_unpack(memoryview(data)[16 : 16 + (len(data) - 16) // size * size]))
 
 
-def replay_corner(c, records, dt):
-    i = CORNERS.index(c["corner"])
+def replay_corner(c, records, dt, protocol):
+    i = protocol["corners"].index(c["corner"])
     limit = c["max_current_a"]
     user = load(c["script"], c.get("class"))
     reset(user, c.get("params", {}), Corner(c["corner"], dt, c["force_constant_n_per_a"], limit))
-    faults = CornerFaults(c.get("faults", []), i, limit)
+    faults = CornerFaults(c.get("faults", []), i, limit, protocol["drop_hash"])
     step_fn = user.step
     out = []
     last = None
@@ -63,10 +62,11 @@ def main(argv=None):
     with open(argv[0], encoding="utf-8") as f:
         cfg = json.load(f)
     try:
-        records = read_records(cfg["inputs"])
+        protocol = cfg["layout"]["protocol"]
+        records = read_records(cfg["inputs"], protocol["replay"])
         commands = []
         for c in cfg["corners"]:
-            commands += replay_corner(c, records, cfg["dt_s"])
+            commands += replay_corner(c, records, cfg["dt_s"], protocol)
     except ControllerError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -36,13 +36,9 @@ from . import layout as L
 from .faults import CornerFaults
 from .user import ControllerError, Corner, Measurement, command, load, reset
 
-CORNERS = ("FL", "FR", "RL", "RR")
-#: How long a sample may be late before the role asks whether the plant's node lives (s).
-LIVENESS_SLICE_S = 0.005
-#: How often a role waiting for the start or the finish looks at the control topic (s).
+#: How often a role waiting for the start or the finish looks at the control topic (s): the
+#: binding's subscriber has no timed receive, so this role polls (the Rust ones wait on an event).
 CONTROL_POLL_S = 0.001
-#: How long the hybrid strategy yields before it blocks (s).
-HYBRID_YIELD_S = 200e-6
 
 
 class RoleFailure(Exception):
@@ -59,6 +55,10 @@ class Bus:
     def __init__(self, cfg, iox):
         self.iox = iox
         self.cfg = cfg
+        # The protocol's names and numbers, as the Rust definitions give them.
+        p = cfg["layout"]["protocol"]
+        self.protocol = p
+        services = {key: s["name"] for key, s in p["services"].items()}
         self.run_id = cfg["run_id"]
         corner = cfg["corner"]
         self.node_name = f"controller-{corner}"
@@ -74,21 +74,27 @@ class Bus:
         )
         may_block = cfg["wait"] in ("block", "hybrid")
         self.wait = cfg["wait"]
-        self.status = self._publisher("emsus/status", L.RoleStatus, notify=True)
-        self.control = self._service("emsus/control", L.Control).subscriber_builder().buffer_size(16).create()
-        self.commands = self._publisher(f"emsus/current-command/{corner}", L.CurrentCommand, notify=may_block)
-        plant = self._service("emsus/plant-state", L.PlantState)
+        self.status = self._publisher(services["status"], L.RoleStatus, notify=True)
+        control = self._service(services["control"], L.Control).subscriber_builder()
+        self.control = control.buffer_size(p["buffers"]["control"]).create()
+        command_name = services["current_command"].replace("{corner}", corner)
+        self.commands = self._publisher(command_name, L.CurrentCommand, notify=may_block)
+        plant = self._service(services["plant_state"], L.PlantState)
         self.plant = (
             plant.subscriber_builder()
-            .buffer_size(4)
-            .name(iox.PortName.new("expendable"))
+            .buffer_size(p["buffers"]["step"])
+            .name(iox.PortName.new(p["expendable_port"]))
             .create()
         )
         self.listener = None
         if may_block:
-            self.listener = self._event("emsus/plant-state").listener_builder().create()
+            self.listener = self._event(services["plant_state"]).listener_builder().create()
+        self.liveness_slice_s = p["waits"]["liveness_slice_s"]
+        self.hybrid_yield_s = p["waits"]["hybrid_yield_s"]
+        self.states = p["role_states"]
+        self.commands_codes = p["control_commands"]
         board = (
-            self.node.service_builder(iox.ServiceName.new(f"emsus/progress/{self.node_name}"))
+            self.node.service_builder(iox.ServiceName.new(p["progress_prefix"] + self.node_name))
             .blackboard_opener(ctypes.c_uint64)
             .open()
         )
@@ -148,7 +154,7 @@ class Bus:
             del sample
             if run_id != self.run_id:
                 continue
-            if got == L.REFUSE:
+            if got == self.commands_codes["refuse"]:
                 raise RoleFailure(
                     f"the supervisor refused this role: it steps scenario {self.cfg['scenario_hash']:016x}, "
                     f"the run is scenario {hash_:016x} (emsus version code {version}); start the role "
@@ -229,7 +235,7 @@ class Bus:
             if start is None:
                 start = last_look = now
             waited = now - start
-            if now - last_look >= LIVENESS_SLICE_S:
+            if now - last_look >= self.liveness_slice_s:
                 last_look = now
                 if not self.plant_alive():
                     return None
@@ -237,7 +243,7 @@ class Bus:
                 raise RoleFailure(f"no plant state for step {k} within {timeout_s * 1000:.0f} ms")
             if wait == "spin":
                 continue
-            if wait == "yield" or (wait == "hybrid" and waited < HYBRID_YIELD_S):
+            if wait == "yield" or (wait == "hybrid" and waited < self.hybrid_yield_s):
                 os.sched_yield()
             else:
                 self.listener.timed_wait(self.iox.Duration.from_millis(5))
@@ -246,12 +252,12 @@ class Bus:
 def run(cfg, iox):
     L.check(cfg["layout"])
     corner_name = cfg["corner"]
-    i = CORNERS.index(corner_name)
+    i = cfg["layout"]["protocol"]["corners"].index(corner_name)
     limit = cfg["max_current_a"]
     dt = cfg["dt_s"]
     user = load(cfg["script"], cfg.get("class"))
     reset(user, cfg.get("params", {}), Corner(corner_name, dt, cfg["force_constant_n_per_a"], limit))
-    faults = CornerFaults(cfg.get("faults", []), i, limit)
+    faults = CornerFaults(cfg.get("faults", []), i, limit, cfg["layout"]["protocol"]["drop_hash"])
     bus = Bus(cfg, iox)
     bus.fast_ports(i)
     step_fn = user.step
@@ -263,8 +269,8 @@ def run(cfg, iox):
     # Everything made so far lives to the end: the cyclic collector need not look at it again.
     gc.freeze()
     log(f"controller {corner_name}: {cfg['script']} ready, {cfg['steps']} steps")
-    bus.send_status(L.READY)
-    bus.wait_for(L.START)
+    bus.send_status(bus.states["ready"])
+    bus.wait_for(bus.commands_codes["start"])
     steps = cfg["steps"]
     timeout_s = cfg["sample_timeout_ms"] / 1000.0
     k, last, answered, invalid = 0, None, 0, 0
@@ -306,8 +312,8 @@ def run(cfg, iox):
         k = step + 1
     if invalid:
         log(f"controller {corner_name}: {invalid} steps returned an invalid current (zero current there)")
-    bus.send_status(L.DONE, step=last or 0, handled=answered)
-    bus.wait_for(L.FINISH)
+    bus.send_status(bus.states["done"], step=last or 0, handled=answered)
+    bus.wait_for(bus.commands_codes["finish"])
     log(f"controller {corner_name}: done, {answered} steps, {bus.rejected} samples rejected")
 
 

@@ -4,17 +4,17 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use emsus_bus::bus::WaitStrategy;
-use emsus_bus::columns::StepRow;
-use emsus_bus::scenario::ControllerKind;
-use emsus_bus::{Scenario, parse_scenario};
+use emsus_bus::WaitStrategy;
+use emsus_types::columns::StepRow;
+use emsus_types::scenario::ControllerKind;
+use emsus_types::{Scenario, parse_scenario};
 use serde::Serialize;
 
-use super::RECORDING;
-use crate::input::{self, InputError};
-use crate::metrics::MetricsAccumulator;
-use crate::runner::Simulation;
-use crate::supervisor;
+use emsus_run::input::{self, InputError};
+use emsus_run::metrics::MetricsAccumulator;
+use emsus_run::runner::Simulation;
+use emsus_run::simulate::RECORDING;
+use emsus_supervisor as supervisor;
 
 /// The shipped C-grade road scenario, the default workload of `emsus bench`.
 const C_GRADE_ROAD: &str = include_str!("../../../../scenarios/c-grade-road.toml");
@@ -163,8 +163,9 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         None => parse_scenario(Path::new("scenarios/c-grade-road.toml"), C_GRADE_ROAD, &[])
             .map_err(|e| InputError(e.to_string()))?,
     };
-    let kind = crate::python::apply_script(&mut loaded, a.controller, a.controller_script)?;
-    let python = !crate::python::corners(&loaded.scenario, kind).is_empty();
+    let kind =
+        emsus_supervisor::python::apply_script(&mut loaded, a.controller, a.controller_script)?;
+    let python = !emsus_supervisor::python::corners(&loaded.scenario, kind).is_empty();
     if python {
         if in_process_only {
             return Err(InputError(
@@ -172,7 +173,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
             )
             .into());
         }
-        crate::python::check_scripts(&loaded, kind)?;
+        emsus_supervisor::python::check_scripts(&loaded, kind)?;
     }
     let s = &loaded.scenario;
     let setup = Instant::now();

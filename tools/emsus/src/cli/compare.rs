@@ -1,11 +1,14 @@
 //! `emsus compare`: passive against the scenario's controller on the same roads and seeds.
 
 use anyhow::Context as _;
-use emsus_bus::scenario::ControllerKind;
+use emsus_types::scenario::ControllerKind;
 
-use super::{COMPARE_RUNS, CompareArgs, RECORDING, init_logging, run_info, simulate_metrics};
-use crate::compare::Comparison;
-use crate::{input, output};
+use super::CompareArgs;
+use emsus_run::input;
+use emsus_run::logging::init_logging;
+use emsus_run::output;
+use emsus_run::simulate::{COMPARE_RUNS, RECORDING, run_info, simulate_metrics};
+use emsus_studies::compare::Comparison;
 
 pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let base = input::load(&a.scenario, &a.set, None)?;
@@ -31,11 +34,11 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
             emsus_logger::Recorder::create(&sinks, &info, &COMPARE_RUNS)?,
         )?)
     };
-    let interrupt = crate::supervisor::interrupt_flag()?;
+    let interrupt = emsus_supervisor::interrupt_flag()?;
     let mut pairs = Vec::new();
     let mut done = Vec::new();
     // The spectra of every seed, averaged: [passive, active].
-    let mut spectra: [Option<crate::psd::Spectra>; 2] = [None, None];
+    let mut spectra: [Option<emsus_run::psd::Spectra>; 2] = [None, None];
     for (i, &seed) in seeds.iter().enumerate() {
         let mut loaded = base.clone();
         loaded.scenario.seed = seed;
@@ -44,7 +47,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
         let mut car = |kind, run: usize| {
             let record = writer.as_mut().filter(|_| first).map(|w| (w, run));
             let rows = loaded.scenario.steps() as usize + 1;
-            let mut series = crate::psd::Series::new(loaded.scenario.dt_s, rows);
+            let mut series = emsus_run::psd::Series::new(loaded.scenario.dt_s, rows);
             let m = simulate_metrics(&loaded, &road, kind, &interrupt, record, Some(&mut series))?;
             if m.is_some() {
                 let s = series.spectra();
@@ -79,8 +82,8 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
                     ""
                 }
             );
-            let e = emsus_bus::events::Event::new(
-                emsus_bus::events::EventKind::SeedSummary,
+            let e = emsus_types::events::Event::new(
+                emsus_types::events::EventKind::SeedSummary,
                 s.steps(),
                 None,
                 text,
@@ -103,7 +106,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     output::write_json(&dir.join("compare.json"), &cmp)?;
     let mut spectra_line = None;
     if let [Some(passive), Some(active)] = &spectra {
-        let spectra = crate::psd::write(
+        let spectra = emsus_run::psd::write(
             &dir,
             active,
             Some(passive),
@@ -128,9 +131,9 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
         let args: Vec<String> = std::iter::once("emsus".to_string())
             .chain(std::env::args().skip(1))
             .collect();
-        crate::report::write(
+        emsus_studies::report::write(
             &dir,
-            &crate::report::Report {
+            &emsus_studies::report::Report {
                 comparison: &cmp,
                 scenario_toml: &toml::to_string(&base.scenario)
                     .context("cannot write the scenario as TOML")?,
@@ -146,7 +149,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
                 } else {
                     Vec::new()
                 },
-                command: crate::report::command_line(&args),
+                command: emsus_studies::report::command_line(&args),
             },
         )?;
         println!("wrote {}", dir.join("report.html").display());
@@ -156,7 +159,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     print!("{table}");
     println!("wrote {}", dir.display());
     if interrupted {
-        return Err(super::Interrupted.into());
+        return Err(emsus_run::Interrupted.into());
     }
     Ok(())
 }

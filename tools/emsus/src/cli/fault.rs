@@ -3,12 +3,12 @@
 use std::path::Path;
 use std::time::Duration;
 
-use crate::input::InputError;
-use crate::supervisor;
+use emsus_run::input::InputError;
+use emsus_supervisor as supervisor;
 
 pub fn run(run: &Path, target: &str, kind: &str, for_s: f64) -> anyhow::Result<()> {
     let bad = |msg: String| anyhow::Error::from(InputError(format!("error: {msg}")));
-    let kinds = emsus_bus::faults::table::kinds_for_target(target).map_err(bad)?;
+    let kinds = emsus_types::faults::table::kinds_for_target(target).map_err(bad)?;
     if !kinds.contains(&kind) {
         return Err(bad(format!(
             "unknown kind `{kind}` for target `{target}`; expected one of {}",
@@ -44,7 +44,7 @@ pub fn run(run: &Path, target: &str, kind: &str, for_s: f64) -> anyhow::Result<(
         ))
     })?;
     // The pid must still be that role of that run, not a process that reused the number.
-    if !crate::clean::is_role_of_run(&pid.to_string(), run_id) {
+    if !emsus_supervisor::clean::is_role_of_run(&pid.to_string(), run_id) {
         anyhow::bail!("{role} of run {run_id} is not running (the run ended, or the role did)");
     }
     // The supervisor carries the fault out (and ends a stop, whatever becomes of this command).

@@ -5,22 +5,17 @@
 //! written), 2 bad input (scenario, profile, points file or command line), with a message naming
 //! the file, the line and the key.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 
-use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
-use emsus_bus::bus::WaitStrategy;
-use emsus_bus::scenario::ControllerKind;
-use emsus_bus::{LoadedScenario, Role, Scenario};
+use emsus_bus::WaitStrategy;
 use emsus_controller::fuzzy::{self, RuleTable};
-use emsus_road::Road;
+use emsus_types::Role;
+use emsus_types::scenario::ControllerKind;
 
-use crate::input::InputError;
-use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::role::stepping_role;
-use crate::runner::Simulation;
+use emsus_run::input::InputError;
+use emsus_supervisor::role::stepping_role;
 
 mod bench;
 mod compare;
@@ -132,7 +127,7 @@ pub enum Command {
     Tune(tune::TuneArgs),
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
-    Role(crate::role::RoleArgs),
+    Role(emsus_supervisor::role::RoleArgs),
 }
 
 /// `emsus magnet ...`.
@@ -302,7 +297,7 @@ pub fn run(args: Args) -> ExitCode {
         quiet_on_closed_pipe();
     }
     let result = match args.command {
-        Command::Run(a) => run::RunPlan::resolve(&a).and_then(run::execute),
+        Command::Run(a) => run::resolve(&a).and_then(emsus_supervisor::launch::execute),
         Command::Validate { scenario, set } => tools::validate(&scenario, &set),
         Command::Compare(a) => compare::run(&a),
         Command::FuzzySurface {
@@ -338,11 +333,11 @@ pub fn run(args: Args) -> ExitCode {
         Command::Replay(a) => replay::command(&a),
         Command::Sweep(a) => sweep::run(&a),
         Command::Tune(a) => tune::run(&a),
-        Command::Role(a) => crate::role::run(&a),
+        Command::Role(a) => emsus_supervisor::role::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.is::<Interrupted>() => {
+        Err(e) if e.is::<emsus_run::Interrupted>() => {
             eprintln!("interrupted: outputs are complete up to the last step");
             ExitCode::from(130)
         }
@@ -368,100 +363,4 @@ fn quiet_on_closed_pipe() {
     // SAFETY: restoring the default disposition installs no handler code, and nothing else in
     // this process has changed SIGPIPE's.
     let _ = unsafe { signal(Signal::SIGPIPE, SigHandler::SigDfl) };
-}
-
-/// A run stopped by Ctrl-C or SIGTERM (exit code 130) after writing its outputs.
-#[derive(Debug, thiserror::Error)]
-#[error("interrupted")]
-pub struct Interrupted;
-
-/// Logs go to stderr (warnings, or `RUST_LOG`) and, for a run, to `emsus.log` in its directory.
-pub(crate) fn init_logging(dir: Option<&Path>) -> anyhow::Result<()> {
-    use tracing_subscriber::prelude::*;
-    let stderr = tracing_subscriber::fmt::layer()
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .with_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        );
-    let file = match dir {
-        Some(dir) => {
-            let path = dir.join("emsus.log");
-            let f = std::fs::File::create(&path)
-                .with_context(|| format!("cannot create {}", path.display()))?;
-            Some(
-                tracing_subscriber::fmt::layer()
-                    .with_ansi(false)
-                    .with_writer(std::sync::Mutex::new(f))
-                    .with_filter(tracing_subscriber::filter::LevelFilter::INFO),
-            )
-        }
-        None => None,
-    };
-    // A second initialisation (tests calling twice) keeps the first subscriber; that is fine.
-    let _ = tracing_subscriber::registry()
-        .with(stderr)
-        .with(file)
-        .try_init();
-    Ok(())
-}
-
-/// The metrics of an in-process run of a loaded scenario with `kind` controllers; its frames go
-/// to run `run` of `record` when given. `None` when `stop` was set before its last step.
-pub(crate) fn simulate_metrics(
-    loaded: &LoadedScenario,
-    road: &Road,
-    kind: Option<ControllerKind>,
-    stop: &AtomicBool,
-    mut record: Option<(&mut emsus_logger::Writer, usize)>,
-    mut series: Option<&mut crate::psd::Series>,
-) -> anyhow::Result<Option<Metrics>> {
-    let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
-    let mut sent = Ok(());
-    let sim = Simulation::new(&loaded.scenario, road, kind)
-        .map_err(|e| crate::input::InputError(format!("error: {e}")))?;
-    let rows = sim.run(stop, |row| {
-        acc.add(row);
-        if let Some(s) = series.as_mut() {
-            s.add(row);
-        }
-        if let Some((w, run)) = record.as_mut()
-            && sent.is_ok()
-        {
-            sent = w.frame(*run, emsus_logger::Frame::of(row), false);
-        }
-    });
-    sent?;
-    Ok((rows == loaded.scenario.steps() + 1).then(|| acc.finish()))
-}
-
-/// A recording of one in-process run (at the root) begun: its writer, with the run's start logged.
-pub(crate) fn start_recording(
-    sinks: &emsus_logger::Sinks,
-    info: &emsus_logger::RunInfo,
-    dt_s: f64,
-) -> anyhow::Result<emsus_logger::Writer> {
-    let mut w = emsus_logger::Writer::spawn(emsus_logger::Recorder::create(sinks, info, &[""])?)?;
-    w.log(0, &emsus_bus::events::Event::run_started(), dt_s)?;
-    Ok(w)
-}
-
-/// The entity prefixes of the two runs in a comparison's recording.
-pub const COMPARE_RUNS: [&str; 2] = ["passive", "active"];
-
-/// The recording's file name in a run directory.
-pub const RECORDING: &str = "recording.rrd";
-
-/// The properties of a recording of `s` with the controllers of `label`
-/// ([`emsus_bus::scenario::ControllerParams::label`]).
-pub(crate) fn run_info(s: &Scenario, label: &str, run_id: &str) -> emsus_logger::RunInfo {
-    emsus_logger::RunInfo {
-        name: format!("{} ({label})", s.name),
-        scenario: s.name.clone(),
-        seed: s.seed,
-        run_id: run_id.to_string(),
-        dt_s: s.dt_s,
-        car: emsus_logger::CarView::of(s),
-    }
 }

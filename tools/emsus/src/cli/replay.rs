@@ -5,10 +5,10 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use emsus_bus::Corner;
-use emsus_bus::scenario::ControllerKind;
+use emsus_types::Corner;
+use emsus_types::scenario::ControllerKind;
 
-use crate::replay::{self, CornerReplay};
+use emsus_studies::replay::{self, CornerReplay};
 
 /// What to replay.
 #[derive(Debug, clap::Args)]
@@ -49,10 +49,10 @@ fn run_kind(dir: &Path) -> Option<ControllerKind> {
 /// Runs a replay; `Ok(true)` when every compared command is identical.
 pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
     replay::check_run_dir(&a.run)?;
-    let mut loaded = crate::input::load(&a.run.join("scenario.toml"), &[], None)?;
+    let mut loaded = emsus_run::input::load(&a.run.join("scenario.toml"), &[], None)?;
     let mut kind = a.controller.or_else(|| run_kind(&a.run));
     if let Some(script) = &a.script {
-        kind = crate::python::apply_script(&mut loaded, None, Some(script))?;
+        kind = emsus_supervisor::python::apply_script(&mut loaded, None, Some(script))?;
         loaded.scenario.controller.class = a.class.clone();
     }
     let s = &loaded.scenario;
@@ -61,21 +61,21 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
     } else {
         a.corner.clone()
     };
-    let records = replay::read(&a.run)?;
+    let records = emsus_run::replay::read(&a.run)?;
     let python: Vec<Corner> = corners
         .iter()
         .copied()
         .filter(|&c| !s.controller.at(c, kind).kind.is_builtin())
         .collect();
     if !python.is_empty() {
-        crate::python::check_scripts(&loaded, kind)?;
+        emsus_supervisor::python::check_scripts(&loaded, kind)?;
     }
     let start = Instant::now();
     let from_python = if python.is_empty() {
         Vec::new()
     } else {
-        let inputs = std::fs::canonicalize(a.run.join(replay::FILE))?;
-        crate::python::replay(s, kind, &python, &inputs, records.len(), &a.run)?
+        let inputs = std::fs::canonicalize(a.run.join(emsus_run::replay::FILE))?;
+        emsus_supervisor::python::replay(s, kind, &python, &inputs, records.len(), &a.run)?
     };
     let mut replayed = Vec::new();
     for &c in &corners {

@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use anyhow::{Context as _, bail};
 
-use super::Interrupted;
-use crate::input::InputError;
-use crate::sweep::{self, Results, Share, Sweep};
+use emsus_run::Interrupted;
+use emsus_run::input::InputError;
+use emsus_studies::sweep::{self, Results, Share, Sweep};
 
 /// Arguments of `emsus sweep`.
 #[derive(Debug, clap::Args)]
@@ -196,7 +196,7 @@ fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
     }
     // Until the array has left the queue (squeue is asked five times a second: sbatch --wait
     // looks only every ten seconds, which was most of a small sweep's time).
-    let stop = crate::supervisor::interrupt_flag()?;
+    let stop = emsus_supervisor::interrupt_flag()?;
     loop {
         let q = std::process::Command::new("squeue")
             .args(["-h", "-o", "%i", "-j", &job])
@@ -310,7 +310,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
     // Every run is checked before the directory is claimed and the first starts.
     for run in &sweep.runs {
         let (loaded, _) = sweep.load(run)?;
-        crate::input::check_road(&loaded)?;
+        emsus_run::input::check_road(&loaded)?;
     }
     if a.slurm {
         return slurm(a, &sweep, &dir);
@@ -324,7 +324,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {per_sec}, {eta} left")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let stop = crate::supervisor::interrupt_flag()?;
+    let stop = emsus_supervisor::interrupt_flag()?;
     let start = Instant::now();
     let results = sweep::execute(&sweep, &dir, workers, share, a.record, &stop, &bar)?;
     bar.finish_and_clear();

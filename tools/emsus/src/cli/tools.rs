@@ -3,8 +3,8 @@
 use std::path::Path;
 
 use super::{MagnetCommand, SurfaceTable};
-use crate::input::{self, InputError};
 use emsus_controller::fuzzy;
+use emsus_run::input::{self, InputError};
 
 pub fn magnet(m: MagnetCommand) -> anyhow::Result<()> {
     let bad = |msg: String| anyhow::Error::from(InputError(format!("error: {msg}")));
@@ -20,7 +20,7 @@ pub fn magnet(m: MagnetCommand) -> anyhow::Result<()> {
                     "--remanence-t must be a positive number of tesla, got {remanence_t}"
                 )));
             }
-            let m = crate::magnet::array(remanence_t, radius_mm);
+            let m = emsus_studies::magnet::array(remanence_t, radius_mm);
             let (small, _) = m.small;
             let (large, _) = m.large;
             if !(m.radius_m.is_finite() && m.radius_m > small && m.radius_m < large) {
@@ -33,27 +33,27 @@ pub fn magnet(m: MagnetCommand) -> anyhow::Result<()> {
             if points < 2 {
                 return Err(bad(format!("--points must be at least 2, got {points}")));
             }
-            crate::magnet::field(&m, points, csv)
+            emsus_studies::magnet::field(&m, points, csv)
         }
         MagnetCommand::Force { csv, scenario } => {
             let params = match scenario {
                 Some(path) => input::load(&path, &[], None)?.scenario.actuator,
-                None => emsus_bus::scenario::ActuatorParams::default(),
+                None => emsus_types::scenario::ActuatorParams::default(),
             };
-            crate::magnet::force(&params, csv)
+            emsus_studies::magnet::force(&params, csv)
         }
-        MagnetCommand::Orthogonal => crate::magnet::orthogonal_table(),
+        MagnetCommand::Orthogonal => emsus_studies::magnet::orthogonal_table(),
     };
     print!("{text}");
     Ok(())
 }
 
 pub fn clean() -> anyhow::Result<()> {
-    let cleaned = crate::clean::clean_dead_runs();
+    let cleaned = emsus_supervisor::clean::clean_dead_runs();
     let mut dead = 0;
     for (prefix, c) in &cleaned {
         dead += c.dead_nodes;
-        let left = crate::clean::resources_of(prefix);
+        let left = emsus_supervisor::clean::resources_of(prefix);
         println!(
             "{prefix}: {} dead node(s) cleaned, {} alive, {} file(s) of processes gone removed, \
              {} file(s) left{}",
@@ -71,11 +71,12 @@ pub fn clean() -> anyhow::Result<()> {
 }
 
 pub fn layout(json: bool) -> anyhow::Result<()> {
-    let types = emsus_bus::layout::all();
     if json {
-        println!("{}", serde_json::to_string_pretty(&types)?);
+        let doc = emsus_supervisor::protocol::document();
+        println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
+    let types = emsus_types::layout::all();
     for t in &types {
         println!(
             "{} ({}): {} bytes, align {}",
@@ -88,13 +89,27 @@ pub fn layout(json: bool) -> anyhow::Result<()> {
             );
         }
     }
+    let protocol = emsus_supervisor::protocol::protocol();
+    println!("services (name, max buffer, publishers, subscribers):");
+    if let Some(services) = protocol["services"].as_object() {
+        for (key, s) in services {
+            println!(
+                "  {key:<16} {:<32} {:>5} {:>3} {:>3}",
+                s["name"].as_str().unwrap_or_default(),
+                s["max_buffer"],
+                s["max_publishers"],
+                s["max_subscribers"]
+            );
+        }
+    }
+    println!("the rest of the protocol (codes, waits, the drop hash, the replay format): --json");
     Ok(())
 }
 
 pub fn validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
     let loaded = input::load(path, set, None)?;
     input::check_road(&loaded)?;
-    crate::python::check_scripts(&loaded, None)?;
+    emsus_supervisor::python::check_scripts(&loaded, None)?;
     let s = &loaded.scenario;
     println!(
         "ok: {} ({}: {} steps of {} s, road {}, controller {}, {} fault{})",
@@ -176,7 +191,7 @@ fn read_points(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
 pub fn modes(scenario: Option<&Path>) -> anyhow::Result<()> {
     let vehicle = match scenario {
         Some(path) => input::load(path, &[], None)?.scenario.vehicle,
-        None => emsus_bus::scenario::VehicleParams::default(),
+        None => emsus_types::scenario::VehicleParams::default(),
     };
     println!("{:<12} {:>10}", "mode", "f (Hz)");
     for m in emsus_plant::natural_modes(&vehicle) {

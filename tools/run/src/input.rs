@@ -1,0 +1,76 @@
+//! From a scenario file to the parts of a run, with every input problem reported as an
+//! [`InputError`] (exit code 2) that names the file, the line and the key.
+
+use std::path::Path;
+
+use emsus_road::{Profile, Road};
+use emsus_types::scenario::RoadKind;
+use emsus_types::{LoadedScenario, ScenarioError, load_scenario};
+
+/// The largest profile file read (bytes): 10 km at a 5 mm spacing is about 40 MB of CSV.
+pub const MAX_PROFILE_BYTES: u64 = 64 << 20;
+
+/// Bad input from the user: the message is complete (file, line, key) and the exit code is 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Loads and validates a scenario, with `--set` overrides and an optional seed override.
+pub fn load(
+    path: &Path,
+    overrides: &[String],
+    seed: Option<u64>,
+) -> Result<LoadedScenario, InputError> {
+    let mut loaded = load_scenario(path, overrides).map_err(|e| match e {
+        ScenarioError::Invalid { .. } => InputError(e.to_string()),
+        other => InputError(format!("error: {other}")),
+    })?;
+    if let Some(seed) = seed {
+        loaded.scenario.seed = seed;
+    }
+    Ok(loaded)
+}
+
+/// Checks everything about the road that can fail (the profile file and its coverage) without
+/// generating an ISO 8608 road, which cannot fail once the scenario is valid: the supervisor and
+/// the commands that build their roads later need no road of their own.
+pub fn check_road(loaded: &LoadedScenario) -> Result<(), InputError> {
+    match loaded.scenario.road.kind {
+        RoadKind::Iso8608 => Ok(()),
+        RoadKind::Bump | RoadKind::Profile | RoadKind::Sine | RoadKind::Flat => {
+            road(loaded).map(|_| ())
+        }
+    }
+}
+
+/// Builds the scenario's road, reading its profile file when it has one.
+pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
+    road_with_progress(loaded, &mut |_| {})
+}
+
+/// [`road`], telling `progress` the fraction done while a random road is synthesised.
+pub fn road_with_progress(
+    loaded: &LoadedScenario,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Road, InputError> {
+    let s = &loaded.scenario;
+    let fail = |msg: String| InputError(format!("error: {}", loaded.diagnostic("road.file", msg)));
+    let profile = match (&s.road.kind, &s.road.file) {
+        (RoadKind::Profile, Some(file)) => {
+            let text = emsus_types::load::read_text_file(file, MAX_PROFILE_BYTES)
+                .map_err(|e| fail(format!("cannot read profile {}: {e}", file.display())))?;
+            Some(Profile::parse(&text).map_err(|e| fail(format!("{}: {e}", file.display())))?)
+        }
+        _ => None,
+    };
+    Road::new(
+        &s.road,
+        &s.vehicle,
+        s.speed_m_per_s(),
+        s.duration_s,
+        s.seed,
+        profile,
+        progress,
+    )
+    .map_err(|e| fail(e.to_string()))
+}

@@ -1,0 +1,70 @@
+//! One in-process run to its metrics, and the recording of in-process runs: what `compare`,
+//! `sweep` and `tune` share with `run --in-process`.
+
+use std::sync::atomic::AtomicBool;
+
+use emsus_road::Road;
+use emsus_types::scenario::ControllerKind;
+use emsus_types::{LoadedScenario, Scenario};
+
+use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::runner::Simulation;
+
+/// The metrics of an in-process run of a loaded scenario with `kind` controllers; its frames go
+/// to run `run` of `record` when given. `None` when `stop` was set before its last step.
+pub fn simulate_metrics(
+    loaded: &LoadedScenario,
+    road: &Road,
+    kind: Option<ControllerKind>,
+    stop: &AtomicBool,
+    mut record: Option<(&mut emsus_logger::Writer, usize)>,
+    mut series: Option<&mut crate::psd::Series>,
+) -> anyhow::Result<Option<Metrics>> {
+    let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
+    let mut sent = Ok(());
+    let sim = Simulation::new(&loaded.scenario, road, kind)
+        .map_err(|e| crate::input::InputError(format!("error: {e}")))?;
+    let rows = sim.run(stop, |row| {
+        acc.add(row);
+        if let Some(s) = series.as_mut() {
+            s.add(row);
+        }
+        if let Some((w, run)) = record.as_mut()
+            && sent.is_ok()
+        {
+            sent = w.frame(*run, emsus_logger::Frame::of(row), false);
+        }
+    });
+    sent?;
+    Ok((rows == loaded.scenario.steps() + 1).then(|| acc.finish()))
+}
+
+/// A recording of one in-process run (at the root) begun: its writer, with the run's start logged.
+pub fn start_recording(
+    sinks: &emsus_logger::Sinks,
+    info: &emsus_logger::RunInfo,
+    dt_s: f64,
+) -> anyhow::Result<emsus_logger::Writer> {
+    let mut w = emsus_logger::Writer::spawn(emsus_logger::Recorder::create(sinks, info, &[""])?)?;
+    w.log(0, &emsus_types::events::Event::run_started(), dt_s)?;
+    Ok(w)
+}
+
+/// The entity prefixes of the two runs in a comparison's recording.
+pub const COMPARE_RUNS: [&str; 2] = ["passive", "active"];
+
+/// The recording's file name in a run directory.
+pub const RECORDING: &str = "recording.rrd";
+
+/// The properties of a recording of `s` with the controllers of `label`
+/// ([`emsus_types::scenario::ControllerParams::label`]).
+pub fn run_info(s: &Scenario, label: &str, run_id: &str) -> emsus_logger::RunInfo {
+    emsus_logger::RunInfo {
+        name: format!("{} ({label})", s.name),
+        scenario: s.name.clone(),
+        seed: s.seed,
+        run_id: run_id.to_string(),
+        dt_s: s.dt_s,
+        car: emsus_logger::CarView::of(s),
+    }
+}

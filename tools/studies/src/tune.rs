@@ -1,0 +1,461 @@
+//! `emsus tune`: searches a controller's parameters (Nelder-Mead, from `argmin`) to minimise the
+//! body's heave acceleration RMS on training seeds, with the tyre load and deflection RMS held to
+//! the passive car's plus a margin (a penalty beyond it), then reports the result on held-out test
+//! seeds. Each evaluation runs the training seeds in process on a pool of workers, the roads built
+//! once. Writes `tuned.toml` (the scenario with the best parameters), `history.csv` (every
+//! evaluation) and `history.png`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context as _;
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use emsus_run::input::{self, InputError};
+use emsus_run::metrics::Metrics;
+use emsus_run::simulate::simulate_metrics;
+use emsus_types::scenario::{ControllerKind, ControllerParams, PARAMS, Param};
+
+/// Sets the parameters `params` of `c` to `x`.
+fn set(c: &mut ControllerParams, params: &[&Param], x: &[f64]) {
+    for (t, v) in params.iter().zip(x) {
+        t.set(c, *v);
+    }
+}
+
+/// The parameters `tune` can search: the numbers of the parameter table with tuning bounds.
+pub(crate) fn tunable() -> impl Iterator<Item = &'static Param> {
+    PARAMS.iter().filter(|p| p.tune.is_some())
+}
+
+/// What `emsus tune` is asked to do (the command line's `TuneArgs`, resolved).
+#[derive(Debug, Clone)]
+pub struct Tune {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// The controller kind to tune (every corner).
+    pub controller: ControllerKind,
+    /// The parameters to search, keys of `[controller]`.
+    pub params: Vec<String>,
+    /// Training seeds, `a..=b`.
+    pub seeds: String,
+    /// Held-out test seeds, `a..=b`.
+    pub test_seeds: String,
+    /// Tyre load and deflection RMS may exceed the passive car's by this fraction.
+    pub margin: f64,
+    /// Nelder-Mead iterations.
+    pub iterations: u64,
+    /// Scenario overrides, `KEY=VALUE`.
+    pub set: Vec<String>,
+    /// Output directory (default runs/<scenario>-tune-<UTC time>/).
+    pub out: Option<PathBuf>,
+}
+
+/// An inclusive range of seeds `a..=b`.
+fn seeds(flag: &str, s: &str) -> anyhow::Result<Vec<u64>> {
+    let bad = || {
+        InputError(format!(
+            "error: --{flag} `{s}`: expected a range a..=b of seeds"
+        ))
+    };
+    let (a, b) = s.split_once("..=").ok_or_else(bad)?;
+    let (a, b): (u64, u64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if b < a {
+        return Err(bad().into());
+    }
+    Ok((a..=b).collect())
+}
+
+/// The summary of a set of runs against the passive car on the same seeds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Score {
+    /// What is minimised: mean heave RMS over the passive's, plus the penalty.
+    pub objective: f64,
+    /// Mean change of heave acceleration RMS (%).
+    pub heave_pct: f64,
+    /// Mean change of tyre load RMS, the four corners' mean (%).
+    pub tyre_pct: f64,
+    /// Mean change of deflection RMS, the four corners' mean (%).
+    pub deflection_pct: f64,
+    /// Half-widths of the 95 % intervals (Student's t over the seeds) of the three changes (%
+    /// points), as the sweep's paired changes have them.
+    pub ci95_pct: [f64; 3],
+}
+
+/// The score of `active` against `passive`, seed by seed.
+pub(crate) fn score(active: &[Metrics], passive: &[Metrics], margin: f64) -> Score {
+    let n = active.len().max(1) as f64;
+    let mean4 = |v: [f64; 4], p: [f64; 4]| (0..4).map(|i| v[i] / p[i]).sum::<f64>() / 4.0;
+    // Per seed, the ratios to passive of heave, tyre load and deflection; then per quantity.
+    let per_seed: Vec<[f64; 3]> = active
+        .iter()
+        .zip(passive)
+        .map(|(a, p)| {
+            [
+                a.heave_acc_rms / p.heave_acc_rms,
+                mean4(a.tyre_load_rms, p.tyre_load_rms),
+                mean4(a.deflection_rms, p.deflection_rms),
+            ]
+        })
+        .collect();
+    let ratios: [Vec<f64>; 3] = std::array::from_fn(|q| per_seed.iter().map(|r| r[q]).collect());
+    let [heave, tyre, defl] = ratios.each_ref().map(|r| r.iter().sum::<f64>() / n);
+    let over = |r: f64| (r - 1.0 - margin).max(0.0);
+    Score {
+        objective: heave + 10.0 * (over(tyre) + over(defl)),
+        heave_pct: (heave - 1.0) * 100.0,
+        tyre_pct: (tyre - 1.0) * 100.0,
+        deflection_pct: (defl - 1.0) * 100.0,
+        ci95_pct: ratios.map(|r| {
+            let pct: Vec<f64> = r.iter().map(|r| (r - 1.0) * 100.0).collect();
+            crate::sweep::stats(&pct)[2]
+        }),
+    }
+}
+
+/// Minimises `f` over the box `bounds` by Nelder-Mead from `start` (in the box), in coordinates
+/// scaled to [0, 1] and clamped to it; returns the best point and its value.
+pub(crate) fn minimise<F>(
+    f: F,
+    start: &[f64],
+    bounds: &[(f64, f64)],
+    iterations: u64,
+) -> anyhow::Result<(Vec<f64>, f64)>
+where
+    F: Fn(&[f64]) -> anyhow::Result<f64>,
+{
+    struct Scaled<'a, F> {
+        f: F,
+        bounds: &'a [(f64, f64)],
+    }
+    impl<F: Fn(&[f64]) -> anyhow::Result<f64>> CostFunction for Scaled<'_, F> {
+        type Param = Vec<f64>;
+        type Output = f64;
+        fn cost(&self, u: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+            let x = unscale(u, self.bounds);
+            (self.f)(&x).map_err(|e| argmin::core::Error::msg(e.to_string()))
+        }
+    }
+    fn unscale(u: &[f64], bounds: &[(f64, f64)]) -> Vec<f64> {
+        u.iter()
+            .zip(bounds)
+            .map(|(u, (lo, hi))| lo + u.clamp(0.0, 1.0) * (hi - lo))
+            .collect()
+    }
+    let u0: Vec<f64> = start
+        .iter()
+        .zip(bounds)
+        .map(|(x, (lo, hi))| if hi > lo { (x - lo) / (hi - lo) } else { 0.0 })
+        .collect();
+    // The first simplex: the start and a step of a tenth of the box along each axis (inwards).
+    let mut simplex = vec![u0.clone()];
+    for i in 0..u0.len() {
+        let mut v = u0.clone();
+        v[i] += if v[i] > 0.9 { -0.1 } else { 0.1 };
+        simplex.push(v);
+    }
+    let solver = NelderMead::new(simplex).with_sd_tolerance(1e-6)?;
+    let res = Executor::new(Scaled { f, bounds }, solver)
+        .configure(|s| s.max_iters(iterations))
+        .run()?;
+    let state = res.state();
+    let best = state
+        .get_best_param()
+        .cloned()
+        .context("the search found no point")?;
+    Ok((unscale(&best, bounds), state.get_best_cost()))
+}
+
+/// Runs the search, writes its outputs and prints its result.
+pub fn run(a: &Tune) -> anyhow::Result<()> {
+    let base = input::load(&a.scenario, &a.set, None)?;
+    input::check_road(&base)?;
+    let params: Vec<&Param> = a
+        .params
+        .iter()
+        .map(|p| {
+            tunable().find(|t| t.key == p).ok_or_else(|| {
+                let names: Vec<&str> = tunable().map(|t| t.key).collect();
+                InputError(format!(
+                    "error: --params: `{p}` is not a tunable controller key; expected some of {}",
+                    names.join(", ")
+                ))
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let bounds: Vec<(f64, f64)> = params.iter().filter_map(|t| t.tune).collect();
+    if !(a.margin.is_finite() && a.margin >= 0.0) {
+        return Err(InputError(format!(
+            "error: --margin must be a finite number >= 0, got {}",
+            a.margin
+        ))
+        .into());
+    }
+    let train = seeds("seeds", &a.seeds)?;
+    let test = seeds("test-seeds", &a.test_seeds)?;
+    let dir = emsus_run::output::run_dir(a.out.as_deref(), false, &base.scenario.name, "-tune")?;
+    let kind = Some(a.controller);
+    let stop = emsus_supervisor::interrupt_flag()?;
+    // The start: the scenario's own values (its defaults where it has none), in the box.
+    let own = base
+        .scenario
+        .controller
+        .at(emsus_types::Corner::FrontLeft, kind);
+    let start: Vec<f64> = params
+        .iter()
+        .zip(&bounds)
+        .map(|(t, (lo, hi))| t.number(&own).unwrap_or(*lo).clamp(*lo, *hi))
+        .collect();
+    let train_set = Seeds::new(&base, &train, &stop)?;
+    let history: Mutex<Vec<(Vec<f64>, Score)>> = Mutex::new(Vec::new());
+    let evaluate = |x: &[f64]| -> anyhow::Result<f64> {
+        let s = train_set.score(&params, x, kind, a.margin, &stop)?;
+        history
+            .lock()
+            .map_err(|_| anyhow::anyhow!("history lock"))?
+            .push((x.to_vec(), s));
+        Ok(s.objective)
+    };
+    let (best, best_objective) = minimise(evaluate, &start, &bounds, a.iterations)?;
+    let history = history
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("history lock"))?;
+    // The search's first evaluation is of the start.
+    let first = history.first().map_or(f64::NAN, |(_, s)| s.objective);
+    // Held out: the scenario's own parameters against the tuned ones.
+    let test_set = Seeds::new(&base, &test, &stop)?;
+    let before = test_set.score(&params, &start, kind, a.margin, &stop)?;
+    let after = test_set.score(&params, &best, kind, a.margin, &stop)?;
+    write_outputs(&dir, a, &params, &base, &best, &history)?;
+    let pairs: Vec<String> = a
+        .params
+        .iter()
+        .zip(&best)
+        .map(|(p, v)| format!("{p} = {v:.6}"))
+        .collect();
+    println!(
+        "tuned {} on {} training seeds in {} evaluations: objective {first:.4} -> \
+         {best_objective:.4}; {}",
+        a.controller.name(),
+        train.len(),
+        history.len(),
+        pairs.join(", ")
+    );
+    for (name, s) in [("as given", before), ("tuned", after)] {
+        println!(
+            "test seeds {} ({name}): heave acceleration RMS {:+.2} +- {:.2} %, tyre load \
+             {:+.2} +- {:.2} %, deflection {:+.2} +- {:.2} % against passive (95 % intervals)",
+            a.test_seeds,
+            s.heave_pct,
+            s.ci95_pct[0],
+            s.tyre_pct,
+            s.ci95_pct[1],
+            s.deflection_pct,
+            s.ci95_pct[2]
+        );
+    }
+    println!("wrote {}", dir.display());
+    Ok(())
+}
+
+/// A set of seeds: each one's scenario and road, and the passive car's metrics on it.
+struct Seeds {
+    runs: Vec<(emsus_types::LoadedScenario, emsus_road::Road)>,
+    passive: Vec<Metrics>,
+}
+
+impl Seeds {
+    fn new(
+        base: &emsus_types::LoadedScenario,
+        seeds: &[u64],
+        stop: &AtomicBool,
+    ) -> anyhow::Result<Self> {
+        let mut runs = Vec::new();
+        for &seed in seeds {
+            let mut loaded = base.clone();
+            loaded.scenario.seed = seed;
+            let road = input::road(&loaded)?;
+            runs.push((loaded, road));
+        }
+        let passive = parallel(&runs, |(l, r)| {
+            simulate_metrics(l, r, Some(ControllerKind::Passive), stop, None, None)
+        })?;
+        Ok(Self { runs, passive })
+    }
+
+    fn score(
+        &self,
+        params: &[&Param],
+        x: &[f64],
+        kind: Option<ControllerKind>,
+        margin: f64,
+        stop: &AtomicBool,
+    ) -> anyhow::Result<Score> {
+        let active = parallel(&self.runs, |(l, r)| {
+            let mut l = l.clone();
+            set(&mut l.scenario.controller, params, x);
+            simulate_metrics(&l, r, kind, stop, None, None)
+        })?;
+        Ok(score(&active, &self.passive, margin))
+    }
+}
+
+/// `f` of every item, on as many threads as the machine has cores; an error when a run stopped.
+fn parallel<T: Sync, F>(items: &[T], f: F) -> anyhow::Result<Vec<Metrics>>
+where
+    F: Fn(&T) -> anyhow::Result<Option<Metrics>> + Sync,
+{
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out: Mutex<Vec<Option<anyhow::Result<Option<Metrics>>>>> =
+        Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..workers.min(items.len()).max(1) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    if let Ok(mut o) = out.lock() {
+                        o[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    let out = out
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a worker panicked"))?;
+    out.into_iter()
+        .map(|r| match r {
+            Some(Ok(Some(m))) => Ok(m),
+            Some(Ok(None)) => Err(emsus_run::Interrupted.into()),
+            Some(Err(e)) => Err(e),
+            None => Err(anyhow::anyhow!("a worker did not run")),
+        })
+        .collect()
+}
+
+fn write_outputs(
+    dir: &Path,
+    a: &Tune,
+    params: &[&Param],
+    base: &emsus_types::LoadedScenario,
+    best: &[f64],
+    history: &[(Vec<f64>, Score)],
+) -> anyhow::Result<()> {
+    let write = |name: &str, text: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))
+    };
+    let mut s = base.scenario.clone();
+    // The scenario's own controller when every corner is of the kind tuned; else that kind's
+    // defaults (the scenario's keys of its own kind would not apply to this one).
+    s.controller = if s.controller.kinds(None) == [a.controller; 4] {
+        s.controller.at(emsus_types::Corner::FrontLeft, None)
+    } else {
+        ControllerParams {
+            kind: a.controller,
+            ..ControllerParams::default()
+        }
+    };
+    set(&mut s.controller, params, best);
+    s.name = format!("{}-tuned", s.name);
+    let text = toml::to_string(&s).context("the tuned scenario does not serialise")?;
+    write(
+        "tuned.toml",
+        format!(
+            "# `emsus tune {} --controller {} --params {} --seeds {}`: the best parameters found.\n{text}",
+            a.scenario.display(),
+            a.controller.name(),
+            a.params.join(","),
+            a.seeds
+        ),
+    )?;
+    let mut csv = format!(
+        "evaluation,{},objective,heave_change_pct,tyre_change_pct,deflection_change_pct\n",
+        a.params.join(",")
+    );
+    for (i, (x, s)) in history.iter().enumerate() {
+        let xs: Vec<String> = x.iter().map(ToString::to_string).collect();
+        csv += &format!(
+            "{i},{},{},{},{},{}\n",
+            xs.join(","),
+            s.objective,
+            s.heave_pct,
+            s.tyre_pct,
+            s.deflection_pct
+        );
+    }
+    write("history.csv", csv)?;
+    plot(&dir.join("history.png"), history)
+}
+
+/// `history.png`: the objective of every evaluation and the best so far.
+fn plot(path: &Path, history: &[(Vec<f64>, Score)]) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let values: Vec<f64> = history.iter().map(|(_, s)| s.objective).collect();
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(*v), h.max(*v))
+        });
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    emsus_run::picture::png(path, (900, 500), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption("tune: objective per evaluation", ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0..values.len().max(1), (lo - pad)..(hi + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc("evaluation")
+            .y_desc("mean heave RMS / passive + penalty")
+            .draw()?;
+        chart.draw_series(
+            values
+                .iter()
+                .enumerate()
+                .map(|(i, v)| Circle::new((i, *v), 3, BLUE.filled())),
+        )?;
+        let mut best = f64::INFINITY;
+        let line: Vec<(usize, f64)> = values
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                best = best.min(*v);
+                (i, best)
+            })
+            .collect();
+        chart.draw_series(LineSeries::new(line, RED.stroke_width(2)))?;
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nelder_mead_finds_the_minimum_of_a_convex_toy_objective() {
+        let f = |x: &[f64]| Ok((x[0] - 3.0).powi(2) + 2.0 * (x[1] + 1.0).powi(2) + 0.5);
+        let (best, value) =
+            minimise(f, &[0.0, 0.0], &[(-10.0, 10.0), (-5.0, 5.0)], 200).expect("runs");
+        assert!((best[0] - 3.0).abs() < 1e-3, "{best:?}");
+        assert!((best[1] + 1.0).abs() < 1e-3, "{best:?}");
+        assert!((value - 0.5).abs() < 1e-6, "{value}");
+    }
+
+    #[test]
+    fn a_minimum_outside_the_box_is_found_on_its_edge() {
+        let f = |x: &[f64]| Ok((x[0] - 20.0).powi(2));
+        let (best, _) = minimise(f, &[1.0], &[(0.0, 10.0)], 200).expect("runs");
+        assert!((best[0] - 10.0).abs() < 1e-6, "{best:?}");
+    }
+}

@@ -1,0 +1,344 @@
+//! One run launched from a [`RunPlan`] (every input checked, every default chosen, nothing written
+//! yet: the command line resolves its arguments into one): in process or over the bus, with the
+//! run directory, its files and the printed table.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use emsus_road::Road;
+use emsus_types::columns::StepRow;
+use emsus_types::events::Event;
+use emsus_types::faults::{Fault, Watcher};
+use emsus_types::scenario::ControllerKind;
+use emsus_types::{Corner, Health, LoadedScenario, health};
+
+use crate as supervisor;
+use crate::Collector as _;
+use crate::{CommandCounts, Summary};
+use emsus_run::Interrupted;
+use emsus_run::input::InputError;
+use emsus_run::logging::init_logging;
+use emsus_run::metrics::MetricsAccumulator;
+use emsus_run::output::{self, CsvWriter};
+use emsus_run::runner::Simulation;
+use emsus_run::simulate::{RECORDING, run_info};
+
+/// Where a run steps.
+pub enum Runner {
+    /// In this process, on its road.
+    InProcess(Box<Road>),
+    /// One process per role, with these options.
+    Bus(Box<supervisor::Options>),
+}
+
+/// A validated `emsus run`.
+pub struct RunPlan {
+    /// The scenario with overrides and seed applied.
+    pub loaded: LoadedScenario,
+    /// The scenario file as given.
+    pub scenario_file: PathBuf,
+    /// The controller at every corner (`--controller`), else the scenario's own per corner.
+    pub controller: Option<ControllerKind>,
+    /// The controllers' name (one kind, or each corner's).
+    pub label: String,
+    /// Where it steps.
+    pub runner: Runner,
+    /// The run directory, if given.
+    pub out: Option<PathBuf>,
+    /// Empty an existing run directory first.
+    pub force: bool,
+    /// Write `timeseries.csv`.
+    pub csv: bool,
+    /// Write `recording.rrd` into the run directory.
+    pub record: bool,
+    /// Also stream the run to a Rerun viewer.
+    pub viewer: bool,
+    /// The fault schedule.
+    pub schedule: Vec<Fault>,
+    /// Indices of faults this runner does not apply.
+    pub not_applied: Vec<usize>,
+}
+
+/// Runs a plan: writes the run directory, prints the table.
+pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
+    let s = &plan.loaded.scenario;
+    let label = plan.label.clone();
+    let dir = output::run_dir(plan.out.as_deref(), plan.force, &s.name, "")?;
+    init_logging(Some(&dir))?;
+    let span = tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = %label);
+    let _guard = span.enter();
+    let not_applied = plan.not_applied.clone();
+    if !not_applied.is_empty() {
+        eprintln!(
+            "warning: faults {not_applied:?} are validated but this version does not apply their \
+             kind yet, or not in process (process faults and stream delays need the bus)"
+        );
+    }
+    let sinks = emsus_logger::Sinks {
+        file: plan.record.then(|| dir.join(RECORDING)),
+        viewer: plan.viewer,
+    };
+    if let Runner::Bus(opts) = &mut plan.runner {
+        opts.record = sinks.clone();
+    }
+    let csv = if plan.csv {
+        Some(CsvWriter::create(&dir)?)
+    } else {
+        None
+    };
+    // In process the rows go straight to a writer thread; over the bus the logger role records.
+    let in_process = matches!(plan.runner, Runner::InProcess(_));
+    let writer = match in_process && (sinks.file.is_some() || sinks.viewer) {
+        true => {
+            let info = run_info(s, &label, "in-process");
+            Some(emsus_run::simulate::start_recording(&sinks, &info, s.dt_s)?)
+        }
+        false => None,
+    };
+    let mut outputs = Outputs {
+        dt_s: s.dt_s,
+        series: emsus_run::psd::Series::new(s.dt_s, s.steps() as usize + 1),
+        watcher: Watcher::new(&plan.schedule),
+        // Metrics before the first fault and from it on, to see what it did.
+        split: plan.schedule.iter().map(|f| f.start_step).min(),
+        manual_faults_possible: !in_process,
+        before: MetricsAccumulator::new(s.dt_s),
+        after: MetricsAccumulator::new(s.dt_s),
+        all: MetricsAccumulator::new(s.dt_s),
+        csv,
+        inputs: Some(emsus_run::replay::Writer::create(&dir)?),
+        commands: Default::default(),
+        writer,
+        write_error: None,
+    };
+    let interrupt = supervisor::interrupt_flag()?;
+    let (rows, wall_s, mut bus, preview) = match &plan.runner {
+        Runner::InProcess(road) => {
+            tracing::info!(dir = %dir.display(), "in-process run");
+            // As a bus run has it: the resolved scenario, for `emsus replay` of this run.
+            supervisor::write_resolved_scenario(s, &dir.join("scenario.toml"))?;
+            let start = Instant::now();
+            let sim = Simulation::new(s, road, plan.controller)
+                .map_err(|e| InputError(format!("error: {e}")))?;
+            let (rows, preview) = sim.run_reporting(&interrupt, |row| outputs.row(row));
+            (rows, start.elapsed().as_secs_f64(), None, preview)
+        }
+        Runner::Bus(opts) => {
+            tracing::info!(dir = %dir.display(), wait = opts.wait.name(), "multi-process run");
+            let report = supervisor::run(s, &dir, opts, &interrupt, &mut outputs)?;
+            let preview = report.preview;
+            (report.rows, report.stepping_s, Some(report), preview)
+        }
+    };
+    let preview = preview.iter().any(Option::is_some).then(|| {
+        Corner::ALL
+            .iter()
+            .zip(preview)
+            .filter_map(|(c, p)| Some((c.name(), p?)))
+            .collect()
+    });
+    let steps = rows.saturating_sub(1);
+    let Outputs {
+        series,
+        watcher,
+        split,
+        before,
+        after,
+        all,
+        csv,
+        inputs,
+        commands,
+        mut writer,
+        write_error,
+        ..
+    } = outputs;
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    if let Some(w) = inputs {
+        w.finish()?;
+    }
+    if let Some(w) = csv {
+        w.finish()?;
+    }
+    let recording = match writer.take() {
+        Some(mut w) => {
+            w.log(0, &Event::run_end(rows, s.steps()), s.dt_s)?;
+            let r = w.finish()?;
+            Some(supervisor::RecordingReport {
+                file: sinks.file.as_ref().map(|f| f.display().to_string()),
+                complete: r.frames == rows,
+                closed: true,
+                logger_died: false,
+                frames: r.frames,
+                dropped: 0,
+                finish_s: r.finish_s,
+                bytes: r.bytes,
+            })
+        }
+        None => bus.as_mut().and_then(|b| b.recording.take()),
+    };
+    let interrupted = match &bus {
+        Some(b) => b.interrupted,
+        None => rows < s.steps() + 1,
+    };
+    let summary = Summary {
+        scenario: s.name.clone(),
+        scenario_file: plan.scenario_file.display().to_string(),
+        seed: s.seed,
+        controller: label.clone(),
+        emsus_version: env!("CARGO_PKG_VERSION"),
+        mode: if in_process {
+            "in-process"
+        } else {
+            "multi-process"
+        },
+        steps,
+        dt_s: s.dt_s,
+        duration_s: s.duration_s,
+        wall_s,
+        steps_per_s: steps as f64 / wall_s.max(1e-9),
+        interrupted,
+        faults_not_applied: not_applied,
+        faults: watcher.records().to_vec(),
+        metrics_before_fault: split.map(|_| before.finish()),
+        metrics_after_fault: split.map(|_| after.finish()),
+        metrics: all.finish(),
+        commands: Corner::ALL
+            .iter()
+            .zip(commands)
+            .map(|(c, n)| (c.name(), n))
+            .collect(),
+        preview,
+        bus,
+        recording,
+    };
+    output::write_json(&dir.join("summary.json"), &summary)?;
+    let spectra = emsus_run::psd::write(
+        &dir,
+        &series.spectra(),
+        None,
+        &emsus_plant::natural_modes(&s.vehicle),
+        &format!("{} ({label})", s.name),
+    )?;
+    println!(
+        "{} ({}, seed {}, {} steps of {} s, {}, {:.0} steps/s{})",
+        s.name,
+        label,
+        s.seed,
+        summary.steps,
+        s.dt_s,
+        summary.mode,
+        summary.steps_per_s,
+        if interrupted { ", interrupted" } else { "" }
+    );
+    if let Some(rt) = summary.bus.as_ref().and_then(|b| b.realtime.as_ref()) {
+        println!(
+            "real time: {} missed deadlines, step latency p99 {:.1} us, max {:.1} us",
+            rt.deadline_misses,
+            rt.latency_p99_s * 1e6,
+            rt.latency_max_s * 1e6
+        );
+    }
+    print!("{}", output::metrics_table(&summary.metrics));
+    println!("{spectra}");
+    println!("wrote {}", dir.display());
+    tracing::info!(
+        steps = summary.steps,
+        wall_s = summary.wall_s,
+        interrupted,
+        "done"
+    );
+    if let Some(failure) = summary.bus.as_ref().and_then(|b| b.failure.clone()) {
+        return Err(anyhow::anyhow!(
+            "{failure}\nthe run stopped after step {}: its outputs hold every step up to there",
+            summary.steps
+        ));
+    }
+    if interrupted {
+        return Err(Interrupted.into());
+    }
+    Ok(())
+}
+
+/// Where the rows of a run go: the metrics (before and after the first fault too), the fault
+/// watcher, the CSV and, in process, the recording.
+struct Outputs {
+    dt_s: f64,
+    /// The signals' spectra, estimated as the rows come.
+    series: emsus_run::psd::Series,
+    watcher: Watcher,
+    /// The first step of the first fault, scheduled or injected by hand.
+    split: Option<u64>,
+    /// A bus run: `emsus fault` may inject a fault into it.
+    manual_faults_possible: bool,
+    before: MetricsAccumulator,
+    after: MetricsAccumulator,
+    all: MetricsAccumulator,
+    csv: Option<CsvWriter>,
+    /// What the controllers were given, for `emsus replay`.
+    inputs: Option<emsus_run::replay::Writer>,
+    /// Per corner, the steps whose command was invalid and missing (zero current there).
+    commands: [CommandCounts; 4],
+    writer: Option<emsus_logger::Writer>,
+    /// The first write that failed; nothing more is written after it.
+    write_error: Option<anyhow::Error>,
+}
+
+impl supervisor::Collector for Outputs {
+    fn row(&mut self, row: &StepRow) {
+        self.all.add(row);
+        self.series.add(row);
+        // Over the bus the rows before any fault go to `before` too: a fault injected by hand
+        // may come later (in process none can, and the work is saved).
+        match self.split {
+            Some(at) if row.k >= at => self.after.add(row),
+            Some(_) => self.before.add(row),
+            None if self.manual_faults_possible => self.before.add(row),
+            None => {}
+        }
+        for e in self.watcher.step(row.k, &health::of_sample(row.output)) {
+            tracing::info!(step = row.k, "{}", e.text);
+            if e.kind.is_fault() {
+                eprintln!("{}", e.text);
+            }
+            if let Some(w) = self.writer.as_mut()
+                && self.write_error.is_none()
+                && let Err(err) = w.log(0, &e, self.dt_s)
+            {
+                self.write_error = Some(anyhow::Error::from(err));
+            }
+        }
+        if let Some(w) = self.csv.as_mut()
+            && self.write_error.is_none()
+            && let Err(e) = w.write(row)
+        {
+            self.write_error = Some(e.context("timeseries.csv"));
+        }
+        if let Some(w) = self.inputs.as_mut()
+            && self.write_error.is_none()
+            && let Err(e) = w.write(row)
+        {
+            self.write_error = Some(e);
+        }
+        for (n, c) in self.commands.iter_mut().zip(&row.output.corners) {
+            n.invalid += u64::from(c.health == Health::CommandInvalid.code());
+            n.missing += u64::from(c.health == Health::CommandMissing.code());
+        }
+        if let Some(w) = self.writer.as_mut()
+            && self.write_error.is_none()
+            && let Err(e) = w.frame(0, emsus_logger::Frame::of(row), false)
+        {
+            self.write_error = Some(anyhow::Error::from(e));
+        }
+    }
+
+    fn manual_fault(&mut self, fault: &Fault) {
+        self.watcher.add_manual(fault);
+        // Every row so far came before it.
+        self.split = Some(
+            self.split
+                .map_or(fault.start_step, |s| s.min(fault.start_step)),
+        );
+    }
+}

@@ -1,0 +1,371 @@
+//! Controllers in Python: the interpreter (`EMSUS_PYTHON`, else the project's pinned virtual
+//! environment, made by `tools/python-env.sh`), the check of a script before a run, and the role
+//! file and command line of a Python controller role (`tools/python/emsus/role.py`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use anyhow::Context as _;
+use emsus_types::faults::{Fault, Kind, Target};
+use emsus_types::scenario::{ControllerKind, ControllerParams};
+use emsus_types::stream;
+use emsus_types::{Corner, LoadedScenario, Role, Scenario};
+
+use emsus_run::input::InputError;
+
+/// The folder of the `emsus` Python package (its parent goes on `PYTHONPATH`).
+pub(crate) const PACKAGE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../python");
+
+/// The script that makes the pinned virtual environment and prints its interpreter.
+pub(crate) const ENV_SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../python-env.sh");
+
+/// The environment variable naming a Python of the user's own (with `iceoryx2==0.10.0`).
+pub(crate) const PYTHON_VAR: &str = "EMSUS_PYTHON";
+
+/// A Python that can run emsus controllers.
+#[derive(Debug, Clone)]
+pub struct Python {
+    /// The interpreter.
+    pub interpreter: PathBuf,
+    /// The folder holding the `emsus` package.
+    pub path: PathBuf,
+}
+
+impl Python {
+    /// `EMSUS_PYTHON`, else the pinned virtual environment (made on first use). Found once per
+    /// process.
+    pub fn find() -> anyhow::Result<&'static Python> {
+        static FOUND: OnceLock<Result<Python, String>> = OnceLock::new();
+        FOUND
+            .get_or_init(|| Self::locate().map_err(|e| format!("{e:#}")))
+            .as_ref()
+            .map_err(|e| InputError(format!("error: {e}")).into())
+    }
+
+    fn locate() -> anyhow::Result<Python> {
+        let path = std::fs::canonicalize(PACKAGE_DIR)
+            .with_context(|| format!("cannot find emsus's Python package at {PACKAGE_DIR}"))?;
+        if let Some(p) = std::env::var_os(PYTHON_VAR) {
+            return Ok(Python {
+                interpreter: PathBuf::from(p),
+                path,
+            });
+        }
+        let out = Command::new("bash")
+            .arg(ENV_SCRIPT)
+            .output()
+            .with_context(|| format!("cannot run {ENV_SCRIPT}"))?;
+        if !out.status.success() {
+            anyhow::bail!(
+                "cannot set up the Python of the controllers ({ENV_SCRIPT}: {}): {}; or set \
+                 {PYTHON_VAR} to a Python with iceoryx2==0.10.0",
+                out.status,
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+        let interpreter = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+        Ok(Python { interpreter, path })
+    }
+
+    /// The interpreter with the package on its path.
+    pub fn command(&self) -> Command {
+        let mut c = Command::new(&self.interpreter);
+        self.set_env(&mut c);
+        c
+    }
+
+    /// Puts the package on the path of `c` (a command that runs this interpreter, perhaps
+    /// through `chrt`).
+    pub(crate) fn set_env(&self, c: &mut Command) {
+        let mut paths = vec![self.path.clone()];
+        if let Some(old) = std::env::var_os("PYTHONPATH") {
+            paths.extend(std::env::split_paths(&old));
+        }
+        if let Ok(joined) = std::env::join_paths(paths) {
+            c.env("PYTHONPATH", joined);
+        }
+        c.env("PYTHONDONTWRITEBYTECODE", "1");
+    }
+
+    /// The shell line that starts a Python controller role with `args` (its role file and run
+    /// id; `--external`).
+    pub(crate) fn role_line(&self, args: &[String]) -> String {
+        format!(
+            "PYTHONPATH={} {} -m emsus.role {}",
+            self.path.display(),
+            self.interpreter.display(),
+            args.join(" ")
+        )
+    }
+}
+
+/// Applies `--controller-script FILE`: every corner runs that script (the scenario's controller
+/// becomes `kind = "python"` with it). Returns the `--controller` kind left to apply at every
+/// corner. `--controller python` without a script needs the scenario's `controller.script`.
+pub fn apply_script(
+    loaded: &mut LoadedScenario,
+    kind: Option<ControllerKind>,
+    script: Option<&Path>,
+) -> Result<Option<ControllerKind>, InputError> {
+    let Some(script) = script else {
+        if kind == Some(ControllerKind::Python) && loaded.scenario.controller.script.is_none() {
+            return Err(InputError(format!(
+                "error: --controller python needs a script: --controller-script FILE, or \
+                 `controller.script` in {}",
+                loaded.path.display()
+            )));
+        }
+        return Ok(kind);
+    };
+    if let Some(k) = kind.filter(|k| k.is_builtin()) {
+        return Err(InputError(format!(
+            "error: --controller-script runs a Python controller at every corner; it cannot be \
+             combined with --controller {}",
+            k.name()
+        )));
+    }
+    let path = std::fs::canonicalize(script).map_err(|e| {
+        InputError(format!(
+            "error: --controller-script {}: {e}",
+            script.display()
+        ))
+    })?;
+    // Every corner runs the script: the scenario's controller becomes it (its class and params
+    // kept when it was a Python one already), so the run's scenario.toml says what ran.
+    let c = &loaded.scenario.controller;
+    let (class, params) = match c.kind {
+        ControllerKind::Python => (c.class.clone(), c.params.clone()),
+        ControllerKind::FuzzyPid
+        | ControllerKind::Pid
+        | ControllerKind::Skyhook
+        | ControllerKind::SkyhookGroundhook
+        | ControllerKind::Lqr
+        | ControllerKind::LqrPreview
+        | ControllerKind::Oracle
+        | ControllerKind::Passive => (None, None),
+    };
+    loaded.scenario.controller = ControllerParams {
+        kind: ControllerKind::Python,
+        script: Some(path),
+        class,
+        params,
+        ..ControllerParams::default()
+    };
+    Ok(None)
+}
+
+/// The Python controllers of a scenario: each corner whose controller is a script, with the
+/// scenario key that names it.
+pub fn corners(
+    s: &Scenario,
+    kind: Option<ControllerKind>,
+) -> Vec<(Corner, ControllerParams, String)> {
+    Corner::ALL
+        .into_iter()
+        .filter_map(|c| {
+            let p = s.controller.at(c, kind);
+            let key = match (kind, s.controller.corner_table(c)) {
+                (None, Some(_)) => format!("controller.{c}"),
+                _ => "controller".to_string(),
+            };
+            (p.kind == ControllerKind::Python).then_some((c, p, key))
+        })
+        .collect()
+}
+
+/// The params table of a Python controller as JSON (what `reset(params)` gets).
+pub(crate) fn params_json(p: &ControllerParams) -> serde_json::Value {
+    p.params
+        .as_ref()
+        .and_then(|t| serde_json::to_value(t).ok())
+        .unwrap_or_else(|| serde_json::json!({}))
+}
+
+/// Checks every Python controller of a run before it starts: the script exists, imports, has
+/// its class (or `step`), and `reset` takes its params. A problem is bad input (exit 2) with
+/// Python's own message.
+pub fn check_scripts(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> anyhow::Result<()> {
+    let found = corners(&loaded.scenario, kind);
+    if found.is_empty() {
+        return Ok(());
+    }
+    let python = Python::find()?;
+    let mut checked: Vec<(PathBuf, Option<String>, String)> = Vec::new();
+    for (_, p, key) in found {
+        let script = p.script.clone().unwrap_or_default();
+        let params = params_json(&p).to_string();
+        let this = (script.clone(), p.class.clone(), params.clone());
+        if checked.contains(&this) {
+            continue;
+        }
+        let out = python
+            .command()
+            .args(["-m", "emsus.check"])
+            .arg(&script)
+            .arg(p.class.as_deref().unwrap_or(""))
+            .arg(&params)
+            .output()
+            .with_context(|| format!("cannot run {}", python.interpreter.display()))?;
+        if !out.status.success() {
+            let message = String::from_utf8_lossy(&out.stderr).trim().to_string();
+            return Err(InputError(format!(
+                "error: {}",
+                loaded.diagnostic(&format!("{key}.script"), message)
+            ))
+            .into());
+        }
+        checked.push(this);
+    }
+    Ok(())
+}
+
+/// The faults a Python controller at `corner` applies itself (as `ControllerTask` and the Rust
+/// role do): its output faults, the drops of its plant states and the delays of its commands.
+fn corner_faults(schedule: &[Fault], corner: Corner) -> Vec<serde_json::Value> {
+    schedule
+        .iter()
+        .filter_map(|f| {
+            let (kind, value) = match (f.target, f.kind) {
+                (Target::Controller(c), Kind::Nan) if c == corner => ("nan", None),
+                (Target::Controller(c), Kind::OutOfRange) if c == corner => ("out-of-range", None),
+                (Target::Stream(stream::PLANT_STATE), Kind::Drop(x)) => ("drop", Some(x)),
+                (Target::Stream(stream::CURRENT_COMMAND), Kind::Delay(ms)) => ("delay", Some(ms)),
+                _ => return None,
+            };
+            Some(serde_json::json!({
+                "index": f.index,
+                "kind": kind,
+                "start_step": f.start_step,
+                "end_step": f.end_step,
+                "value": value,
+            }))
+        })
+        .collect()
+}
+
+/// What a Python controller role is given (its role file).
+pub(crate) struct RoleSetup<'a> {
+    /// The run's resolved scenario.
+    pub scenario: &'a Scenario,
+    /// The corner.
+    pub corner: Corner,
+    /// `--controller`, if given.
+    pub kind: Option<ControllerKind>,
+    /// The run's id and iceoryx2 prefix.
+    pub run_id: u64,
+    /// The run's iceoryx2 prefix.
+    pub prefix: &'a str,
+    /// The role arguments a Rust controller would get (wait, timeouts).
+    pub args: &'a crate::role::RoleArgs,
+    /// The run's scenario fingerprint.
+    pub scenario_hash: u64,
+}
+
+/// What a Python controller at `corner` needs of the scenario: its script, class and params, its
+/// faults and the actuator's limits.
+fn corner_doc(s: &Scenario, corner: Corner, kind: Option<ControllerKind>) -> serde_json::Value {
+    let p = s.controller.at(corner, kind);
+    let a = &s.actuator;
+    serde_json::json!({
+        "corner": corner.name(),
+        "dt_s": s.dt_s,
+        "max_current_a": a.max_current_a,
+        "force_constant_n_per_a": a.force_constant_n_per_a,
+        "script": p.script,
+        "class": p.class,
+        "params": params_json(&p),
+        "faults": corner_faults(&s.fault_schedule(), corner),
+    })
+}
+
+/// Writes `doc` to `path`, readable by its owner only.
+fn write_private(path: &Path, doc: &serde_json::Value) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    writeln!(f, "{doc:#}").with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Writes the role file of a Python controller into `dir` (owner-only); returns its path.
+pub(crate) fn write_role_file(dir: &Path, r: &RoleSetup) -> anyhow::Result<PathBuf> {
+    let role = Role::Controller(r.corner);
+    let mut doc = corner_doc(r.scenario, r.corner, r.kind);
+    let more = serde_json::json!({
+        "role": role.to_string(),
+        "role_code": role.code(),
+        "run_id": r.run_id,
+        "prefix": r.prefix,
+        "wait": r.args.wait.name(),
+        "sample_timeout_ms": r.args.sample_timeout_ms,
+        "control_timeout_ms": r.args.control_timeout_ms,
+        "scenario_hash": r.scenario_hash,
+        "version": emsus_types::version::CODE,
+        "supervisor_pid": r.args.supervisor_pid,
+        "cpu": r.args.cpu,
+        "steps": r.scenario.steps(),
+        "layout": crate::protocol::document(),
+    });
+    if let (Some(d), serde_json::Value::Object(m)) = (doc.as_object_mut(), more) {
+        d.extend(m);
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let path = dir.join(format!("{}.json", role.node_name()));
+    write_private(&path, &doc)?;
+    Ok(path)
+}
+
+/// Replays `inputs` (a run's `controller_inputs.bin`) through the Python controllers of
+/// `corners` (`python -m emsus.replay`); the commands of each corner, one per record.
+pub fn replay(
+    s: &Scenario,
+    kind: Option<ControllerKind>,
+    corners: &[Corner],
+    inputs: &Path,
+    records: usize,
+    work: &Path,
+) -> anyhow::Result<Vec<Vec<f64>>> {
+    let python = Python::find()?;
+    let output = work.join("replay-commands.bin");
+    let config = work.join("replay.json");
+    let doc = serde_json::json!({
+        "inputs": inputs,
+        "output": output,
+        "dt_s": s.dt_s,
+        "layout": crate::protocol::document(),
+        "corners": corners.iter().map(|&c| corner_doc(s, c, kind)).collect::<Vec<_>>(),
+    });
+    write_private(&config, &doc)?;
+    let status = python
+        .command()
+        .args(["-m", "emsus.replay"])
+        .arg(&config)
+        .status()
+        .with_context(|| format!("cannot run {}", python.interpreter.display()))?;
+    if !status.success() {
+        anyhow::bail!("the Python replay failed ({status}); its error is above");
+    }
+    let bytes =
+        std::fs::read(&output).with_context(|| format!("cannot read {}", output.display()))?;
+    let _ = std::fs::remove_file(&output);
+    let _ = std::fs::remove_file(&config);
+    let values: Vec<f64> = bytes
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+        .collect();
+    if values.len() != records * corners.len() {
+        anyhow::bail!(
+            "the Python replay gave {} commands for {} steps at {} corners",
+            values.len(),
+            records,
+            corners.len()
+        );
+    }
+    Ok(values.chunks(records.max(1)).map(<[f64]>::to_vec).collect())
+}
