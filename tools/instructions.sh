@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Counts the instructions of the two speed benchmarks of the studies issue with callgrind: the
+# Counts the instructions of the two speed benchmarks (docs/performance.md) with callgrind: the
 # same count on every run of one binary, whatever else the machine is doing (its wall clock moves
 # 2-3x between sessions here). Compare two binaries by their counts, and time them side by side.
 #
@@ -40,7 +40,7 @@ valgrind --tool=callgrind --callgrind-out-file="$work/run.out" "$emsus" run \
 run="$(total "$work/run.out")"
 valgrind --tool=callgrind --callgrind-out-file="$work/bench.out" "$emsus" bench --in-process \
     >/dev/null 2>&1
-stepping="$(inclusive "$work/bench.out" "emsus::runner::Simulation::run")"
+stepping="$(inclusive "$work/bench.out" "::runner::Simulation::run")"
 awk -v run="$run" -v stepping="$stepping" 'BEGIN {
     printf "120 s C run, start to exit: %.1f M instructions (%.0f a step of 120 001)\n", run / 1e6, run / 120001
     printf "stepping (bench --in-process, 5 x 5 001 steps): %.0f instructions a step\n", stepping / 25005

@@ -1,25 +1,35 @@
 #!/usr/bin/env bash
-# Makes docs/recording.png: the recording of a multi-process run of the C road opened in the real
-# Rerun viewer with emsus' default layout, headless (Xvfb and Mesa's software Vulkan). With
-# `compare` as the third argument, the recording of `emsus compare` (passive and active side by
-# side) instead.
+# A picture of a recording in the real Rerun viewer with emsus' default layout, headless (Xvfb and
+# Mesa's software Vulkan): the recording of a multi-process run of SCENARIO (default the C road),
+# or with --compare the recording of `emsus compare` (passive and active side by side).
 #
-#   tools/screenshot.sh [SCENARIO] [OUT.png] [run|compare]
+#   tools/screenshot.sh [--emsus BIN] [--out OUT.png] [--compare] [SCENARIO]
 #
-# Installs what it needs when run as root: Debian's xvfb xauth mesa-vulkan-drivers libgl1-mesa-dri
-# libegl1 libxkbcommon-x11-0, and the pinned Rerun CLI (tools/rerun-cli.sh).
+# BIN is the emsus binary to run (default: $CARGO_TARGET_DIR/release/emsus, else
+# target/release/emsus; build it with `cargo build --release`). OUT.png defaults to
+# docs/recording.png. Installs what it needs when run as root: Debian's xvfb xauth
+# mesa-vulkan-drivers libgl1-mesa-dri libegl1 libxkbcommon-x11-0, and the pinned Rerun CLI
+# (tools/rerun-cli.sh).
 set -euo pipefail
-cd "$(dirname "$0")/.."
-scenario="${1:-scenarios/c-grade-road.toml}"
-out="${2:-docs/recording.png}"
-command="${3:-run}"
-case "$command" in
-    run | compare) ;;
-    *)
-        echo "screenshot: the third argument is run or compare, not $command" >&2
-        exit 2
-        ;;
-esac
+here="$(cd "$(dirname "$0")/.." && pwd)"
+emsus="${CARGO_TARGET_DIR:-$here/target}/release/emsus"
+out="docs/recording.png"
+command=run
+scenario="$here/scenarios/c-grade-road.toml"
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --emsus) emsus="$2"; shift 2 ;;
+        --out) out="$2"; shift 2 ;;
+        --compare) command=compare; shift ;;
+        -*) echo "screenshot: unknown option $1; see the head of $0" >&2; exit 2 ;;
+        *) scenario="$1"; shift ;;
+    esac
+done
+if [ ! -x "$emsus" ]; then
+    echo "screenshot: no emsus binary at $emsus: build it (cargo build --release) or pass --emsus" >&2
+    exit 2
+fi
+out="$(realpath -m "$out")"
 packages=(xvfb xauth mesa-vulkan-drivers libgl1-mesa-dri libegl1 libxkbcommon-x11-0)
 missing=()
 for p in "${packages[@]}"; do
@@ -33,10 +43,10 @@ if [ "${#missing[@]}" -gt 0 ]; then
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
 fi
-rerun_cli="$(bash tools/rerun-cli.sh)"
+rerun_cli="$(bash "$here/tools/rerun-cli.sh")"
 run="$(mktemp -d)"
 trap 'rm -rf "$run"' EXIT
-cargo run --release --quiet -- "$command" "$scenario" --out "$run/run" >/dev/null
+"$emsus" "$command" "$scenario" --out "$run/run" >/dev/null
 mkdir -p "$(dirname "$out")"
 # The viewer exits with 102 after writing the screenshot; the file is what counts.
 rm -f "$out"
