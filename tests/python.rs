@@ -173,12 +173,13 @@ fn returns_that_are_not_a_current_within_the_limit_give_zero_current_and_are_cou
     }
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();
-    // Step 100: None, 200: a string, 300: NaN, 400: beyond the limit, 500: True; else 0.5 A.
+    // Step 100: None, 200: a string, 300: NaN, 400: beyond the limit, 500: True, 600: an integer
+    // beyond a float's range; else 0.5 A.
     write(
         t,
         "odd.py",
         "import math\n\nk = 0\n\ndef step(m, dt_s):\n    global k\n    k += 1\n    \
-         return {101: None, 201: 'a', 301: math.nan, 401: 5.0, 501: True}.get(k, 0.5)\n",
+         return {101: None, 201: 'a', 301: math.nan, 401: 5.0, 501: True, 601: 10**400}.get(k, 0.5)\n",
     );
     let s = scenario(
         t,
@@ -190,10 +191,10 @@ fn returns_that_are_not_a_current_within_the_limit_give_zero_current_and_are_cou
     let csv = support::faults::run_csv(&s, &dir, &[]);
     let sum = summary(&dir);
     for corner in ["FL", "FR", "RL", "RR"] {
-        assert_eq!(sum["commands"][corner]["invalid"], 5, "{corner}: {sum}");
+        assert_eq!(sum["commands"][corner]["invalid"], 6, "{corner}: {sum}");
         assert_eq!(sum["commands"][corner]["missing"], 0, "{corner}: {sum}");
     }
-    for k in [100, 200, 300, 400, 500] {
+    for k in [100, 200, 300, 400, 500, 600] {
         assert!(csv.columns["command_fl"][k].is_nan(), "step {k}");
         // The step's mean current: it decays from 0.5 A with the coil's 0.16 ms (to 0.08 A).
         assert!(

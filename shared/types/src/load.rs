@@ -159,16 +159,23 @@ pub fn load_scenario(path: &Path, overrides: &[String]) -> Result<LoadedScenario
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
 /// Reads a text file of at most `limit` bytes. Anything but a regular file (a device such as
-/// `/dev/zero`, a FIFO, a directory) and a larger file are refused with an error that says so.
+/// `/dev/zero`, a FIFO, a directory) and a larger file are refused with an error that says so;
+/// what the path names is looked at before it is opened, since opening a FIFO to read waits for a
+/// writer.
 pub fn read_text_file(path: &Path, limit: u64) -> std::io::Result<String> {
     use std::io::Read as _;
+    let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
+    let not_regular = || {
+        invalid("not a regular file (a device, a pipe or a directory); expected a text file".into())
+    };
+    if !std::fs::metadata(path)?.is_file() {
+        return Err(not_regular());
+    }
     let file = std::fs::File::open(path)?;
     let meta = file.metadata()?;
-    let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
+    // What was opened is looked at again: the path may have changed in between.
     if !meta.is_file() {
-        return Err(invalid(
-            "not a regular file (a device, a pipe or a directory); expected a text file".into(),
-        ));
+        return Err(not_regular());
     }
     if meta.len() > limit {
         return Err(invalid(format!(

@@ -1,5 +1,5 @@
 //! The step protocol, in one place: both runners follow it, the in-process runner
-//! (`emsus::runner`) in one thread and the role processes over the bus, through the same task
+//! (`emsus_run::runner`) in one thread and the role processes over the bus, through the same task
 //! types (`RoadTask`, `PlantTask`, `ControllerTask`, `ActuatorTask` in the process crates), so a
 //! multi-process run and an in-process run of the same scenario give bit-identical outputs.
 //!

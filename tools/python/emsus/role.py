@@ -1,5 +1,5 @@
 """The controller role of one corner, in Python, on the bus (the Rust one is
-`processes/controller/src/role.rs`; the protocol is `emsus_bus::protocol` and `link`).
+`processes/roles/src/controller.rs`; the protocol is `emsus_types::protocol` and `emsus_bus::link`).
 
     python -m emsus.role ROLE.json [--run-id HEX]
 

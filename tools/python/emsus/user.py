@@ -124,7 +124,11 @@ def command(value, limit_a):
     then gives zero current at this corner, as for any invalid command)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         return None
-    value = float(value)
+    try:
+        value = float(value)
+    except (OverflowError, ValueError, TypeError):
+        # An integer beyond a float's range (10**400), or a Real that does not convert.
+        return None
     if not math.isfinite(value) or abs(value) > limit_a:
         return None
     return value

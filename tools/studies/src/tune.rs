@@ -67,8 +67,18 @@ fn seeds(flag: &str, s: &str) -> anyhow::Result<Vec<u64>> {
     if b < a {
         return Err(bad().into());
     }
+    if b - a >= MAX_SEEDS {
+        return Err(InputError(format!(
+            "error: --{flag} `{s}`: {} seeds, more than the {MAX_SEEDS} a tuning takes",
+            u128::from(b - a) + 1
+        ))
+        .into());
+    }
     Ok((a..=b).collect())
 }
+
+/// The most seeds of a training or a test set.
+const MAX_SEEDS: u64 = 10_000;
 
 /// The summary of a set of runs against the passive car on the same seeds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -187,6 +197,30 @@ pub fn run(a: &Tune) -> anyhow::Result<()> {
             })
         })
         .collect::<Result<_, _>>()?;
+    let bad = |m: String| anyhow::Error::from(InputError(format!("error: {m}")));
+    // Every key must apply to the kind tuned (else the tuned scenario would not validate), and
+    // appear once.
+    for (i, p) in params.iter().enumerate() {
+        if !p.applies_to(a.controller) {
+            let fits: Vec<&str> = tunable()
+                .filter(|t| t.applies_to(a.controller))
+                .map(|t| t.key)
+                .collect();
+            return Err(bad(format!(
+                "--params: `{}` does not apply to --controller {}; its tunable keys are {}",
+                p.key,
+                a.controller.name(),
+                if fits.is_empty() {
+                    "none".to_string()
+                } else {
+                    fits.join(", ")
+                }
+            )));
+        }
+        if params[..i].iter().any(|q| q.key == p.key) {
+            return Err(bad(format!("--params: `{}` is given twice", p.key)));
+        }
+    }
     let bounds: Vec<(f64, f64)> = params.iter().filter_map(|t| t.tune).collect();
     if !(a.margin.is_finite() && a.margin >= 0.0) {
         return Err(InputError(format!(
@@ -197,6 +231,12 @@ pub fn run(a: &Tune) -> anyhow::Result<()> {
     }
     let train = seeds("seeds", &a.seeds)?;
     let test = seeds("test-seeds", &a.test_seeds)?;
+    if let Some(both) = train.iter().find(|s| test.contains(s)) {
+        return Err(bad(format!(
+            "--seeds {} and --test-seeds {} share seed {both}: the held-out seeds must be others",
+            a.seeds, a.test_seeds
+        )));
+    }
     let dir = emsus_run::output::run_dir(a.out.as_deref(), false, &base.scenario.name, "-tune")?;
     let kind = Some(a.controller);
     let stop = emsus_supervisor::interrupt_flag()?;

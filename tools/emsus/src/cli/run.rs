@@ -14,14 +14,30 @@ fn bad(message: String) -> anyhow::Error {
     InputError(format!("error: {message}")).into()
 }
 
+/// The longest stall limit a run takes (ms): an hour.
+const MAX_STALL_MS: f64 = 3_600_000.0;
+
+/// The longest ready deadline a run takes (s): a day, for a role started by hand.
+const MAX_READY_S: f64 = 86_400.0;
+
+/// A duration from the command line: a finite number greater than 0 and at most `max`.
+fn within(flag: &str, value: f64, max: f64, unit: &str) -> anyhow::Result<()> {
+    if value.is_finite() && value > 0.0 && value <= max {
+        Ok(())
+    } else {
+        Err(bad(format!(
+            "{flag} must be a number of {unit} greater than 0 and at most {max}, got {value}"
+        )))
+    }
+}
+
 /// Checks the arguments and the scenario (its profile file too) and chooses every default.
 pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
-    if let Some(ms) = a.stall_ms
-        && !(ms.is_finite() && ms > 0.0)
-    {
-        return Err(bad(format!(
-            "--stall-ms must be a positive number of milliseconds, got {ms}"
-        )));
+    if let Some(ms) = a.stall_ms {
+        within("--stall-ms", ms, MAX_STALL_MS, "milliseconds")?;
+    }
+    if let Some(s) = a.ready_timeout_s {
+        within("--ready-timeout-s", s, MAX_READY_S, "seconds")?;
     }
     if a.in_process {
         let bus_only = [
@@ -83,7 +99,7 @@ pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
             wait: a.wait.unwrap_or(supervisor::default_wait(a.realtime)),
             realtime: a.realtime,
             external: a.external.clone(),
-            ready_timeout: Duration::from_secs_f64(ready_s.max(0.1)),
+            ready_timeout: Duration::from_secs_f64(ready_s),
             // Longer than any stop fault, so that the roles wait out a stopped one.
             sample_timeout: Duration::from_secs(10) + longest_stop(&schedule, s.dt_s),
             stall: supervisor::stall_limit(a.stall_ms, a.realtime, s.dt_s),

@@ -130,13 +130,18 @@ pub fn fuzzy_surface(table: SurfaceTable, points: Option<&Path>, step: f64) -> a
     let pts: Vec<(f64, f64)> = match points {
         Some(path) => read_points(path)?,
         None => {
-            if !(step.is_finite() && step > 0.0) {
+            // Intervals along each axis of the universe [-3, 3]: 1 to MAX_INTERVALS.
+            let n = (6.0 / step).round();
+            if !(step.is_finite() && step > 0.0 && (1.0..=MAX_INTERVALS).contains(&n)) {
                 return Err(InputError(format!(
-                    "error: --step must be a positive number, got {step}"
+                    "error: --step must be a number from {} to 6 (2 to {} points along each axis \
+                     of [-3, 3]), got {step}",
+                    6.0 / MAX_INTERVALS,
+                    MAX_INTERVALS + 1.0
                 ))
                 .into());
             }
-            let n = (6.0 / step).round() as i64;
+            let n = n as i64;
             let axis: Vec<f64> = (0..=n).map(|i| -3.0 + 6.0 * i as f64 / n as f64).collect();
             axis.iter()
                 .flat_map(|&e| axis.iter().map(move |&ec| (e, ec)))
@@ -154,8 +159,14 @@ pub fn fuzzy_surface(table: SurfaceTable, points: Option<&Path>, step: f64) -> a
     Ok(())
 }
 
+/// The most intervals `fuzzy-surface --step` makes along each axis: 2001 x 2001 points.
+const MAX_INTERVALS: f64 = 2000.0;
+
+/// The largest points file `fuzzy-surface --points` reads (bytes): a million points and more.
+const MAX_POINTS_BYTES: u64 = 64 << 20;
+
 fn read_points(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
+    let text = emsus_types::load::read_text_file(path, MAX_POINTS_BYTES).map_err(|e| {
         InputError(format!(
             "error: cannot read points file {}: {e}",
             path.display()

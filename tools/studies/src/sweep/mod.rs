@@ -44,6 +44,10 @@ pub use plot::*;
 pub use pool::*;
 pub use tables::*;
 
+/// The most runs a sweep may have: its run list and tables stay within a few GB of memory
+/// (about 1.2 KB a run for the tables).
+pub const MAX_RUNS: usize = 1_000_000;
+
 /// The sweep file.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -121,6 +125,17 @@ fn axis_values(file: &Path, key: &str, v: &toml::Value) -> anyhow::Result<Vec<St
                     let end = if inclusive { b } else { b - 1 };
                     if end < a {
                         return Err(bad(file, format!("axis `{key}`: the range `{s}` is empty")));
+                    }
+                    // Counted before it is expanded, so that a huge range is refused at once.
+                    let len = (end as i128 - a as i128 + 1) as u128;
+                    if len > MAX_RUNS as u128 {
+                        return Err(bad(
+                            file,
+                            format!(
+                                "axis `{key}`: the range `{s}` has {len} values; a sweep has at \
+                                 most {MAX_RUNS} runs"
+                            ),
+                        ));
                     }
                     Ok((a..=end).map(|i| i.to_string()).collect())
                 }
@@ -254,7 +269,21 @@ impl Sweep {
         }
         let mut runs = Vec::new();
         let sizes: Vec<usize> = factors.iter().map(|f| axes[f[0]].values.len()).collect();
-        let total: usize = sizes.iter().product();
+        // Counted before the runs are made (without overflow), so that a sweep of too many runs
+        // is refused in bounded memory.
+        let total = sizes
+            .iter()
+            .try_fold(1usize, |n, &s| n.checked_mul(s).filter(|&n| n <= MAX_RUNS))
+            .ok_or_else(|| {
+                let product = sizes.iter().map(ToString::to_string).collect::<Vec<_>>();
+                bad(
+                    file,
+                    format!(
+                        "the axes make {} runs, more than the {MAX_RUNS} a sweep may have",
+                        product.join(" x ")
+                    ),
+                )
+            })?;
         for index in 0..total {
             // The last factor varies fastest.
             let mut rest = index;
@@ -278,7 +307,9 @@ impl Sweep {
             bases.extend(a.values.iter().map(|v| scenario_path(file, v)));
         }
         for b in &bases {
-            hashed += &std::fs::read_to_string(b).unwrap_or_default();
+            let text = emsus_types::load::read_text_file(b, emsus_types::load::MAX_SCENARIO_BYTES)
+                .map_err(|e| bad(file, format!("base scenario {}: {e}", b.display())))?;
+            hashed += &text;
         }
         let controller_axes = groups
             .iter()
@@ -412,6 +443,18 @@ mod tests {
         );
         let message = format!("{:#}", s.err().expect("refused"));
         assert!(message.contains("sweep.toml"), "{message}");
+    }
+
+    #[test]
+    fn a_sweep_of_more_runs_than_allowed_is_refused_before_its_runs_are_made() {
+        let (_d, s) = sweep("[axes]\nseed = \"1..=100000000\"\n");
+        let message = format!("{:#}", s.err().expect("refused"));
+        assert!(message.contains("100000000 values"), "{message}");
+        let (_d, s) = sweep("[axes]\nseed = \"1..=1000\"\nspeed_kmh = \"1..=1001\"\n");
+        let message = format!("{:#}", s.err().expect("refused"));
+        assert!(message.contains("1000 x 1001 runs"), "{message}");
+        let (_d, s) = sweep("[axes]\nseed = \"-9223372036854775808..=9223372036854775807\"\n");
+        assert!(s.is_err());
     }
 
     #[test]
