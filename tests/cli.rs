@@ -299,7 +299,7 @@ fn bad_command_lines_are_rejected_with_exit_code_2() {
         ),
         (
             &["run", "scenarios/c-grade-road.toml", "--stall-ms", "0"],
-            "--stall-ms must be a positive number",
+            "--stall-ms must be a number of milliseconds greater than 0",
         ),
         (
             &["bench", "--in-process", "--repeats", "0"],

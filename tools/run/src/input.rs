@@ -43,6 +43,19 @@ pub fn check_road(loaded: &LoadedScenario) -> Result<(), InputError> {
     }
 }
 
+/// The files a run of `loaded` reads: its scenario, its road profile and its controllers' scripts.
+pub fn files_read(loaded: &LoadedScenario) -> Vec<std::path::PathBuf> {
+    let s = &loaded.scenario;
+    let mut files = vec![loaded.path.clone()];
+    files.extend(s.road.file.clone());
+    for c in emsus_types::Corner::ALL {
+        files.extend(s.controller.at(c, None).script);
+    }
+    files.sort();
+    files.dedup();
+    files
+}
+
 /// Builds the scenario's road, reading its profile file when it has one.
 pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
     road_with_progress(loaded, &mut |_| {})

@@ -18,15 +18,17 @@ pub const RESERVATION: &str = ".emsus-run";
 /// Makes the run directory and reserves it for this run alone: `DIR` when given (an existing
 /// one must be empty, or is emptied first with `force`), else a new `runs/<scenario>-<UTC
 /// time>/` (with a suffix if taken). Creating the directory, and its reservation file, are
-/// atomic, so two runs never share one.
+/// atomic, so two runs never share one. `reads` are the files the run reads (its scenario,
+/// profile, scripts): `force` never deletes them.
 pub fn run_dir(
     out: Option<&Path>,
     force: bool,
     scenario_name: &str,
     what: &str,
+    reads: &[PathBuf],
 ) -> anyhow::Result<PathBuf> {
     let dir = match out {
-        Some(dir) => given_dir(dir, force)?,
+        Some(dir) => given_dir(dir, force, reads)?,
         None => new_dir(scenario_name, what)?,
     };
     let reservation = dir.join(RESERVATION);
@@ -52,9 +54,33 @@ pub fn run_dir(
     Ok(dir)
 }
 
-/// `--out DIR`: created if missing; if it exists it must be empty, or `force` empties it.
-fn given_dir(dir: &Path, force: bool) -> anyhow::Result<PathBuf> {
+/// The pid of the live run that holds the reservation of `dir`, if one does (a reservation of a
+/// run that ended, or of this process, is not live).
+pub fn live_owner(dir: &Path) -> Option<u32> {
+    let text = emsus_types::load::read_text_file(&dir.join(RESERVATION), 64).ok()?;
+    let pid: u32 = text.trim().parse().ok()?;
+    (pid != std::process::id() && Path::new("/proc").join(pid.to_string()).exists()).then_some(pid)
+}
+
+/// `--out DIR`: created if missing; if it exists it must be empty, or `force` empties it. A
+/// symbolic link is refused (`force` would empty what it points to), and so is a directory a live
+/// run holds, or one that holds a file this run reads (`reads`).
+fn given_dir(dir: &Path, force: bool, reads: &[PathBuf]) -> anyhow::Result<PathBuf> {
     let bad = |msg: String| anyhow::Error::from(crate::input::InputError(format!("error: {msg}")));
+    if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(bad(format!(
+            "--out {} is a symbolic link; give the directory itself (a run never writes through, \
+             nor empties, a link)",
+            dir.display()
+        )));
+    }
+    if let Some(pid) = live_owner(dir) {
+        return Err(bad(format!(
+            "--out {} is the directory of a live run (pid {pid}, in its {RESERVATION}); choose \
+             another directory, with or without --force",
+            dir.display()
+        )));
+    }
     match std::fs::read_dir(dir) {
         Ok(mut entries) => {
             if entries.next().is_some() {
@@ -65,9 +91,22 @@ fn given_dir(dir: &Path, force: bool) -> anyhow::Result<PathBuf> {
                         dir.display()
                     )));
                 }
+                let inside = std::fs::canonicalize(dir)?;
+                if let Some(f) = reads
+                    .iter()
+                    .find(|f| std::fs::canonicalize(f).is_ok_and(|f| f.starts_with(&inside)))
+                {
+                    return Err(bad(format!(
+                        "--force would delete {}, which this run reads; put it outside --out {}",
+                        f.display(),
+                        dir.display()
+                    )));
+                }
                 for entry in std::fs::read_dir(dir)? {
                     let path = entry?.path();
-                    let removed = if path.is_dir() && !path.is_symlink() {
+                    // A link inside is removed, never followed.
+                    let is_dir = std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_dir());
+                    let removed = if is_dir {
                         std::fs::remove_dir_all(&path)
                     } else {
                         std::fs::remove_file(&path)

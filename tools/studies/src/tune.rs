@@ -237,7 +237,14 @@ pub fn run(a: &Tune) -> anyhow::Result<()> {
             a.seeds, a.test_seeds
         )));
     }
-    let dir = emsus_run::output::run_dir(a.out.as_deref(), false, &base.scenario.name, "-tune")?;
+    let reads = input::files_read(&base);
+    let dir = emsus_run::output::run_dir(
+        a.out.as_deref(),
+        false,
+        &base.scenario.name,
+        "-tune",
+        &reads,
+    )?;
     let kind = Some(a.controller);
     let stop = emsus_supervisor::interrupt_flag()?;
     // The start: the scenario's own values (its defaults where it has none), in the box.

@@ -63,7 +63,8 @@ pub struct RunPlan {
 pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     let s = &plan.loaded.scenario;
     let label = plan.label.clone();
-    let dir = output::run_dir(plan.out.as_deref(), plan.force, &s.name, "")?;
+    let reads = emsus_run::input::files_read(&plan.loaded);
+    let dir = output::run_dir(plan.out.as_deref(), plan.force, &s.name, "", &reads)?;
     init_logging(Some(&dir))?;
     let span = tracing::info_span!("run", scenario = %s.name, seed = s.seed, controller = %label);
     let _guard = span.enter();

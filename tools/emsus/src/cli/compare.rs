@@ -15,7 +15,14 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let kind = a.controller;
     let label = base.scenario.controller.label(kind);
     input::check_road(&base)?;
-    let dir = output::run_dir(a.out.as_deref(), a.force, &base.scenario.name, "-compare")?;
+    let reads = emsus_run::input::files_read(&base);
+    let dir = output::run_dir(
+        a.out.as_deref(),
+        a.force,
+        &base.scenario.name,
+        "-compare",
+        &reads,
+    )?;
     init_logging(Some(&dir))?;
     let seeds: Vec<u64> = (0..a.seeds)
         .map(|i| base.scenario.seed.wrapping_add(i))

@@ -110,7 +110,8 @@ fn slurm(a: &SweepArgs, sweep: &Sweep, dir: &Path) -> anyhow::Result<()> {
             "error: --missing keeps what is done; it cannot be combined with --restart".into()
         ));
     }
-    sweep::claim_dir(sweep, dir, a.restart)?;
+    // The array's tasks share the directory; the submitting process holds it only meanwhile.
+    let _held = sweep::claim_dir(sweep, dir, a.restart, true)?;
     let dir =
         std::fs::canonicalize(dir).with_context(|| format!("cannot resolve {}", dir.display()))?;
     let file = std::fs::canonicalize(&sweep.file)
@@ -315,7 +316,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
     if a.slurm {
         return slurm(a, &sweep, &dir);
     }
-    sweep::claim_dir(&sweep, &dir, a.restart)?;
+    let _held = sweep::claim_dir(&sweep, &dir, a.restart, share == Share::ALL)?;
     let workers = a
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

@@ -167,7 +167,7 @@ pub fn execute(
 }
 
 /// Which runs a process of a sweep does: run i is task `i mod of`'s (all of them by default).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Share {
     /// This task.
     pub task: usize,

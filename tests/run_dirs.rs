@@ -1,0 +1,197 @@
+//! Run and sweep directories are never shared, and `--force` deletes only what a run may delete:
+//! not a live run's files, not what a link points to, not the files the run itself reads.
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use support::{DEADLINE, emsus, path_arg, summary};
+
+/// A flat scenario of `duration_s` in `dir`.
+fn scenario(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
+    let path = dir.join(name);
+    let text = format!(
+        "name = \"flat\"\nduration_s = {duration_s}\nspeed_kmh = 20.0\n[road]\nkind = \"flat\"\n"
+    );
+    std::fs::write(&path, text).expect("scenario written");
+    path
+}
+
+/// Exit 2 with `needle` in the error.
+fn refused(args: &[&str], needle: &str) {
+    let r = emsus(args, DEADLINE);
+    assert_eq!(r.code, Some(2), "{args:?}: {}\n{}", r.stdout, r.stderr);
+    assert!(
+        r.stderr.contains(needle),
+        "{args:?}: expected `{needle}` in:\n{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn the_directory_of_a_live_run_is_refused_with_or_without_force() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let s = scenario(tmp.path(), "s.toml", 3.0);
+    let dir = tmp.path().join("run");
+    // A paced run over the bus takes its 3 s of simulated time in wall time.
+    let live = std::process::Command::new(env!("CARGO_BIN_EXE_emsus"))
+        .args([
+            "run",
+            path_arg(&s),
+            "--realtime",
+            "--no-record",
+            "--out",
+            path_arg(&dir),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("a live run starts");
+    let start = Instant::now();
+    while !dir.join(".emsus-run").exists() {
+        assert!(
+            start.elapsed() < DEADLINE,
+            "the live run reserved no directory"
+        );
+        std::thread::yield_now();
+    }
+    for force in [false, true] {
+        let mut args = vec![
+            "run",
+            path_arg(&s),
+            "--in-process",
+            "--no-record",
+            "--out",
+            path_arg(&dir),
+        ];
+        if force {
+            args.push("--force");
+        }
+        refused(&args, "is the directory of a live run");
+    }
+    let out = live.wait_with_output().expect("the live run ends");
+    assert!(out.status.success(), "the live run failed");
+    // Its outputs are its own and whole.
+    assert_eq!(summary(&dir)["steps"], 3000);
+    assert!(dir.join("psd.csv").is_file());
+}
+
+#[test]
+fn force_never_follows_a_link_nor_deletes_what_the_run_reads() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let s = scenario(t, "s.toml", 0.1);
+    // Another user's directory behind a planted link.
+    let theirs = t.join("theirs");
+    std::fs::create_dir(&theirs).expect("their directory");
+    std::fs::write(theirs.join("precious"), "keep").expect("their file");
+    let link = t.join("link");
+    std::os::unix::fs::symlink(&theirs, &link).expect("link planted");
+    for force in [false, true] {
+        let mut args = vec![
+            "run",
+            path_arg(&s),
+            "--in-process",
+            "--no-record",
+            "--out",
+            path_arg(&link),
+        ];
+        if force {
+            args.push("--force");
+        }
+        refused(&args, "is a symbolic link");
+    }
+    assert!(
+        theirs.join("precious").is_file(),
+        "--force deleted through the link"
+    );
+    // A link inside --out is removed, not followed.
+    let out = t.join("out");
+    std::fs::create_dir(&out).expect("out");
+    std::os::unix::fs::symlink(&theirs, out.join("inner")).expect("inner link");
+    let r = emsus(
+        &[
+            "run",
+            path_arg(&s),
+            "--in-process",
+            "--no-record",
+            "--out",
+            path_arg(&out),
+            "--force",
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(!out.join("inner").exists() && theirs.join("precious").is_file());
+    // The run's own scenario inside --out: --force would delete it.
+    let inside = scenario(&out, "mine.toml", 0.1);
+    refused(
+        &[
+            "run",
+            path_arg(&inside),
+            "--in-process",
+            "--no-record",
+            "--out",
+            path_arg(&out),
+            "--force",
+        ],
+        "which this run reads",
+    );
+    assert!(inside.is_file());
+}
+
+#[test]
+fn a_sweep_refuses_a_runs_directory_and_one_another_live_sweep_holds() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let s = scenario(t, "s.toml", 0.1);
+    let sweep = t.join("sweep.toml");
+    std::fs::write(&sweep, "scenario = \"s.toml\"\n[axes]\nseed = [1, 2]\n").expect("sweep");
+    let run = t.join("run");
+    let r = emsus(
+        &[
+            "run",
+            path_arg(&s),
+            "--in-process",
+            "--no-record",
+            "--out",
+            path_arg(&run),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    refused(
+        &["sweep", path_arg(&sweep), "--out", path_arg(&run)],
+        "is the directory of a run",
+    );
+    // A directory held by a live process (this test's own pid stands for another sweep) ...
+    let held = t.join("held");
+    std::fs::create_dir(&held).expect("held");
+    std::fs::write(
+        held.join(".emsus-sweep"),
+        format!("{}\n", std::process::id()),
+    )
+    .expect("lock");
+    refused(
+        &["sweep", path_arg(&sweep), "--out", path_arg(&held)],
+        "is in use by the sweep of pid",
+    );
+    // ... and the lock of one that ended, which is taken over.
+    let ended = std::process::Command::new("true")
+        .spawn()
+        .expect("a process");
+    let pid = ended.id();
+    let _ = ended.wait_with_output();
+    std::fs::write(held.join(".emsus-sweep"), format!("{pid}\n")).expect("stale lock");
+    let r = emsus(
+        &["sweep", path_arg(&sweep), "--out", path_arg(&held)],
+        Duration::from_secs(60),
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(held.join("runs.csv").is_file());
+    assert!(
+        !held.join(".emsus-sweep").exists(),
+        "the sweep left its lock behind"
+    );
+}
