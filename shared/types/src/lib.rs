@@ -31,7 +31,10 @@ pub mod version;
 
 pub use corner::Corner;
 pub use health::Health;
-pub use load::{Diagnostic, LoadedScenario, ScenarioError, load_scenario, parse_scenario};
+pub use load::{
+    Diagnostic, LoadedScenario, ScenarioError, load_scenario, load_scenario_as, parse_scenario,
+    parse_scenario_as,
+};
 pub use role::Role;
 pub use samples::{RoadWindow, RunId, Stamped};
 pub use scenario::Scenario;

@@ -8,8 +8,9 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
+use crate::Corner;
 use crate::problems::Problem;
-use crate::scenario::{RoadKind, Scenario};
+use crate::scenario::{ControllerKind, PARAMS, RoadKind, Scenario};
 
 /// One located problem of a scenario.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -147,11 +148,21 @@ impl Places {
 /// `overrides` are `KEY=VALUE` strings as given to `--set`: the key is a dotted path
 /// (`vehicle.body_mass_kg`), the value TOML (`1500`, `[1, 2, 3, 4]`, `"C"`) or a bare string.
 pub fn load_scenario(path: &Path, overrides: &[String]) -> Result<LoadedScenario, ScenarioError> {
+    load_scenario_as(path, overrides, None)
+}
+
+/// As [`load_scenario`], with every corner's controller of kind `kind` when given (as
+/// `--controller` sets it); see [`parse_scenario_as`].
+pub fn load_scenario_as(
+    path: &Path,
+    overrides: &[String],
+    kind: Option<ControllerKind>,
+) -> Result<LoadedScenario, ScenarioError> {
     let text = read_text_file(path, MAX_SCENARIO_BYTES).map_err(|source| ScenarioError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    parse_scenario(path, &text, overrides)
+    parse_scenario_as(path, &text, overrides, kind)
 }
 
 /// The largest scenario file read (bytes): far beyond any real one, so that a wrong path (a device,
@@ -201,6 +212,20 @@ pub fn parse_scenario(
     text: &str,
     overrides: &[String],
 ) -> Result<LoadedScenario, ScenarioError> {
+    parse_scenario_as(path, text, overrides, None)
+}
+
+/// As [`parse_scenario`], the controller's kind decided first: `kind` at every corner when given
+/// (the corners' own tables give way to it), else an override's `controller.kind`, else the
+/// file's. The file's controller keys that do not apply to that kind are set aside (kept in the
+/// file for the kinds they apply to), and then the overrides are applied and checked against it:
+/// an override of a key that applies works, any other is an error naming it.
+pub fn parse_scenario_as(
+    path: &Path,
+    text: &str,
+    overrides: &[String],
+    kind: Option<ControllerKind>,
+) -> Result<LoadedScenario, ScenarioError> {
     let places = Places {
         file: path.to_path_buf(),
         text: text.to_string(),
@@ -225,7 +250,7 @@ pub fn parse_scenario(
             )],
         });
     }
-    let edited = apply_overrides(path, text, overrides)?;
+    let edited = apply_overrides(path, text, overrides, kind)?;
     let mut scenario: Scenario = match toml::from_str(&edited) {
         Ok(s) => s,
         Err(e) => {
@@ -265,8 +290,58 @@ pub fn parse_scenario(
     })
 }
 
-fn apply_overrides(path: &Path, text: &str, overrides: &[String]) -> Result<String, ScenarioError> {
-    if overrides.is_empty() {
+/// The kind an override sets (`controller.kind=lqr`), the last one if several do.
+fn override_kind(overrides: &[String]) -> Option<ControllerKind> {
+    overrides.iter().rev().find_map(|a| {
+        let (k, v) = a.split_once('=')?;
+        (k.trim() == "controller.kind").then(|| v.trim().trim_matches('"').parse().ok())?
+    })
+}
+
+/// Sets the controller table's kind to `kind` and sets aside the file's keys that apply to the
+/// file's own kind but not to `kind` (a key the file's kind does not take stays, and is checked);
+/// with `every_corner`, the corners' own tables too (`--controller` runs one kind everywhere).
+fn apply_kind(doc: &mut toml_edit::DocumentMut, kind: ControllerKind, every_corner: bool) {
+    let table = doc
+        .as_table_mut()
+        .entry("controller")
+        .or_insert_with(|| toml_edit::Item::Table(toml_edit::Table::new()));
+    let Some(table) = table.as_table_like_mut() else {
+        return;
+    };
+    let own: ControllerKind = table
+        .get("kind")
+        .and_then(|k| k.as_str())
+        .and_then(|k| k.parse().ok())
+        .unwrap_or_default();
+    table.insert("kind", toml_edit::value(kind.name()));
+    for p in PARAMS
+        .iter()
+        .filter(|p| p.applies_to(own) && !p.applies_to(kind))
+    {
+        table.remove(p.key);
+    }
+    if kind == ControllerKind::LqrPreview {
+        // The kind is lqr with the preview on: the file's `preview` says nothing more.
+        table.remove("preview");
+    }
+    if every_corner {
+        for c in Corner::ALL {
+            table.remove(c.name());
+        }
+    }
+}
+
+fn apply_overrides(
+    path: &Path,
+    text: &str,
+    overrides: &[String],
+    kind: Option<ControllerKind>,
+) -> Result<String, ScenarioError> {
+    let effective = kind
+        .map(|k| (k, true))
+        .or(override_kind(overrides).map(|k| (k, false)));
+    if overrides.is_empty() && effective.is_none() {
         return Ok(text.to_string());
     }
     let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| {
@@ -281,6 +356,9 @@ fn apply_overrides(path: &Path, text: &str, overrides: &[String]) -> Result<Stri
             }],
         }
     })?;
+    if let Some((k, every_corner)) = effective {
+        apply_kind(&mut doc, k, every_corner);
+    }
     for assignment in overrides {
         let bad = |message: &str| ScenarioError::Override {
             assignment: assignment.clone(),

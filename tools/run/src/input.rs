@@ -5,7 +5,7 @@ use std::path::Path;
 
 use emsus_road::{Profile, Road};
 use emsus_types::scenario::RoadKind;
-use emsus_types::{LoadedScenario, ScenarioError, load_scenario};
+use emsus_types::{LoadedScenario, ScenarioError, load_scenario_as};
 
 /// The largest profile file read (bytes): 10 km at a 5 mm spacing is about 40 MB of CSV.
 pub const MAX_PROFILE_BYTES: u64 = 64 << 20;
@@ -21,7 +21,19 @@ pub fn load(
     overrides: &[String],
     seed: Option<u64>,
 ) -> Result<LoadedScenario, InputError> {
-    let mut loaded = load_scenario(path, overrides).map_err(|e| match e {
+    load_as(path, overrides, seed, None)
+}
+
+/// As [`load`], with the controller of kind `kind` at every corner when given (`--controller`):
+/// the kind is decided first and the overrides are checked against it
+/// ([`emsus_types::parse_scenario_as`]).
+pub fn load_as(
+    path: &Path,
+    overrides: &[String],
+    seed: Option<u64>,
+    kind: Option<emsus_types::scenario::ControllerKind>,
+) -> Result<LoadedScenario, InputError> {
+    let mut loaded = load_scenario_as(path, overrides, kind).map_err(|e| match e {
         ScenarioError::Invalid { .. } => InputError(e.to_string()),
         other => InputError(format!("error: {other}")),
     })?;

@@ -182,7 +182,7 @@ where
 
 /// Runs the search, writes its outputs and prints its result.
 pub fn run(a: &Tune) -> anyhow::Result<()> {
-    let base = input::load(&a.scenario, &a.set, None)?;
+    let base = input::load_as(&a.scenario, &a.set, None, Some(a.controller))?;
     input::check_road(&base)?;
     let params: Vec<&Param> = a
         .params

@@ -11,7 +11,7 @@ use emsus_run::simulate::{COMPARE_RUNS, RECORDING, run_info, simulate_metrics};
 use emsus_studies::compare::Comparison;
 
 pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
-    let base = input::load(&a.scenario, &a.set, None)?;
+    let base = input::load_as(&a.scenario, &a.set, None, a.controller)?;
     let kind = a.controller;
     let label = base.scenario.controller.label(kind);
     input::check_road(&base)?;

@@ -50,7 +50,9 @@ pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
             )));
         }
     }
-    let mut loaded = input::load(&a.scenario, &a.set, a.seed)?;
+    // The kind comes first: every override is then checked against the kind that runs.
+    let kind = a.controller.filter(|_| a.controller_script.is_none());
+    let mut loaded = input::load_as(&a.scenario, &a.set, a.seed, kind)?;
     let controller = supervisor::python::apply_script(
         &mut loaded,
         a.controller,

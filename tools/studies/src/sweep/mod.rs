@@ -19,8 +19,9 @@
 //! ```
 //!
 //! `controller.kind` is applied as `--controller` is (every corner that kind, the scenario's own
-//! parameters kept for the kinds they apply to); `scenario` as an axis is a list of base scenario
-//! files. Every other axis is a `--set KEY=VALUE` of the run.
+//! parameters kept for the kinds they apply to, then the overrides checked against it; a
+//! controller key on another axis goes to the runs whose kind takes it); `scenario` as an axis is
+//! a list of base scenario files. Every other axis is a `--set KEY=VALUE` of the run.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -222,6 +223,32 @@ impl Sweep {
                 values: axis_values(file, key, v)?,
             });
         }
+        // A controller key on an axis must apply to some kind of the kind axis (it goes to the
+        // runs whose kind takes it).
+        if let Some(kinds) = axes.iter().find(|a| a.key == "controller.kind") {
+            let kinds: Vec<ControllerKind> = kinds
+                .values
+                .iter()
+                .filter_map(|v| v.trim_matches('"').parse().ok())
+                .collect();
+            for a in &axes {
+                let param = a
+                    .key
+                    .strip_prefix("controller.")
+                    .and_then(emsus_types::scenario::Param::find);
+                if param.is_some_and(|p| !kinds.iter().any(|&k| p.applies_to(k))) {
+                    let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+                    return Err(bad(
+                        file,
+                        format!(
+                            "axis `{}` applies to none of the kinds of `controller.kind` ({})",
+                            a.key,
+                            names.join(", ")
+                        ),
+                    ));
+                }
+            }
+        }
         if parsed.scenario.is_none() && !axes.iter().any(|a| a.key == "scenario") {
             return Err(bad(
                 file,
@@ -350,7 +377,17 @@ impl Sweep {
             }
         }
         let base = base.unwrap_or_default();
-        let loaded = input::load(&base, &sets, None).map_err(|e| {
+        // With a kind axis, a controller key of another axis goes to the runs whose kind takes
+        // it (a tuned gain zipped with the kind has a placeholder at the passive run).
+        if let Some(k) = kind {
+            sets.retain(|s| {
+                let key = s.split_once('=').map_or("", |(k, _)| k);
+                key.strip_prefix("controller.")
+                    .and_then(emsus_types::scenario::Param::find)
+                    .is_none_or(|p| p.applies_to(k))
+            });
+        }
+        let loaded = input::load_as(&base, &sets, None, kind).map_err(|e| {
             InputError(format!(
                 "{}\n(in run {} of sweep {}: {})",
                 e.0,
