@@ -695,6 +695,80 @@ fn an_interrupted_in_process_run_exits_130_with_outputs_complete_up_to_its_last_
     }
 }
 
+/// Whether process `pid` has used `ticks` clock ticks of CPU (it is doing its work).
+fn has_worked(pid: u32, ticks: u64) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // After the command's name in parentheses (field 2) come the state (field 3) and the rest:
+    // utime and stime are fields 14 and 15.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let field = |n: usize| {
+        f.get(n - 3)
+            .and_then(|x| x.parse::<u64>().ok())
+            .unwrap_or(0)
+    };
+    field(14) + field(15) >= ticks
+}
+
+#[test]
+fn an_interrupted_bench_exits_130_without_a_table_of_runs_that_did_not_happen() {
+    for extra in [&["--in-process", "--repeats", "100000"][..], &[][..]] {
+        let mut args = vec!["bench"];
+        args.extend_from_slice(extra);
+        let mut run = support::spawn(&args);
+        let pid = run.pid;
+        support::wait_until(DEADLINE, "the bench is under way", || has_worked(pid, 30));
+        support::signal(pid, "INT");
+        let code = run.wait_exit(Duration::from_secs(60));
+        let seen = run.seen.join("\n");
+        assert_eq!(code, Some(130), "{args:?}: {seen}");
+        assert!(
+            !seen.contains("steps/s"),
+            "{args:?}: a table after an interruption: {seen}"
+        );
+    }
+}
+
+#[test]
+fn an_interrupted_tune_exits_130_keeping_its_history_and_the_best_found() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("tune");
+    let mut run = support::spawn(&[
+        "tune",
+        "scenarios/c-grade-road.toml",
+        "--controller",
+        "fuzzy-pid",
+        "--params",
+        "kp,ki,kd,e_scale,ec_scale",
+        "--seeds",
+        "1..=20",
+        "--test-seeds",
+        "21..=21",
+        "--iterations",
+        "100000",
+        "--set",
+        "duration_s=5",
+        "--out",
+        path_arg(&out),
+    ]);
+    let pid = run.pid;
+    support::wait_until(DEADLINE, "the search is under way", || has_worked(pid, 100));
+    support::signal(pid, "INT");
+    let code = run.wait_exit(Duration::from_secs(60));
+    let seen = run.seen.join("\n");
+    assert_eq!(code, Some(130), "{seen}");
+    let history = std::fs::read_to_string(out.join("history.csv")).expect("history.csv kept");
+    assert!(history.lines().count() >= 2, "{history}");
+    let tuned = out.join("tuned.toml");
+    let r = emsus(&["validate", path_arg(&tuned)], DEADLINE);
+    assert_eq!(
+        r.code,
+        Some(0),
+        "the best so far does not validate: {}",
+        r.stderr
+    );
+}
+
 #[test]
 fn an_interrupted_compare_exits_130_with_the_pairs_it_finished_and_a_closed_recording() {
     let tmp = tempfile::tempdir().expect("temp dir");

@@ -267,17 +267,40 @@ pub fn run(a: &Tune) -> anyhow::Result<()> {
             .push((x.to_vec(), s));
         Ok(s.objective)
     };
-    let (best, best_objective) = minimise(evaluate, &start, &bounds, a.iterations)?;
+    let searched = minimise(evaluate, &start, &bounds, a.iterations);
     let history = history
         .into_inner()
         .map_err(|_| anyhow::anyhow!("history lock"))?;
+    let interrupted = || stop.load(std::sync::atomic::Ordering::SeqCst);
+    let (best, best_objective) = match searched {
+        Ok(found) => found,
+        // Stopped by Ctrl-C or SIGTERM: what was found so far is kept.
+        Err(_) if interrupted() => {
+            let Some((x, s)) = history
+                .iter()
+                .min_by(|a, b| a.1.objective.total_cmp(&b.1.objective))
+            else {
+                return Err(emsus_run::Interrupted.into());
+            };
+            write_outputs(&dir, a, &params, &base, x, &history)?;
+            eprintln!(
+                "interrupted after {} evaluations: the best so far (objective {:.4}) is in {}",
+                history.len(),
+                s.objective,
+                dir.display()
+            );
+            return Err(emsus_run::Interrupted.into());
+        }
+        Err(e) => return Err(e),
+    };
     // The search's first evaluation is of the start.
     let first = history.first().map_or(f64::NAN, |(_, s)| s.objective);
+    // Written before the held-out runs, so that an interruption there keeps them.
+    write_outputs(&dir, a, &params, &base, &best, &history)?;
     // Held out: the scenario's own parameters against the tuned ones.
     let test_set = Seeds::new(&base, &test, &stop)?;
     let before = test_set.score(&params, &start, kind, a.margin, &stop)?;
     let after = test_set.score(&params, &best, kind, a.margin, &stop)?;
-    write_outputs(&dir, a, &params, &base, &best, &history)?;
     let pairs: Vec<String> = a
         .params
         .iter()

@@ -119,6 +119,10 @@ fn bench_multi(
         });
         let _ = std::fs::remove_dir_all(&dir);
         let r = r?;
+        // Stopped by Ctrl-C or SIGTERM: no figure of a run that did not happen.
+        if r.interrupted || interrupt.load(std::sync::atomic::Ordering::SeqCst) {
+            return Err(emsus_run::Interrupted.into());
+        }
         let n = r.rows.saturating_sub(1);
         let recording = r.recording.as_ref();
         samples.push(MultiBench {
@@ -181,11 +185,15 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     let setup_s = setup.elapsed().as_secs_f64();
     let mut rates = Vec::new();
     let mut steps = s.steps();
-    let never = std::sync::atomic::AtomicBool::new(false);
+    let interrupt = supervisor::interrupt_flag()?;
     for _ in 0..if python { 0 } else { repeats.max(1) } {
         let mut acc = MetricsAccumulator::new(s.dt_s);
         let start = Instant::now();
-        steps = Simulation::new(s, &road, kind)?.run(&never, |row| acc.add(row)) - 1;
+        let rows = Simulation::new(s, &road, kind)?.run(&interrupt, |row| acc.add(row));
+        if rows < s.steps() + 1 {
+            return Err(emsus_run::Interrupted.into());
+        }
+        steps = rows - 1;
         let wall = start.elapsed().as_secs_f64();
         std::hint::black_box(acc.finish());
         rates.push(steps as f64 / wall.max(1e-9));
@@ -195,7 +203,6 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     let mut by_wait = BTreeMap::new();
     let mut with_logger = None;
     if !in_process_only {
-        let interrupt = supervisor::interrupt_flag()?;
         for wait in WaitStrategy::ALL {
             let mut sc = s.clone();
             if wait == WaitStrategy::Spin {
