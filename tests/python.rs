@@ -269,6 +269,47 @@ fn a_script_that_is_missing_does_not_import_or_lacks_its_class_is_refused_before
 }
 
 #[test]
+fn a_huge_params_table_is_checked_and_a_reset_that_never_returns_is_refused_after_a_deadline() {
+    if python().is_none() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    // A table of about 900 KiB: once on the command line, `Argument list too long`.
+    write(
+        t,
+        "big.py",
+        "def reset(params):\n    assert len(params['blob']) == 900 * 1024\n\ndef step(m, dt_s):\n    return 0.0\n",
+    );
+    let blob = "x".repeat(900 * 1024);
+    let s = scenario(
+        t,
+        "big",
+        &format!(
+            "[controller]\nkind = \"python\"\nscript = \"big.py\"\nparams = {{ blob = \"{blob}\" }}\n"
+        ),
+        "",
+    );
+    let r = emsus(&["validate", path_arg(&s)], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    // A reset that sleeps for ever: refused once the check's deadline (10 s) passes.
+    write(
+        t,
+        "sleepy.py",
+        "import time\n\ndef reset(params):\n    time.sleep(3600)\n\ndef step(m, dt_s):\n    return 0.0\n",
+    );
+    let s = scenario(
+        t,
+        "sleepy",
+        "[controller]\nkind = \"python\"\nscript = \"sleepy.py\"\n",
+        "",
+    );
+    let r = emsus(&["validate", path_arg(&s)], DEADLINE);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("took longer than 10 s"), "{}", r.stderr);
+}
+
+#[test]
 fn a_python_layout_that_differs_from_the_rust_one_is_refused_naming_the_field() {
     let Some(python) = python() else {
         return;

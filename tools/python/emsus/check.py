@@ -1,7 +1,9 @@
 """Checks a controller script before a run: it exists, imports, has the class (or `step`), and
 its `reset` takes the params. Exit 0, else 2 with Python's message.
 
-    python -m emsus.check SCRIPT [CLASS] [PARAMS_JSON]
+    python -m emsus.check SCRIPT [CLASS] [PARAMS_FILE]
+
+PARAMS_FILE holds the params as JSON (a file: a large table does not fit on a command line).
 """
 
 import json
@@ -13,11 +15,15 @@ from .user import ControllerError, Corner, load, reset
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if not 1 <= len(argv) <= 3:
-        print("usage: python -m emsus.check SCRIPT [CLASS] [PARAMS_JSON]", file=sys.stderr)
+        print("usage: python -m emsus.check SCRIPT [CLASS] [PARAMS_FILE]", file=sys.stderr)
         return 2
     script = argv[0]
     class_name = argv[1] if len(argv) > 1 and argv[1] else None
-    params = json.loads(argv[2]) if len(argv) > 2 else {}
+    if len(argv) > 2:
+        with open(argv[2], encoding="utf-8") as f:
+            params = json.load(f)
+    else:
+        params = {}
     try:
         obj = load(script, class_name)
         reset(obj, params, Corner("FL", 0.001, 122.2, 1.8))

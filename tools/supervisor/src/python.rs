@@ -182,6 +182,44 @@ pub(crate) fn params_json(p: &ControllerParams) -> serde_json::Value {
         .unwrap_or_else(|| serde_json::json!({}))
 }
 
+/// How long the check of a script (its import and `reset`) may take.
+const CHECK_DEADLINE: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// A private scratch folder for one check.
+fn tempfile_dir() -> anyhow::Result<PathBuf> {
+    use std::os::unix::fs::DirBuilderExt as _;
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let dir = std::env::temp_dir().join(format!("emsus-check-{}-{n}", std::process::id()));
+    std::fs::DirBuilder::new()
+        .mode(0o700)
+        .create(&dir)
+        .with_context(|| format!("cannot create {}", dir.display()))?;
+    Ok(dir)
+}
+
+/// The output of `child`, or `None` (the child killed) when it runs past `deadline`.
+fn wait_with_deadline(
+    child: std::process::Child,
+    deadline: std::time::Duration,
+) -> anyhow::Result<Option<std::process::Output>> {
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(deadline) {
+        Ok(out) => Ok(Some(out.context("cannot wait for the Python check")?)),
+        Err(_) => {
+            let pid = nix::unistd::Pid::from_raw(i32::try_from(pid).unwrap_or(i32::MAX));
+            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL);
+            // Reaped by the thread once it is gone.
+            let _ = rx.recv_timeout(std::time::Duration::from_secs(5));
+            Ok(None)
+        }
+    }
+}
+
 /// Checks every Python controller of a run before it starts: the script exists, imports, has
 /// its class (or `step`), and `reset` takes its params. A problem is bad input (exit 2) with
 /// Python's own message.
@@ -199,14 +237,37 @@ pub fn check_scripts(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> a
         if checked.contains(&this) {
             continue;
         }
-        let out = python
+        // The params go in a file: a large table does not fit on a command line.
+        let dir = tempfile_dir()?;
+        let params_file = dir.join("params.json");
+        write_private(&params_file, &params_json(&p))?;
+        let child = python
             .command()
             .args(["-m", "emsus.check"])
             .arg(&script)
             .arg(p.class.as_deref().unwrap_or(""))
-            .arg(&params)
-            .output()
+            .arg(&params_file)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
             .with_context(|| format!("cannot run {}", python.interpreter.display()))?;
+        let out = wait_with_deadline(child, CHECK_DEADLINE);
+        let _ = std::fs::remove_dir_all(&dir);
+        let Some(out) = out? else {
+            return Err(InputError(format!(
+                "error: {}",
+                loaded.diagnostic(
+                    &format!("{key}.script"),
+                    format!(
+                        "{}: importing it and calling reset(params) took longer than {} s",
+                        script.display(),
+                        CHECK_DEADLINE.as_secs()
+                    )
+                )
+            ))
+            .into());
+        };
         if !out.status.success() {
             let message = String::from_utf8_lossy(&out.stderr).trim().to_string();
             return Err(InputError(format!(
