@@ -6,6 +6,11 @@
 
 mod support;
 
+/// Exit 2 with `needle` in the error.
+fn refused(args: &[&str], needle: &str) {
+    support::refused(args, needle, QUICK);
+}
+
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -23,25 +28,6 @@ fn fifo(dir: &Path, name: &str) -> PathBuf {
         .expect("mkfifo runs");
     assert!(made.success(), "mkfifo {}", path.display());
     path
-}
-
-/// A flat scenario of 0.1 s in `dir`.
-fn scenario(dir: &Path) -> PathBuf {
-    let path = dir.join("flat.toml");
-    let text = "name = \"flat\"\nduration_s = 0.1\nspeed_kmh = 20.0\n[road]\nkind = \"flat\"\n";
-    std::fs::write(&path, text).expect("scenario written");
-    path
-}
-
-/// Exit 2 with `needle` in the error.
-fn refused(args: &[&str], needle: &str) {
-    let r = emsus(args, QUICK);
-    assert_eq!(r.code, Some(2), "{args:?}: {}\n{}", r.stdout, r.stderr);
-    assert!(
-        r.stderr.contains(needle),
-        "{args:?}: expected `{needle}` in:\n{}",
-        r.stderr
-    );
 }
 
 #[test]
@@ -88,7 +74,7 @@ fn devices_and_pipes_are_refused_as_points_scenarios_and_sweep_bases_without_wai
 #[test]
 fn a_sweep_of_too_many_runs_is_refused_before_its_runs_are_made() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let base = scenario(tmp.path());
+    let base = support::flat_scenario(tmp.path(), "flat.toml", 0.1);
     let sweep = tmp.path().join("sweep.toml");
     std::fs::write(
         &sweep,
@@ -121,7 +107,7 @@ fn a_surface_step_that_makes_no_grid_or_a_huge_one_is_refused() {
 #[test]
 fn durations_from_the_command_line_are_checked_as_the_scenarios_are() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let s = scenario(tmp.path());
+    let s = support::flat_scenario(tmp.path(), "flat.toml", 0.1);
     for (flag, value) in [
         ("--ready-timeout-s", "inf"),
         ("--ready-timeout-s", "1e300"),
@@ -142,7 +128,7 @@ fn durations_from_the_command_line_are_checked_as_the_scenarios_are() {
 #[test]
 fn tune_refuses_keys_of_another_kind_a_key_twice_and_shared_seeds_before_its_first_run() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let s = scenario(tmp.path());
+    let s = support::flat_scenario(tmp.path(), "flat.toml", 0.1);
     let out = tmp.path().join("tune");
     let tune = |params: &str, seeds: &str, test: &str| {
         vec![

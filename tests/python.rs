@@ -310,6 +310,52 @@ fn a_huge_params_table_is_checked_and_a_reset_that_never_returns_is_refused_afte
 }
 
 #[test]
+fn the_python_package_is_found_where_emsus_python_package_says_and_its_absence_is_named() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    // The package copied elsewhere, as after the checkout it was built in moved.
+    let moved = tmp.path().join("moved");
+    let copy = std::process::Command::new("cp")
+        .args(["-r"])
+        .arg(root().join("tools/python"))
+        .arg(&moved)
+        .status()
+        .expect("cp");
+    assert!(copy.success());
+    let py = python.to_string_lossy().into_owned();
+    let vars = [
+        ("EMSUS_PYTHON", py.as_str()),
+        ("EMSUS_PYTHON_PACKAGE", path_arg(&moved)),
+    ];
+    let r = support::emsus_with(&vars, &["validate", SKYHOOK], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    // An interpreter that fails and says nothing is named, not an empty message.
+    let vars = [
+        ("EMSUS_PYTHON", "/bin/false"),
+        ("EMSUS_PYTHON_PACKAGE", path_arg(&moved)),
+    ];
+    let r = support::emsus_with(&vars, &["validate", SKYHOOK], DEADLINE);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("/bin/false failed"), "{}", r.stderr);
+    let gone = tmp.path().join("gone");
+    let vars = [
+        ("EMSUS_PYTHON", py.as_str()),
+        ("EMSUS_PYTHON_PACKAGE", path_arg(&gone)),
+    ];
+    let r = support::emsus_with(&vars, &["validate", SKYHOOK], DEADLINE);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("cannot find emsus's Python package")
+            && r.stderr.contains(path_arg(&gone))
+            && r.stderr.contains("EMSUS_PYTHON_PACKAGE"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
 fn a_python_layout_that_differs_from_the_rust_one_is_refused_naming_the_field() {
     let Some(python) = python() else {
         return;

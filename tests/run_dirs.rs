@@ -3,36 +3,19 @@
 
 mod support;
 
-use std::path::{Path, PathBuf};
+/// Exit 2 with `needle` in the error.
+fn refused(args: &[&str], needle: &str) {
+    support::refused(args, needle, DEADLINE);
+}
+
 use std::time::{Duration, Instant};
 
 use support::{DEADLINE, emsus, path_arg, summary};
 
-/// A flat scenario of `duration_s` in `dir`.
-fn scenario(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
-    let path = dir.join(name);
-    let text = format!(
-        "name = \"flat\"\nduration_s = {duration_s}\nspeed_kmh = 20.0\n[road]\nkind = \"flat\"\n"
-    );
-    std::fs::write(&path, text).expect("scenario written");
-    path
-}
-
-/// Exit 2 with `needle` in the error.
-fn refused(args: &[&str], needle: &str) {
-    let r = emsus(args, DEADLINE);
-    assert_eq!(r.code, Some(2), "{args:?}: {}\n{}", r.stdout, r.stderr);
-    assert!(
-        r.stderr.contains(needle),
-        "{args:?}: expected `{needle}` in:\n{}",
-        r.stderr
-    );
-}
-
 #[test]
 fn the_directory_of_a_live_run_is_refused_with_or_without_force() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let s = scenario(tmp.path(), "s.toml", 3.0);
+    let s = support::flat_scenario(tmp.path(), "s.toml", 3.0);
     let dir = tmp.path().join("run");
     // A paced run over the bus takes its 3 s of simulated time in wall time.
     let live = std::process::Command::new(env!("CARGO_BIN_EXE_emsus"))
@@ -81,7 +64,7 @@ fn the_directory_of_a_live_run_is_refused_with_or_without_force() {
 fn force_never_follows_a_link_nor_deletes_what_the_run_reads() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();
-    let s = scenario(t, "s.toml", 0.1);
+    let s = support::flat_scenario(t, "s.toml", 0.1);
     // Another user's directory behind a planted link.
     let theirs = t.join("theirs");
     std::fs::create_dir(&theirs).expect("their directory");
@@ -125,7 +108,7 @@ fn force_never_follows_a_link_nor_deletes_what_the_run_reads() {
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     assert!(!out.join("inner").exists() && theirs.join("precious").is_file());
     // The run's own scenario inside --out: --force would delete it.
-    let inside = scenario(&out, "mine.toml", 0.1);
+    let inside = support::flat_scenario(&out, "mine.toml", 0.1);
     refused(
         &[
             "run",
@@ -145,7 +128,7 @@ fn force_never_follows_a_link_nor_deletes_what_the_run_reads() {
 fn a_sweep_refuses_a_runs_directory_and_one_another_live_sweep_holds() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();
-    let s = scenario(t, "s.toml", 0.1);
+    let s = support::flat_scenario(t, "s.toml", 0.1);
     let sweep = t.join("sweep.toml");
     std::fs::write(&sweep, "scenario = \"s.toml\"\n[axes]\nseed = [1, 2]\n").expect("sweep");
     let run = t.join("run");

@@ -420,3 +420,24 @@ pub fn preview_warm_up_steps(speed_kmh: f64, dt_s: f64) -> u64 {
     let v = emsus_types::scenario::VehicleParams::default();
     (v.wheelbase_m() / (speed_kmh / 3.6 * dt_s)).floor() as u64 + 1
 }
+
+/// A flat-road scenario `name` of `duration_s` in `dir`, for tests of the command line.
+pub fn flat_scenario(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
+    let path = dir.join(name);
+    let text = format!(
+        "name = \"flat\"\nduration_s = {duration_s}\nspeed_kmh = 20.0\n[road]\nkind = \"flat\"\n"
+    );
+    std::fs::write(&path, text).expect("scenario written");
+    path
+}
+
+/// Runs `emsus ARGS` and expects bad input: exit 2 with `needle` in the error.
+pub fn refused(args: &[&str], needle: &str, deadline: Duration) {
+    let r = emsus(args, deadline);
+    assert_eq!(r.code, Some(2), "{args:?}: {}\n{}", r.stdout, r.stderr);
+    assert!(
+        r.stderr.contains(needle),
+        "{args:?}: expected `{needle}` in:\n{}",
+        r.stderr
+    );
+}

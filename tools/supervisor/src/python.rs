@@ -14,8 +14,49 @@ use emsus_types::{Corner, LoadedScenario, Role, Scenario};
 
 use emsus_run::input::InputError;
 
-/// The folder of the `emsus` Python package (its parent goes on `PYTHONPATH`).
+/// The folder of the `emsus` Python package in the source tree this binary was built from (its
+/// parent goes on `PYTHONPATH`); an installed binary looks beside itself first.
 pub(crate) const PACKAGE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../python");
+
+/// The environment variable naming the folder that holds the `emsus` Python package.
+pub(crate) const PACKAGE_VAR: &str = "EMSUS_PYTHON_PACKAGE";
+
+/// Where the package is looked for, in order: `EMSUS_PYTHON_PACKAGE`; beside the running binary
+/// (`BIN/../share/emsus/python`, `BIN/python`, and `BIN/../../tools/python` for a binary in a
+/// checkout's target folder); the source tree it was built from.
+fn package_candidates() -> Vec<PathBuf> {
+    if let Some(p) = std::env::var_os(PACKAGE_VAR) {
+        return vec![PathBuf::from(p)];
+    }
+    let mut out = Vec::new();
+    if let Some(bin) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        out.push(bin.join("../share/emsus/python"));
+        out.push(bin.join("python"));
+        out.push(bin.join("../../tools/python"));
+    }
+    out.push(PathBuf::from(PACKAGE_DIR));
+    out
+}
+
+/// The folder holding the `emsus` package: the first candidate that has `emsus/role.py`.
+fn package_dir() -> anyhow::Result<PathBuf> {
+    let candidates = package_candidates();
+    candidates
+        .iter()
+        .find(|c| c.join("emsus/role.py").is_file())
+        .and_then(|c| std::fs::canonicalize(c).ok())
+        .ok_or_else(|| {
+            let tried: Vec<String> = candidates.iter().map(|c| c.display().to_string()).collect();
+            anyhow::anyhow!(
+                "cannot find emsus's Python package (a folder holding emsus/role.py); looked in {}; \
+                 set {PACKAGE_VAR} to the folder that holds it (tools/python of a checkout)",
+                tried.join(", ")
+            )
+        })
+}
 
 /// The script that makes the pinned virtual environment and prints its interpreter.
 pub(crate) const ENV_SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../python-env.sh");
@@ -44,22 +85,30 @@ impl Python {
     }
 
     fn locate() -> anyhow::Result<Python> {
-        let path = std::fs::canonicalize(PACKAGE_DIR)
-            .with_context(|| format!("cannot find emsus's Python package at {PACKAGE_DIR}"))?;
+        let path = package_dir()?;
         if let Some(p) = std::env::var_os(PYTHON_VAR) {
             return Ok(Python {
                 interpreter: PathBuf::from(p),
                 path,
             });
         }
+        // The environment script beside the package (tools/python-env.sh of its checkout), else
+        // the one of the source tree.
+        let beside = path.join("../python-env.sh");
+        let script = if beside.is_file() {
+            beside
+        } else {
+            PathBuf::from(ENV_SCRIPT)
+        };
         let out = Command::new("bash")
-            .arg(ENV_SCRIPT)
+            .arg(&script)
             .output()
-            .with_context(|| format!("cannot run {ENV_SCRIPT}"))?;
+            .with_context(|| format!("cannot run {}", script.display()))?;
         if !out.status.success() {
             anyhow::bail!(
-                "cannot set up the Python of the controllers ({ENV_SCRIPT}: {}): {}; or set \
+                "cannot set up the Python of the controllers ({}: {}): {}; or set \
                  {PYTHON_VAR} to a Python with iceoryx2==0.10.0",
+                script.display(),
                 out.status,
                 String::from_utf8_lossy(&out.stderr).trim()
             );
@@ -269,7 +318,15 @@ pub fn check_scripts(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> a
             .into());
         };
         if !out.status.success() {
-            let message = String::from_utf8_lossy(&out.stderr).trim().to_string();
+            let mut message = String::from_utf8_lossy(&out.stderr).trim().to_string();
+            if message.is_empty() {
+                message = format!(
+                    "checking it with {} failed ({}) and printed nothing; is it a Python with \
+                     iceoryx2==0.10.0 ({PYTHON_VAR})?",
+                    python.interpreter.display(),
+                    out.status
+                );
+            }
             return Err(InputError(format!(
                 "error: {}",
                 loaded.diagnostic(&format!("{key}.script"), message)
