@@ -8,6 +8,7 @@
 
 pub mod compare;
 pub mod magnet;
+mod pool;
 pub mod replay;
 pub mod report;
 pub mod sweep;

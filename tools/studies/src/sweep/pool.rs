@@ -119,46 +119,19 @@ pub fn execute(
     }
     progress.set_length(mine.len() as u64);
     progress.set_position(done);
-    let next = AtomicUsize::new(0);
-    let failed: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
-    std::thread::scope(|scope| {
-        for _ in 0..workers.max(1) {
-            scope.spawn(|| {
-                loop {
-                    if stop.load(Ordering::Relaxed)
-                        || failed.lock().map(|f| f.is_some()).unwrap_or(true)
-                    {
-                        return;
-                    }
-                    let Some(runs) = by_road.get(next.fetch_add(1, Ordering::Relaxed)) else {
-                        return;
-                    };
-                    let mut road = None;
-                    for &run in runs {
-                        let outcome = sweep.load(run).and_then(|(loaded, kind)| {
-                            // The first run of the group makes the road the others share.
-                            match road.get_or_insert_with(|| input::road(&loaded)) {
-                                Ok(r) => run_one(dir, run, &loaded, r, kind, record, stop),
-                                Err(e) => Err(anyhow::anyhow!("{e:#}")),
-                            }
-                        });
-                        match outcome {
-                            Ok(_) => progress.inc(1),
-                            Err(e) => {
-                                if let Ok(mut f) = failed.lock() {
-                                    f.get_or_insert(e);
-                                }
-                                return;
-                            }
-                        }
-                    }
-                }
-            });
+    crate::pool::each(by_road.len(), workers, stop, |g| {
+        let mut road = None;
+        for &run in &by_road[g] {
+            let (loaded, kind) = sweep.load(run)?;
+            // The first run of the group makes the road the others share.
+            match road.get_or_insert_with(|| input::road(&loaded)) {
+                Ok(r) => run_one(dir, run, &loaded, r, kind, record, stop)?,
+                Err(e) => anyhow::bail!("{e:#}"),
+            };
+            progress.inc(1);
         }
-    });
-    if let Some(e) = failed.into_inner().ok().flatten() {
-        return Err(e);
-    }
+        Ok(())
+    })?;
     if stop.load(Ordering::Relaxed) {
         return Ok(None);
     }

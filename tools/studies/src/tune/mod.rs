@@ -355,7 +355,7 @@ impl Seeds {
             let road = input::road(&loaded)?;
             runs.push((loaded, road));
         }
-        let passive = parallel(&runs, |(l, r)| {
+        let passive = parallel(&runs, stop, |(l, r)| {
             simulate_metrics(l, r, Some(ControllerKind::Passive), stop, None, None)
         })?;
         Ok(Self { runs, passive })
@@ -369,7 +369,7 @@ impl Seeds {
         margin: f64,
         stop: &AtomicBool,
     ) -> anyhow::Result<Score> {
-        let active = parallel(&self.runs, |(l, r)| {
+        let active = parallel(&self.runs, stop, |(l, r)| {
             let mut l = l.clone();
             set(&mut l.scenario.controller, params, x);
             simulate_metrics(&l, r, kind, stop, None, None)
@@ -378,38 +378,19 @@ impl Seeds {
     }
 }
 
-/// `f` of every item, on as many threads as the machine has cores; an error when a run stopped.
-fn parallel<T: Sync, F>(items: &[T], f: F) -> anyhow::Result<Vec<Metrics>>
+/// `f` of every item on the studies' pool, on as many threads as the machine has cores; an error
+/// when a run stopped.
+fn parallel<T: Sync, F>(items: &[T], stop: &AtomicBool, f: F) -> anyhow::Result<Vec<Metrics>>
 where
     F: Fn(&T) -> anyhow::Result<Option<Metrics>> + Sync,
 {
     let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<anyhow::Result<Option<Metrics>>>>> =
-        Mutex::new((0..items.len()).map(|_| None).collect());
-    std::thread::scope(|s| {
-        for _ in 0..workers.min(items.len()).max(1) {
-            s.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                    let Some(item) = items.get(i) else { break };
-                    let r = f(item);
-                    if let Ok(mut o) = out.lock() {
-                        o[i] = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    let out = out
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("a worker panicked"))?;
-    out.into_iter()
+    crate::pool::map(items, workers, stop, f)?
+        .into_iter()
         .map(|r| match r {
-            Some(Ok(Some(m))) => Ok(m),
-            Some(Ok(None)) => Err(emsus_run::Interrupted.into()),
-            Some(Err(e)) => Err(e),
-            None => Err(anyhow::anyhow!("a worker did not run")),
+            Some(Some(m)) => Ok(m),
+            // Stopped before it ran, or during its run.
+            Some(None) | None => Err(emsus_run::Interrupted.into()),
         })
         .collect()
 }
