@@ -461,3 +461,32 @@ fn a_lost_front_controller_turns_the_rear_preview_off_and_the_run_goes_on() {
     let log = std::fs::read_to_string(dir.join("logs/controller-RL.log")).expect("RL log");
     assert!(log.contains("rear preview off"), "{log}");
 }
+
+#[test]
+fn a_controller_stop_that_ends_in_the_last_steps_leaves_a_complete_run_that_succeeds() {
+    // The stop ends 50 steps before the end: the states the controller waited for are gone, so it
+    // could never report done; every step was collected all the same.
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let s = tmp.path().join("late-stop.toml");
+    std::fs::write(
+        &s,
+        "name = \"late-stop\"\nduration_s = 1.0\nspeed_kmh = 20.0\n[road]\nkind = \"flat\"\n\
+         [controller]\nkind = \"pid\"\n[[fault]]\nat_s = 0.3\nuntil_s = 0.95\n\
+         target = \"process:controller:FL\"\nkind = \"stop\"\n",
+    )
+    .expect("scenario");
+    let out = tmp.path().join("run");
+    let r = emsus(
+        &["run", path_arg(&s), "--no-record", "--out", path_arg(&out)],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let sum = summary(&out);
+    assert_eq!(sum["steps"], 1000, "{sum}");
+    assert!(sum["bus"]["failure"].is_null(), "{sum}");
+    assert!(
+        sum["bus"]["lost_roles"]["controller:FL"].is_number(),
+        "{sum}"
+    );
+    assert_eq!(sum["faults"][0]["ended_step"], 950, "{sum}");
+}

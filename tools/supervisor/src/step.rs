@@ -5,8 +5,9 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use emsus_types::columns::StepRow;
+use emsus_types::faults::{Kind, Target};
 use emsus_types::samples::{ControlCommand, RoleState};
-use emsus_types::{Role, Scenario};
+use emsus_types::{Corner, Health, Role, Scenario};
 
 use super::inject::Injector;
 use super::progress::Progress;
@@ -26,6 +27,33 @@ pub(super) struct Parts<'a, 'w> {
     pub(super) watch: &'a Watch<'w>,
     pub(super) injector: &'a mut Injector,
     pub(super) mailbox: &'a mut Mailbox,
+}
+
+/// Ends the controllers of `stopped` (a stop fault's targets) that are still behind once every
+/// row is collected: the actuator had no command of theirs at the last step (the stop ended in
+/// the run's last steps), so the states they wait for are gone and they could never report done.
+/// Each is killed and counted as a lost role, its corner having been passive since its stall.
+fn end_controllers_left_behind(watch: &Watch, last_health: &[Health; 4], stopped: &[Role]) {
+    for c in Corner::ALL {
+        let role = Role::Controller(c);
+        if last_health[c.index()] != Health::CommandMissing
+            || !stopped.contains(&role)
+            || !watch.stepping().contains(&role)
+        {
+            continue;
+        }
+        if let Some(child) = watch.children.iter().find(|ch| ch.role == role) {
+            let _ = nix::sys::signal::kill(child.pid, nix::sys::signal::Signal::SIGKILL);
+        }
+        tracing::warn!(%role, "still behind after the last step: ended");
+        watch.lost.borrow_mut().insert(role, watch.step.get());
+        watch.ends.borrow_mut().insert(
+            role,
+            "still behind after the last step (no command at the end of the run): ended by the \
+             supervisor"
+                .into(),
+        );
+    }
 }
 
 /// Steps between two looks at the clock for the mailbox (it is read every 20 ms).
@@ -78,6 +106,8 @@ pub(super) fn supervise(
     let steps = scenario.steps();
     let progress = Progress::new(opts.progress, steps);
     let slice = Duration::from_millis(100);
+    let mut last_health = [Health::Healthy; 4];
+    let mut stopped_by_hand = Vec::new();
     for k in 0..=steps {
         if watch.interrupted() {
             report.interrupted = true;
@@ -94,6 +124,7 @@ pub(super) fn supervise(
             break;
         };
         sink.row(&StepRow::new(&state, &output, steps, scenario.dt_s));
+        last_health = emsus_types::health::of_sample(&output);
         report.rows += 1;
         progress.step(k);
         watch.step.set(k);
@@ -102,6 +133,7 @@ pub(super) fn supervise(
             for p in mailbox.take(false) {
                 if let Some(f) = injector.manual(&p, k, watch) {
                     sink.manual_fault(&f);
+                    stopped_by_hand.push(f.target);
                 }
             }
         }
@@ -116,6 +148,19 @@ pub(super) fn supervise(
         return Ok(());
     }
     let last_step = Instant::now();
+    // The controllers a stop (scheduled or by hand) may have left behind.
+    let stopped: Vec<Role> = scenario
+        .fault_schedule()
+        .iter()
+        .filter(|f| f.kind == Kind::Stop)
+        .map(|f| f.target)
+        .chain(stopped_by_hand)
+        .filter_map(|t| match t {
+            Target::Process(r @ Role::Controller(_)) => Some(r),
+            _ => None,
+        })
+        .collect();
+    end_controllers_left_behind(watch, &last_health, &stopped);
     let stepping_roles = || watch.stepping();
     let Some(mut done) = wait_for_state(
         services,
