@@ -3,12 +3,32 @@
 
 mod support;
 
+/// `emsus run S --in-process --no-record --out OUT` refused with `needle`, with and without
+/// `--force`.
+fn refused_with_and_without_force(s: &Path, out: &Path, needle: &str) {
+    for force in [false, true] {
+        let mut args = vec![
+            "run",
+            path_arg(s),
+            "--in-process",
+            "--no-record",
+            "--out",
+            path_arg(out),
+        ];
+        if force {
+            args.push("--force");
+        }
+        refused(&args, needle);
+    }
+}
+
 /// Exit 2 with `needle` in the error.
 fn refused(args: &[&str], needle: &str) {
     support::refused(args, needle, DEADLINE);
 }
 
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
 use support::{DEADLINE, emsus, path_arg, summary};
 
@@ -31,28 +51,10 @@ fn the_directory_of_a_live_run_is_refused_with_or_without_force() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .expect("a live run starts");
-    let start = Instant::now();
-    while !dir.join(".emsus-run").exists() {
-        assert!(
-            start.elapsed() < DEADLINE,
-            "the live run reserved no directory"
-        );
-        std::thread::yield_now();
-    }
-    for force in [false, true] {
-        let mut args = vec![
-            "run",
-            path_arg(&s),
-            "--in-process",
-            "--no-record",
-            "--out",
-            path_arg(&dir),
-        ];
-        if force {
-            args.push("--force");
-        }
-        refused(&args, "is the directory of a live run");
-    }
+    support::wait_until(DEADLINE, "the live run reserves its directory", || {
+        dir.join(".emsus-run").exists()
+    });
+    refused_with_and_without_force(&s, &dir, "is the directory of a live run");
     let out = live.wait_with_output().expect("the live run ends");
     assert!(out.status.success(), "the live run failed");
     // Its outputs are its own and whole.
@@ -71,20 +73,7 @@ fn force_never_follows_a_link_nor_deletes_what_the_run_reads() {
     std::fs::write(theirs.join("precious"), "keep").expect("their file");
     let link = t.join("link");
     std::os::unix::fs::symlink(&theirs, &link).expect("link planted");
-    for force in [false, true] {
-        let mut args = vec![
-            "run",
-            path_arg(&s),
-            "--in-process",
-            "--no-record",
-            "--out",
-            path_arg(&link),
-        ];
-        if force {
-            args.push("--force");
-        }
-        refused(&args, "is a symbolic link");
-    }
+    refused_with_and_without_force(&s, &link, "is a symbolic link");
     assert!(
         theirs.join("precious").is_file(),
         "--force deleted through the link"

@@ -54,12 +54,18 @@ pub fn run_dir(
     Ok(dir)
 }
 
+/// The pid a pid file (a run's reservation, a sweep's lock) names, if that process lives and is
+/// not this one.
+pub fn live_pid_in(file: &Path) -> Option<u32> {
+    let text = emsus_types::load::read_text_file(file, 64).ok()?;
+    let pid: u32 = text.trim().parse().ok()?;
+    (pid != std::process::id() && Path::new("/proc").join(pid.to_string()).exists()).then_some(pid)
+}
+
 /// The pid of the live run that holds the reservation of `dir`, if one does (a reservation of a
 /// run that ended, or of this process, is not live).
 pub fn live_owner(dir: &Path) -> Option<u32> {
-    let text = emsus_types::load::read_text_file(&dir.join(RESERVATION), 64).ok()?;
-    let pid: u32 = text.trim().parse().ok()?;
-    (pid != std::process::id() && Path::new("/proc").join(pid.to_string()).exists()).then_some(pid)
+    live_pid_in(&dir.join(RESERVATION))
 }
 
 /// `--out DIR`: created if missing; if it exists it must be empty, or `force` empties it. A

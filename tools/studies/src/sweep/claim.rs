@@ -36,10 +36,7 @@ fn lock(dir: &Path) -> anyhow::Result<DirLock> {
                 return Ok(DirLock(Some(path)));
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                let pid = emsus_types::load::read_text_file(&path, 64)
-                    .ok()
-                    .and_then(|t| t.trim().parse::<u32>().ok());
-                if let Some(pid) = pid.filter(|p| Path::new("/proc").join(p.to_string()).exists()) {
+                if let Some(pid) = emsus_run::output::live_pid_in(&path) {
                     bail!(InputError(format!(
                         "error: {} is in use by the sweep of pid {pid} (its {SWEEP_LOCK}); wait for \
                          it, or choose another --out",
