@@ -130,7 +130,10 @@ fn remove_by_hand(prefix: &str) -> usize {
     let mut dirs = BTreeSet::new();
     for path in resources_of(prefix) {
         let path = Path::new(&path);
-        if path.is_file() && std::fs::remove_file(path).is_ok() {
+        // A file or a socket (a listener's `.event`, left by a role killed while it made one),
+        // never a directory.
+        let not_dir = std::fs::symlink_metadata(path).is_ok_and(|m| !m.is_dir());
+        if not_dir && std::fs::remove_file(path).is_ok() {
             removed += 1;
             if let Some(dir) = path.parent() {
                 dirs.insert(dir.to_path_buf());

@@ -369,9 +369,8 @@ pub fn run(
     drop(segment);
     // A role killed in the middle of making a port may be reaped a moment after the others (its
     // process, seen alive, keeps the files it made from being removed by hand): look again until
-    // nothing of the run is left, for five seconds at most (on a loaded machine one second was
-    // sometimes short: a Ctrl-C during start-up left an event file behind).
-    let until = Instant::now() + Duration::from_secs(5);
+    // nothing of the run is left, for a second at most.
+    let until = Instant::now() + Duration::from_secs(1);
     loop {
         clean::clean_prefix(&prefix);
         report.leftover_resources = clean::resources_of(&prefix);
