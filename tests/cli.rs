@@ -1282,3 +1282,66 @@ fn the_rear_preview_takes_acceleration_off_the_rear_corners_and_is_the_same_over
         replay.stdout
     );
 }
+
+#[test]
+fn every_problem_of_a_scenario_is_reported_in_one_pass_in_file_order_with_the_nearest_name() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let file = tmp.path().join("typos.toml");
+    std::fs::write(
+        &file,
+        "name = \"typos\"\nduration_s = 1.0\nspeed_kmh = 20.0\nsead = 3\n\n[vehicle]\n\
+         body_mas_kg = 1500\nsprung_mass_kg = -1\n\n[road]\nkind = \"flat\"\n\n[controller]\n\
+         kind = \"pid\"\nkpp = 1.0\n",
+    )
+    .expect("write");
+    let run = emsus(&["validate", path_arg(&file)], DEADLINE);
+    assert_eq!(run.code, Some(2), "{}", run.stderr);
+    let errors: Vec<&str> = run
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .collect();
+    // (line, key, the name suggested): every unknown key, in file order.
+    let expected = [
+        (4, "sead", Some("seed")),
+        (7, "vehicle.body_mas_kg", Some("body_mass_kg")),
+        (8, "vehicle.sprung_mass_kg", None),
+        (15, "controller.kpp", Some("kp")),
+    ];
+    assert_eq!(errors.len(), expected.len(), "{}", run.stderr);
+    for (got, (line, key, hint)) in errors.iter().zip(expected) {
+        let name = key.rsplit('.').next().unwrap_or(key);
+        let located = format!("typos.toml:{line}: `{key}` unknown field `{name}`");
+        assert!(got.contains(&located), "{got}: expected {located}");
+        match hint {
+            Some(h) => assert!(got.ends_with(&format!("did you mean `{h}`?")), "{got}"),
+            None => assert!(!got.contains("did you mean"), "{got}"),
+        }
+    }
+    // Once the names are right, the values are checked in the same pass as any name left.
+    let fixed = std::fs::read_to_string(&file)
+        .expect("read")
+        .replace("sead", "seed")
+        .replace("body_mas_kg", "body_mass_kg")
+        .replace("sprung_mass_kg = -1\n", "")
+        .replace("kpp = 1.0", "kp = -1.0\nki = -1.0");
+    std::fs::write(&file, fixed).expect("write");
+    let run = emsus(&["validate", path_arg(&file)], DEADLINE);
+    assert_eq!(run.code, Some(2), "{}", run.stderr);
+    let errors = run
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .count();
+    assert_eq!(errors, 2, "{}", run.stderr);
+    assert!(
+        run.stderr.contains("typos.toml:14: `controller.kp`"),
+        "{}",
+        run.stderr
+    );
+    assert!(
+        run.stderr.contains("typos.toml:15: `controller.ki`"),
+        "{}",
+        run.stderr
+    );
+}

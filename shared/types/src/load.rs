@@ -12,6 +12,8 @@ use crate::Corner;
 use crate::problems::Problem;
 use crate::scenario::{ControllerKind, PARAMS, RoadKind, Scenario};
 
+mod every;
+
 /// One located problem of a scenario.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Diagnostic {
@@ -251,24 +253,25 @@ pub fn parse_scenario_as(
         });
     }
     let edited = apply_overrides(path, text, overrides, kind)?;
-    let mut scenario: Scenario = match toml::from_str(&edited) {
-        Ok(s) => s,
-        Err(e) => {
-            let span = e.span();
-            let line = span.as_ref().map(|s| line_of_offset(&edited, s.start));
-            let key = span.and_then(|s| key_at_offset(&edited, s));
-            let message = e.message().trim().to_string();
-            return Err(ScenarioError::Invalid {
-                diagnostics: vec![at(line, key, message)],
-            });
-        }
+    // Every problem in one pass: what serde finds (each key it stops at taken out in turn), then,
+    // when only unknown keys were taken out, the scenario's own checks.
+    let reading = every::read(&edited);
+    let mut diagnostics: Vec<Diagnostic> = reading
+        .found
+        .into_iter()
+        .map(|f| at(f.line, f.key, f.message))
+        .collect();
+    let mut scenario = match reading.scenario {
+        Some(s) if diagnostics.is_empty() || reading.only_unknown => s,
+        _ => return Err(ScenarioError::Invalid { diagnostics }),
     };
-    let problems = scenario.validate();
-    if !problems.is_empty() {
-        let mut diagnostics: Vec<Diagnostic> = problems
+    diagnostics.extend(
+        scenario
+            .validate()
             .into_iter()
-            .map(|Problem { key, message }| at(None, Some(key), message))
-            .collect();
+            .map(|Problem { key, message }| at(None, Some(key), message)),
+    );
+    if !diagnostics.is_empty() {
         // File order; problems without a line (defaults) last, stable otherwise.
         diagnostics.sort_by_key(|d| d.line.unwrap_or(usize::MAX));
         return Err(ScenarioError::Invalid { diagnostics });
