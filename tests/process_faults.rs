@@ -493,3 +493,56 @@ fn a_controller_stop_that_ends_in_the_last_steps_leaves_a_complete_run_that_succ
         "neither recovered nor lost, or both: {sum}"
     );
 }
+
+#[test]
+fn two_stopped_controllers_go_passive_and_the_bus_keeps_its_speed_until_they_are_back() {
+    // FL and FR stopped together, then continued: the plant skips both in one wait, not one
+    // stall limit per state for each (which made the bus crawl at a few steps per second).
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let s = tmp.path().join("two-stops.toml");
+    let stop = |c: &str| {
+        format!(
+            "[[fault]]\nat_s = 0.5\nuntil_s = 1.5\ntarget = \"process:controller:{c}\"\nkind = \"stop\"\n"
+        )
+    };
+    std::fs::write(
+        &s,
+        format!(
+            "name = \"two-stops\"\nduration_s = 4.0\nspeed_kmh = 20.0\n[road]\nkind = \"iso8608\"\n\
+             class = \"C\"\n[controller]\nkind = \"pid\"\n{}{}",
+            stop("FL"),
+            stop("FR")
+        ),
+    )
+    .expect("scenario");
+    let dir = tmp.path().join("run");
+    let csv = run_csv(&s, &dir, &[]);
+    let sum = summary(&dir);
+    assert_eq!(csv.rows, 4001);
+    assert!(
+        sum["bus"]["skipped_for_stalled"].as_u64().expect("skipped") > 0,
+        "{sum}"
+    );
+    for (i, corner) in ["fl", "fr"].iter().enumerate() {
+        let f = &sum["faults"][i];
+        let k = f["detected_step"].as_u64().unwrap_or_else(|| panic!("{f}")) as usize;
+        let back = f["recovered_step"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{f}")) as usize;
+        let current = &csv.columns[&format!("current_{corner}")];
+        assert!(
+            current[k + 5..back].iter().all(|a| a.abs() < 1e-6),
+            "{corner}: passive from {k} to {back}"
+        );
+        assert!(
+            current[back..].iter().any(|a| a.abs() > 0.1),
+            "{corner} back"
+        );
+    }
+    // The other corners were controlled throughout.
+    assert!(
+        csv.columns["current_rl"][1000..1500]
+            .iter()
+            .any(|a| a.abs() > 0.1)
+    );
+}

@@ -53,6 +53,9 @@ impl<T: Stamped> Outbox<T> {
 
     /// Sends one sample (copied into shared memory) and wakes blocked subscribers.
     pub fn send(&self, sample: T) -> Result<(), BusError> {
+        if let Some(s) = &self.stalls {
+            s.begin_send();
+        }
         self.publisher
             .send_copy(sample)
             .map_err(ice(|| format!("send on `{}`", self.label)))?;

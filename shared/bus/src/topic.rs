@@ -267,16 +267,23 @@ pub struct CreatedTopic<T: Stamped> {
 /// The port name of an expendable subscriber.
 pub const EXPENDABLE: &str = "expendable";
 
-/// An expendable subscriber's port id and when its publisher last skipped it.
-type Expendable = (u128, Option<Instant>);
+/// An expendable subscriber's port id and when its publisher last skipped it: the time and the
+/// number of the send.
+type Expendable = (u128, Option<(Instant, u64)>);
 
 /// What a sparing publisher knows of its expendable subscribers: their port ids and when it last
-/// skipped each. Shared with the publisher's backpressure handler.
+/// skipped each, and when its current send began. Shared with the publisher's backpressure
+/// handler.
 #[derive(Clone)]
 pub(super) struct Stalls {
     limit: Duration,
     pub(super) receivers: Arc<Mutex<Vec<Expendable>>>,
     pub(super) skipped: Arc<AtomicU64>,
+    /// Sends begun so far.
+    sends: Arc<AtomicU64>,
+    /// When the current send began, in nanoseconds from `epoch`.
+    send_began_ns: Arc<AtomicU64>,
+    epoch: Instant,
 }
 
 impl Stalls {
@@ -285,12 +292,24 @@ impl Stalls {
             limit,
             receivers: Arc::default(),
             skipped: Arc::default(),
+            sends: Arc::default(),
+            send_began_ns: Arc::default(),
+            epoch: Instant::now(),
         }
     }
 
+    /// Called as each send begins.
+    pub(super) fn begin_send(&self) {
+        self.sends.fetch_add(1, Ordering::Relaxed);
+        let ns = self.epoch.elapsed().as_nanos() as u64;
+        self.send_began_ns.store(ns, Ordering::Relaxed);
+    }
+
     /// The handler: wait for any subscriber that is not expendable; skip an expendable one whose
-    /// buffer has been full for the limit, and at once while it was skipped within the limit (a
-    /// stalled subscriber costs one wait, not one per sample).
+    /// buffer is full once this send has waited the limit, and at once if it was skipped at the
+    /// send before or within the limit. The wait is the send's, not one per subscriber, and a
+    /// stalled subscriber stays skipped while it stays full: any number of them cost one wait,
+    /// not one each per sample.
     fn on(&self, info: &BackpressureInfo) -> BackpressureAction {
         let Ok(mut receivers) = self.receivers.lock() else {
             return BackpressureAction::Retry;
@@ -301,9 +320,12 @@ impl Stalls {
         else {
             return BackpressureAction::Retry;
         };
-        let recent = last.is_some_and(|t| t.elapsed() < self.limit);
-        if recent || info.elapsed_time >= self.limit {
-            *last = Some(Instant::now());
+        let send = self.sends.load(Ordering::Relaxed);
+        let recent = last.is_some_and(|(t, n)| n + 1 >= send || t.elapsed() < self.limit);
+        let began = Duration::from_nanos(self.send_began_ns.load(Ordering::Relaxed));
+        let waited = self.epoch.elapsed().saturating_sub(began);
+        if recent || waited.max(info.elapsed_time) >= self.limit {
+            *last = Some((Instant::now(), send));
             self.skipped.fetch_add(1, Ordering::Relaxed);
             BackpressureAction::DiscardData
         } else {
