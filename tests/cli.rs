@@ -1345,3 +1345,59 @@ fn every_problem_of_a_scenario_is_reported_in_one_pass_in_file_order_with_the_ne
         run.stderr
     );
 }
+
+#[test]
+fn a_plant_that_diverges_fails_the_run_naming_its_first_non_finite_quantity_and_step() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for mode in ["--in-process", "--no-record"] {
+        let dir = tmp.path().join(mode.trim_start_matches('-'));
+        let run = emsus(
+            &[
+                "run",
+                "scenarios/c-grade-road.toml",
+                "--set",
+                "vehicle.body_mass_kg=1e-300",
+                mode,
+                "--csv",
+                "--out",
+                path_arg(&dir),
+            ],
+            DEADLINE,
+        );
+        assert_eq!(run.code, Some(1), "{mode}: {}", run.stderr);
+        let line = run
+            .stderr
+            .lines()
+            .find(|l| l.contains("the plant diverged: `"))
+            .unwrap_or_else(|| panic!("{mode}: {}", run.stderr));
+        // The outputs hold every step before the one named, all of them finite.
+        let s = support::summary(&dir);
+        let said = match mode {
+            "--in-process" => &s["diverged"],
+            _ => &s["bus"]["failure"],
+        };
+        let (_, from) = line.split_once("the plant diverged").expect("named");
+        assert!(
+            said.as_str().is_some_and(|d| d.contains(from)),
+            "{mode}: {s}"
+        );
+        let csv = read_csv(&dir.join("timeseries.csv"));
+        let (name, rest) = from
+            .split_once('`')
+            .and_then(|(_, r)| r.split_once('`'))
+            .expect("quoted name");
+        let step: usize = rest
+            .split("at step ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{line}"));
+        assert_eq!(csv.rows, step, "{mode}: {line}");
+        assert!(
+            csv.columns[name].iter().all(|v| v.is_finite()),
+            "{mode}: {name} is finite before step {step}"
+        );
+        assert_eq!(s["steps"].as_u64(), Some(step as u64 - 1), "{mode}: {s}");
+        assert!(!run.stderr.contains("stuck"), "{}", run.stderr);
+    }
+}

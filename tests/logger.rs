@@ -374,9 +374,15 @@ fn an_interrupted_run_has_a_whole_recording_of_every_collected_step() {
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording decodes");
     assert!(rec.closed, "the logger closed its file");
     let heave = rec.series("", &by_csv("heave_acc")).expect("heave");
-    assert!(
-        heave.len() >= rows,
-        "{} recorded, {rows} collected",
+    // The rows and the frames end at the same step: the last the roles completed (a paced
+    // logger may drop a frame that finds its writer busy, and counts it).
+    let dropped = summary(&dir)["recording"]["dropped"]
+        .as_u64()
+        .expect("dropped") as usize;
+    assert_eq!(
+        heave.len() + dropped,
+        rows,
+        "{} recorded, {dropped} dropped, {rows} collected",
         heave.len()
     );
     let last = rec.events["events"].last().expect("events");

@@ -8,7 +8,7 @@ mod support;
 
 use std::path::{Path, PathBuf};
 
-use support::{DEADLINE, emsus, path_arg, root, summary};
+use support::{DEADLINE, emsus, emsus_with, path_arg, root, summary};
 
 /// The Python of the controllers, or `None` (skip) when it cannot be had and CI does not
 /// require it.
@@ -129,7 +129,32 @@ fn a_python_controller_that_raises_at_step_1000_is_a_dead_controller_and_its_cor
         "",
     );
     let dir = t.join("run");
-    let csv = support::faults::run_csv(&s, &dir, &[]);
+    // No fault of the run ended it: the run failed (exit 1), its outputs complete, and the table
+    // names the corner, the step and the exception.
+    let run = emsus(
+        &[
+            "run",
+            path_arg(&s),
+            "--csv",
+            "--no-record",
+            "--out",
+            path_arg(&dir),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(1), "{}\n{}", run.stdout, run.stderr);
+    let named = run
+        .stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("controller:FL at step"))
+        .unwrap_or_else(|| panic!("{}", run.stdout));
+    assert!(named.contains("ZeroDivisionError"), "{named}");
+    assert!(
+        run.stderr.contains("without a fault of its own"),
+        "{}",
+        run.stderr
+    );
+    let csv = support::read_csv(&dir.join("timeseries.csv"));
     let sum = summary(&dir);
     assert!(sum["bus"]["lost_roles"]["controller:FL"].is_u64(), "{sum}");
     let end = sum["bus"]["lost_role_ends"]["controller:FL"]
@@ -510,4 +535,99 @@ fn an_external_python_controller_is_started_by_hand_from_the_printed_line() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("done, 1001 steps"));
     let s = summary(&dir);
     assert_eq!(s["steps"], 1000, "{s}");
+}
+
+#[test]
+fn a_python_controller_that_never_becomes_ready_fails_the_run_naming_its_corner_and_cause() {
+    if python().is_none() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    // Its reset passes the check before the run and raises in the role only.
+    write(
+        t,
+        "unready.py",
+        "import sys\n\ndef reset(params):\n    if not sys.argv[0].endswith('check.py'):\n        \
+         raise RuntimeError('not ready in the role')\n\ndef step(m, dt_s):\n    return 0.0\n",
+    );
+    let s = scenario(
+        t,
+        "unready",
+        "[controller]\nkind = \"skyhook\"\n\n[controller.RL]\nkind = \"python\"\nscript = \"unready.py\"\n",
+        "",
+    );
+    let dir = t.join("run");
+    let args = ["run", path_arg(&s), "--no-record", "--out", path_arg(&dir)];
+    let run = emsus(&args, DEADLINE);
+    assert_eq!(run.code, Some(1), "{}\n{}", run.stdout, run.stderr);
+    let named = run
+        .stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("controller:RL at step 0:"))
+        .unwrap_or_else(|| panic!("{}", run.stdout));
+    assert!(
+        named.contains("RuntimeError: not ready in the role"),
+        "{named}"
+    );
+    // The outputs are complete: every step, the corner passive throughout.
+    let sum = summary(&dir);
+    assert_eq!(sum["steps"], 2000, "{sum}");
+    assert_eq!(sum["commands"]["RL"]["missing"], 2001, "{sum}");
+    // An interpreter that runs nothing (it passes the check, as `true` does) is the same failure.
+    let dir = t.join("run-true");
+    let args = ["run", path_arg(&s), "--no-record", "--out", path_arg(&dir)];
+    let run = emsus_with(&[("EMSUS_PYTHON", "/bin/true")], &args, DEADLINE);
+    assert_eq!(run.code, Some(1), "{}\n{}", run.stdout, run.stderr);
+    assert!(
+        run.stdout
+            .contains("controller:RL at step 0: exit status: 0"),
+        "{}",
+        run.stdout
+    );
+}
+
+#[test]
+fn four_python_controllers_slower_than_the_stall_limit_leave_a_passive_car_at_full_speed() {
+    if python().is_none() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    write(
+        t,
+        "slow.py",
+        "import time\n\ndef reset(params):\n    pass\n\ndef step(m, dt_s):\n    time.sleep(0.5)\n    return 1.0\n",
+    );
+    let s = scenario(
+        t,
+        "slow",
+        "[controller]\nkind = \"python\"\nscript = \"slow.py\"\n",
+        "",
+    );
+    let dir = t.join("run");
+    // Each answers every half second, 100 times slower than the 2 000 steps of the run go: the
+    // bus goes on without them, and at the end they are still behind, which fails the run.
+    let run = emsus(
+        &["run", path_arg(&s), "--no-record", "--out", path_arg(&dir)],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(1), "{}\n{}", run.stdout, run.stderr);
+    let sum = summary(&dir);
+    assert_eq!(sum["steps"], 2000, "{sum}");
+    for corner in ["FL", "FR", "RL", "RR"] {
+        let missing = sum["commands"][corner]["missing"]
+            .as_u64()
+            .expect("missing");
+        assert!(
+            missing > 1900,
+            "{corner}: {missing} steps without a command: {sum}"
+        );
+        assert!(
+            run.stdout
+                .contains(&format!("controller:{corner} at step 2000: stalled")),
+            "{}",
+            run.stdout
+        );
+    }
 }

@@ -9,7 +9,9 @@ use emsus_bus::Delayed;
 use emsus_bus::link::{RoleContext, RoleReport};
 use emsus_bus::topics;
 use emsus_types::Role;
+use emsus_types::columns::{self, StepRow};
 use emsus_types::faults::Fault;
+use emsus_types::samples::{ActuatorOutput, Stamped as _};
 
 use crate::pacer::Pacer;
 use emsus_plant::PlantTask;
@@ -51,7 +53,15 @@ pub fn run(
     for k in 0..=steps {
         let r = road.next(k, ctx.sample_timeout)?;
         let sent = pacer.wait_for_step(k);
-        out.send(task.state(&r))?;
+        let state = task.state(&r);
+        if !state.finite() {
+            // Every subscriber would refuse it: the run ends here, saying why.
+            let output = ActuatorOutput::default();
+            let row = StepRow::new(&state, &output, steps, task.dt_s());
+            let why = columns::divergence(&row).unwrap_or_else(|| "the plant diverged".into());
+            return Err(BusError::Diverged(why));
+        }
+        out.send(state)?;
         let got = if actuator_lost {
             None
         } else {

@@ -65,6 +65,9 @@ pub enum BusError {
         /// How long was waited.
         waited_ms: u128,
     },
+    /// The plant's state is not finite: it diverged (the message names the quantity and step).
+    #[error("{0}")]
+    Diverged(String),
     /// The supervisor refused this role: it steps another scenario or is another version.
     #[error(
         "the supervisor refused this role: it steps scenario {ours:016x} with emsus {our_version}, \

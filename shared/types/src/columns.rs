@@ -231,6 +231,36 @@ pub const COLUMNS: [Column; 16] = [
     }),
 ];
 
+/// The first quantity of `row` that is not a finite number (a plant that diverged), as its CSV
+/// column and value. A command is not one: a missing command is NaN by design.
+pub fn first_non_finite(row: &StepRow) -> Option<(String, f64)> {
+    let quantities = || COLUMNS.iter().filter(|c| c.name != "command");
+    // One sum first: NaN and infinities carry through it, so a finite row is looked at once.
+    let sum: f64 = quantities()
+        .map(|c| (0..c.width()).map(|i| c.value(row, i)).sum::<f64>())
+        .sum();
+    if sum.is_finite() {
+        return None;
+    }
+    quantities().find_map(|c| {
+        (0..c.width()).find_map(|i| {
+            let v = c.value(row, i);
+            (!v.is_finite()).then(|| (c.csv(i), v))
+        })
+    })
+}
+
+/// What `row` shows of a plant that diverged: a message naming its first quantity that is not a
+/// finite number, and the step.
+pub fn divergence(row: &StepRow) -> Option<String> {
+    first_non_finite(row).map(|(name, v)| {
+        format!(
+            "the plant diverged: `{name}` is {v} at step {} (t = {} s)",
+            row.k, row.t_s
+        )
+    })
+}
+
 /// The number of recorded scalars per step.
 pub const RECORDED: usize = {
     let mut n = 0;
@@ -354,6 +384,21 @@ mod tests {
         assert_eq!(at("roll"), "-2");
         assert_eq!(at("mechanical_rr"), "9");
         assert!(row.held_over_step);
+    }
+
+    #[test]
+    fn the_first_non_finite_quantity_is_named_and_a_missing_command_is_not_one() {
+        let mut state = PlantState::default();
+        let mut output = ActuatorOutput::default();
+        output.corners[0].command_a = f64::NAN;
+        assert_eq!(
+            first_non_finite(&StepRow::new(&state, &output, 10, 0.5)),
+            None
+        );
+        state.corners[1].tyre_load_n = f64::INFINITY;
+        state.roll_rad = f64::NAN;
+        let found = first_non_finite(&StepRow::new(&state, &output, 10, 0.5));
+        assert_eq!(found, Some(("tyre_fr".to_string(), f64::INFINITY)));
     }
 
     #[test]

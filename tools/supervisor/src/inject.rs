@@ -4,7 +4,7 @@
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use emsus_types::faults::{Fault, Kind, Target, table};
 use emsus_types::{Role, Scenario};
@@ -13,6 +13,7 @@ use nix::unistd::Pid;
 
 use super::requests::{Pending, say_continued};
 use super::watch::Watch;
+use super::watchdog::halted;
 use super::{STOP_LIMIT, stop_duration};
 
 /// Failed signals, shared with the threads that end wall-time stops.
@@ -241,6 +242,29 @@ impl Injector {
         Ok((fault, text))
     }
 
+    /// Holds every stepping role stopped (a run that ends early) and waits, a second at most,
+    /// until each is: what they sent stays readable and nothing new comes, so the rows the
+    /// supervisor takes and the frames the logger takes end at the same step.
+    pub(super) fn freeze(&self, watch: &Watch) {
+        let roles: Vec<(Pid, Role)> = watch
+            .stepping()
+            .into_iter()
+            .filter_map(|r| watch.pid_of(r).map(|p| (p, r)))
+            .collect();
+        for &(pid, role) in &roles {
+            hold(pid, role, &self.held, &self.failures);
+        }
+        let until = Instant::now() + FREEZE_LIMIT;
+        while roles.iter().any(|&(pid, _)| !halted(pid)) && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Continues `role` (`pid`) if it is held stopped.
+    pub(super) fn release(&self, pid: Pid, role: Role) {
+        release(pid, role, &self.held, &self.failures);
+    }
+
     /// Continues every process still held stopped (a stop that lasts to the end of the run ends
     /// with it) and returns the signals that failed so far.
     pub(super) fn finish(&mut self) -> Vec<String> {
@@ -256,6 +280,9 @@ impl Injector {
         self.failures.lock().map(|f| f.clone()).unwrap_or_default()
     }
 }
+
+/// The longest wait for the stepping roles to stop when a run ends early.
+const FREEZE_LIMIT: Duration = Duration::from_secs(1);
 
 /// A stop of a role the bus waits for ends this much before the roles' sample deadline.
 const STOP_MARGIN: Duration = Duration::from_secs(1);

@@ -3,6 +3,7 @@
 //! run directory, its files and the printed table.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use emsus_road::Road;
@@ -10,7 +11,7 @@ use emsus_types::columns::StepRow;
 use emsus_types::events::Event;
 use emsus_types::faults::{Fault, Watcher};
 use emsus_types::scenario::ControllerKind;
-use emsus_types::{Corner, Health, LoadedScenario, health};
+use emsus_types::{Corner, Health, LoadedScenario, Role, health};
 
 use crate as supervisor;
 use crate::Collector as _;
@@ -111,6 +112,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         commands: Default::default(),
         writer,
         write_error: None,
+        diverged: None,
     };
     let interrupt = supervisor::interrupt_flag()?;
     let (rows, wall_s, mut bus, preview) = match &plan.runner {
@@ -121,7 +123,16 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             let start = Instant::now();
             let sim = Simulation::new(s, road, plan.controller)
                 .map_err(|e| InputError(format!("error: {e}")))?;
-            let (rows, preview) = sim.run_reporting(&interrupt, |row| outputs.row(row));
+            // Ends at an interrupt, or once a row shows the plant diverged.
+            let stop = AtomicBool::new(false);
+            let (rows, preview) = sim.run_reporting(&stop, |row| {
+                outputs.row(row);
+                if outputs.diverged.is_some() || interrupt.load(Ordering::SeqCst) {
+                    stop.store(true, Ordering::SeqCst);
+                }
+            });
+            // The row that diverged is not an output.
+            let rows = rows - u64::from(outputs.diverged.is_some());
             (rows, start.elapsed().as_secs_f64(), None, preview)
         }
         Runner::Bus(opts) => {
@@ -151,6 +162,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         commands,
         mut writer,
         write_error,
+        diverged,
         ..
     } = outputs;
     if let Some(e) = write_error {
@@ -181,7 +193,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     };
     let interrupted = match &bus {
         Some(b) => b.interrupted,
-        None => rows < s.steps() + 1,
+        None => rows < s.steps() + 1 && diverged.is_none(),
     };
     let summary = Summary {
         scenario: s.name.clone(),
@@ -200,6 +212,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         wall_s,
         steps_per_s: steps as f64 / wall_s.max(1e-9),
         interrupted,
+        diverged: diverged.clone(),
         faults_not_applied: not_applied,
         faults: watcher.records().to_vec(),
         metrics_before_fault: split.map(|_| before.finish()),
@@ -242,6 +255,13 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         );
     }
     print!("{}", output::metrics_table(&summary.metrics));
+    let unplanned = lost_without_fault(&summary);
+    if !unplanned.is_empty() {
+        println!("lost without a fault of the run (its corner passive from there):");
+        for l in &unplanned {
+            println!("  {l}");
+        }
+    }
     println!("{spectra}");
     println!("wrote {}", dir.display());
     tracing::info!(
@@ -250,6 +270,11 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         interrupted,
         "done"
     );
+    if let (None, Some(d)) = (&summary.bus, &diverged) {
+        return Err(anyhow::anyhow!(
+            "{d}\nthe run stopped there: its outputs hold every step before it"
+        ));
+    }
     if let Some(failure) = summary.bus.as_ref().and_then(|b| b.failure.clone()) {
         return Err(anyhow::anyhow!(
             "{failure}\nthe run stopped after step {}: its outputs hold every step up to there",
@@ -259,7 +284,41 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     if interrupted {
         return Err(Interrupted.into());
     }
+    if !unplanned.is_empty() {
+        return Err(anyhow::anyhow!(
+            "the run lost {} without a fault of its own: {}\nthe run failed; its outputs hold \
+             every step",
+            if unplanned.len() == 1 {
+                "a role"
+            } else {
+                "roles"
+            },
+            unplanned.join("; ")
+        ));
+    }
     Ok(())
+}
+
+/// The roles of the car (controllers, the actuator) the run lost that no fault of it, scheduled or
+/// by hand, ended: each with the step it was seen gone at and how it ended. A lost logger costs
+/// the recording only, and is a warning.
+fn lost_without_fault(s: &Summary) -> Vec<String> {
+    let Some(bus) = &s.bus else {
+        return Vec::new();
+    };
+    let by_fault = |role: &str| {
+        s.faults
+            .iter()
+            .any(|f| f.target == format!("process:{role}") && matches!(f.kind, "kill" | "stop"))
+    };
+    bus.lost_roles
+        .iter()
+        .filter(|(role, _)| **role != Role::Logger.to_string() && !by_fault(role))
+        .map(|(role, step)| {
+            let how = bus.lost_role_ends.get(role).map_or("", String::as_str);
+            format!("{role} at step {step}: {how}")
+        })
+        .collect()
 }
 
 /// Where the rows of a run go: the metrics (before and after the first fault too), the fault
@@ -284,10 +343,21 @@ struct Outputs {
     writer: Option<emsus_logger::Writer>,
     /// The first write that failed; nothing more is written after it.
     write_error: Option<anyhow::Error>,
+    /// The first quantity that was not a finite number, with its step: the run ends there.
+    diverged: Option<String>,
 }
 
 impl supervisor::Collector for Outputs {
     fn row(&mut self, row: &StepRow) {
+        // In process (the bus refuses a state that is not finite, and its plant says why): the
+        // outputs hold every finite step.
+        if self.diverged.is_some() {
+            return;
+        }
+        if let Some(why) = emsus_types::columns::divergence(row) {
+            self.diverged = Some(why);
+            return;
+        }
         self.all.add(row);
         self.series.add(row);
         // Over the bus the rows before any fault go to `before` too: a fault injected by hand

@@ -318,21 +318,12 @@ pub fn run(
             mailbox: &mut mailbox,
         };
         let outcome = supervise(scenario, parts, opts, &mut report, sink);
-        // Nothing stays stopped, whichever way the run ended: a stopped logger could not close
-        // its recording.
-        report.signal_failures = injector.finish();
+        let mut gone: Vec<Role> = watch.lost.borrow().keys().copied().collect();
         if outcome.is_err() || report.interrupted {
-            // The stepping roles stop at once; the logger is asked to close its recording.
-            for c in &children {
-                let signal = if c.role == Role::Logger {
-                    Signal::SIGTERM
-                } else {
-                    Signal::SIGKILL
-                };
-                let _ = kill(c.pid, signal);
-            }
+            gone.extend(end_early(&injector, &watch, report.startup_s > 0.0));
         }
-        let gone: Vec<Role> = watch.lost.borrow().keys().copied().collect();
+        // Nothing stays stopped, whichever way the run ended.
+        report.signal_failures = injector.finish();
         wait_for_exits(&children, &exits, &gone, Duration::from_secs(10));
         report.continued_stops = watchdog.finish();
         for p in mailbox.take(true) {
@@ -391,6 +382,51 @@ pub fn run(
         }
         other => other.map(|()| report),
     }
+}
+
+/// Ends a run that stops early: the logger first, asked to close its recording (SIGTERM) while
+/// the stepping roles are held stopped, so that it takes the samples they sent and no others; then
+/// the stepping roles (SIGKILL ends a stopped process too). Before the start (`stepping` false)
+/// there is nothing to take and a role may be in the middle of making its ports: all at once.
+/// The roles seen exiting meanwhile.
+fn end_early(injector: &Injector, watch: &Watch, stepping: bool) -> Vec<Role> {
+    let mut exited = Vec::new();
+    if !stepping {
+        for c in watch.children {
+            let signal = match c.role {
+                Role::Logger => Signal::SIGTERM,
+                _ => Signal::SIGKILL,
+            };
+            let _ = kill(c.pid, signal);
+        }
+        return exited;
+    }
+    injector.freeze(watch);
+    if watch.logger_alive()
+        && let Some(pid) = watch.pid_of(Role::Logger)
+    {
+        // A logger held by a stop fault could not act on the signal.
+        injector.release(pid, Role::Logger);
+        let _ = kill(pid, Signal::SIGTERM);
+        let until = Instant::now() + LOGGER_FINISH_TIMEOUT;
+        while let Some(left) = until.checked_duration_since(Instant::now()) {
+            match watch.exits.recv_timeout(left) {
+                Ok(exit) => {
+                    exited.push(exit.role);
+                    if exit.role == Role::Logger {
+                        break;
+                    }
+                }
+                Err(_) => break,
+            }
+        }
+    }
+    for c in watch.children.iter().filter(|c| c.role != Role::Logger) {
+        if !exited.contains(&c.role) {
+            let _ = kill(c.pid, Signal::SIGKILL);
+        }
+    }
+    exited
 }
 
 /// Steps between two looks at the roles' exits while samples flow.

@@ -14,7 +14,7 @@ use super::progress::Progress;
 use super::requests::Mailbox;
 use super::services::Services;
 use super::spawn::fifo_wanted;
-use super::watch::{Watch, collect, wait_for_logger, wait_for_state};
+use super::watch::{Watch, collect, done_within, wait_for_logger, wait_for_state};
 use super::{
     BusReport, Collector, EXIT_CHECK_STEPS, LOGGER_FINISH_TIMEOUT, Options, RealtimeReport,
     RecordingReport,
@@ -29,32 +29,44 @@ pub(super) struct Parts<'a, 'w> {
     pub(super) mailbox: &'a mut Mailbox,
 }
 
-/// Ends the controllers of `stopped` (a stop fault's targets) that are still behind once every
-/// row is collected: the actuator had no command of theirs at the last step (the stop ended in
-/// the run's last steps), so the states they wait for are gone and they could never report done.
-/// Each is killed and counted as a lost role, its corner having been passive since its stall.
-fn end_controllers_left_behind(watch: &Watch, last_health: &[Health; 4], stopped: &[Role]) {
-    for c in Corner::ALL {
-        let role = Role::Controller(c);
-        if last_health[c.index()] != Health::CommandMissing
-            || !stopped.contains(&role)
-            || !watch.stepping().contains(&role)
-        {
-            continue;
-        }
+/// The controllers still stepping that had no command at the last step: behind (a stall, or a
+/// stop that ended late), or one whose last command was lost.
+fn behind_at_the_end(watch: &Watch, last_health: &[Health; 4]) -> Vec<Role> {
+    Corner::ALL
+        .into_iter()
+        .filter(|c| last_health[c.index()] == Health::CommandMissing)
+        .map(Role::Controller)
+        .filter(|r| watch.stepping().contains(r))
+        .collect()
+}
+
+/// Ends each controller of `behind` that did not report done in the grace after the last step:
+/// the states it waits for are gone, so it never could. It is counted as a lost role, its corner
+/// having been passive since it fell behind; `stopped` are those a stop fault held.
+fn end_controllers_left_behind(watch: &Watch, behind: &[Role], stopped: &[Role]) {
+    for &role in behind {
         if let Some(child) = watch.children.iter().find(|ch| ch.role == role) {
             let _ = nix::sys::signal::kill(child.pid, nix::sys::signal::Signal::SIGKILL);
         }
         tracing::warn!(%role, "still behind after the last step: ended");
+        let why = match stopped.contains(&role) {
+            true => "held by its stop fault until too late to catch up",
+            false => "stalled (slower than the stall limit)",
+        };
         watch.lost.borrow_mut().insert(role, watch.step.get());
         watch.ends.borrow_mut().insert(
             role,
-            "still behind after the last step (no command at the end of the run): ended by the \
-             supervisor"
-                .into(),
+            format!(
+                "{why}: no command at the last step nor done within {} s of it; ended by the \
+                 supervisor",
+                BEHIND_GRACE.as_secs_f64()
+            ),
         );
     }
 }
+
+/// How long a controller without a command at the last step may take to report done.
+const BEHIND_GRACE: Duration = Duration::from_secs(1);
 
 /// Steps between two looks at the clock for the mailbox (it is read every 20 ms).
 const MAILBOX_STEPS: u64 = 16;
@@ -108,7 +120,10 @@ pub(super) fn supervise(
     let slice = Duration::from_millis(100);
     let mut last_health = [Health::Healthy; 4];
     let mut stopped_by_hand = Vec::new();
+    // The step to collect next, and its state when the interrupt came between state and output.
+    let (mut next, mut taken) = (0, None);
     for k in 0..=steps {
+        next = k;
         if watch.interrupted() {
             report.interrupted = true;
             break;
@@ -117,10 +132,14 @@ pub(super) fn supervise(
             // Samples may keep coming while a role is gone (a dead logger): look now and then.
             watch.check_exits(&BTreeMap::new())?;
         }
-        let state = collect(&mut services.states, k, slice, opts.sample_timeout, watch)?;
-        let output = collect(&mut services.outputs, k, slice, opts.sample_timeout, watch)?;
-        let (Some(state), Some(output)) = (state, output) else {
+        let Some(state) = collect(&mut services.states, k, slice, opts.sample_timeout, watch)?
+        else {
             report.interrupted = true;
+            break;
+        };
+        let Some(output) = collect(&mut services.outputs, k, slice, opts.sample_timeout, watch)?
+        else {
+            (report.interrupted, taken) = (true, Some(state));
             break;
         };
         sink.row(&StepRow::new(&state, &output, steps, scenario.dt_s));
@@ -136,6 +155,26 @@ pub(super) fn supervise(
                     stopped_by_hand.push(f.target);
                 }
             }
+        }
+    }
+    if report.interrupted {
+        // Every step the roles completed is a row, as it is a frame of the recording: the logger
+        // reads the same samples and ends where they end.
+        injector.freeze(watch);
+        for k in next..=steps {
+            let state = match taken.take() {
+                Some(s) => s,
+                None => match services.states.next(k, Duration::ZERO) {
+                    Ok(s) => s,
+                    Err(_) => break,
+                },
+            };
+            let Ok(output) = services.outputs.next(k, Duration::ZERO) else {
+                break;
+            };
+            sink.row(&StepRow::new(&state, &output, steps, scenario.dt_s));
+            report.rows += 1;
+            watch.step.set(k);
         }
     }
     progress.finish();
@@ -160,12 +199,17 @@ pub(super) fn supervise(
             _ => None,
         })
         .collect();
-    end_controllers_left_behind(watch, &last_health, &stopped);
-    let stepping_roles = || watch.stepping();
+    // The others report done at once; one behind may still catch up, else it is ended.
+    let behind = behind_at_the_end(watch, &last_health);
+    let on_time = || {
+        let mut roles = watch.stepping();
+        roles.retain(|r| !behind.contains(r));
+        roles
+    };
     let Some(mut done) = wait_for_state(
         services,
         watch,
-        &stepping_roles,
+        &on_time,
         RoleState::Done,
         Duration::from_secs(10),
     )?
@@ -173,6 +217,20 @@ pub(super) fn supervise(
         report.interrupted = true;
         return Ok(());
     };
+    let pending: Vec<Role> = behind
+        .iter()
+        .copied()
+        .filter(|r| !done.contains_key(r))
+        .collect();
+    if !pending.is_empty() {
+        done.extend(done_within(services, watch, &pending, BEHIND_GRACE)?);
+        let left: Vec<Role> = pending
+            .iter()
+            .copied()
+            .filter(|r| !done.contains_key(r) && watch.stepping().contains(r))
+            .collect();
+        end_controllers_left_behind(watch, &left, &stopped);
+    }
     if opts.logger() {
         let logger = wait_for_logger(services, watch, &mut done, LOGGER_FINISH_TIMEOUT)?;
         let mut r = RecordingReport::of_logger(&opts.record, logger.as_ref(), steps + 1);

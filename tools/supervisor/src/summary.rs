@@ -31,6 +31,10 @@ pub struct Summary {
     pub steps_per_s: f64,
     /// Stopped by Ctrl-C or SIGTERM: the outputs hold the steps up to then.
     pub interrupted: bool,
+    /// The plant diverged: its first quantity that was not a finite number, and the step; the
+    /// run stopped there.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diverged: Option<String>,
     /// Indices of scheduled faults whose kind this version does not apply yet.
     pub faults_not_applied: Vec<usize>,
     /// Every scheduled fault: injected, detected and handled (steps; t = step dt_s).

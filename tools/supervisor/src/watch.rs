@@ -7,7 +7,7 @@ use std::process::ExitStatus;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context as _, bail};
+use anyhow::bail;
 use crossbeam_channel::Receiver;
 use emsus_bus::{self as bus, Inbox};
 use emsus_types::Role;
@@ -118,7 +118,10 @@ impl Watch<'_> {
             };
             if let Some(consequence) = survivable(exit.role) {
                 self.lost.borrow_mut().insert(exit.role, self.step.get());
-                let last = tail(&log, 1);
+                let last = match tail(&log, 1) {
+                    l if l.trim().is_empty() => "(its log is empty)".to_string(),
+                    l => l,
+                };
                 let name = log.file_name().map(|n| n.to_string_lossy().into_owned());
                 self.ends.borrow_mut().insert(
                     exit.role,
@@ -138,8 +141,9 @@ impl Watch<'_> {
                 continue;
             }
             bail!(
-                "role {} ended ({how}) before the run did; last lines of {}:\n{}",
+                "role {} ended ({how}) before the run did: {}\nlast lines of {}:\n{}",
                 exit.role,
+                tail(&log, 1).trim(),
                 log.display(),
                 tail(&log, 12)
             );
@@ -221,6 +225,35 @@ pub(super) fn wait_for_state(
     Ok(Some(seen))
 }
 
+/// The done reports of `roles` that come within `timeout` (those that exit meanwhile are lost).
+pub(super) fn done_within(
+    services: &mut Services,
+    watch: &Watch,
+    roles: &[Role],
+    timeout: Duration,
+) -> anyhow::Result<BTreeMap<Role, RoleStatus>> {
+    let until = Instant::now() + timeout;
+    let mut seen = BTreeMap::new();
+    while roles
+        .iter()
+        .any(|r| !seen.contains_key(r) && watch.stepping().contains(r))
+    {
+        let Some(left) = until.checked_duration_since(Instant::now()) else {
+            break;
+        };
+        watch.check_exits(&seen)?;
+        if let Some(s) = services
+            .status
+            .next_any(left.min(Duration::from_millis(20)))?
+            && s.state == RoleState::Done as u32
+            && let Some(role) = Role::from_code(s.role)
+        {
+            seen.insert(role, s);
+        }
+    }
+    Ok(seen)
+}
+
 /// How often the supervisor says how far a preparing role is.
 const TELL_PREPARING_EVERY: Duration = Duration::from_secs(2);
 
@@ -294,5 +327,8 @@ pub(super) fn collect<T: bus::Stamped>(
             watch.check_exits(&BTreeMap::new())?;
             Ok::<_, anyhow::Error>(true)
         })
-        .context("a role is stuck")
+        .map_err(|e| match e.downcast_ref::<bus::BusError>() {
+            Some(bus::BusError::Timeout { .. }) => e.context("a role is stuck"),
+            _ => e,
+        })
 }

@@ -29,15 +29,24 @@ pub(super) struct Watchdog {
     thread: Option<JoinHandle<()>>,
 }
 
-/// Whether process `pid` is stopped by a signal (state `T` in `/proc/PID/stat`).
-fn stopped(pid: Pid) -> bool {
-    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-        return false;
-    };
+/// The state letter of process `pid` in `/proc/PID/stat` (`R`, `S`, `T` stopped, `Z` ...), if it
+/// is there.
+fn state(pid: Pid) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     // The state follows the command name, which is in parentheses and may hold anything.
     stat.rfind(')')
         .and_then(|i| stat[i + 1..].split_whitespace().next())
-        .is_some_and(|state| state == "T")
+        .and_then(|s| s.chars().next())
+}
+
+/// Whether process `pid` is stopped by a signal.
+fn stopped(pid: Pid) -> bool {
+    state(pid) == Some('T')
+}
+
+/// Whether process `pid` runs no more: stopped, a zombie, or gone.
+pub(super) fn halted(pid: Pid) -> bool {
+    !matches!(state(pid), Some('R' | 'S' | 'D' | 'I' | 'W' | 'P'))
 }
 
 impl Watchdog {
