@@ -167,3 +167,83 @@ fn a_sweep_refuses_a_runs_directory_and_one_another_live_sweep_holds() {
         "the sweep left its lock behind"
     );
 }
+
+/// A tmpfs of `size` mounted at a new folder of `tmp`, unmounted when dropped; `None` where this
+/// user cannot mount (not root), unless CI requires it.
+struct SmallDisk(std::path::PathBuf);
+
+impl SmallDisk {
+    fn mount(tmp: &Path, size: &str) -> Option<Self> {
+        let at = tmp.join("disk");
+        std::fs::create_dir(&at).expect("mount point");
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&at)
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "CI runs as root and must mount a small tmpfs"
+            );
+            eprintln!("skipped: cannot mount a tmpfs here (not root)");
+            return None;
+        }
+        Some(Self(at))
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount")
+            .arg("-l")
+            .arg(&self.0)
+            .status();
+    }
+}
+
+#[test]
+fn a_full_disk_leaves_outputs_that_end_on_a_whole_record_and_do_not_look_whole() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    // About a fifth of the CSV of a 5 s run fits.
+    let Some(disk) = SmallDisk::mount(tmp.path(), "1m") else {
+        return;
+    };
+    let out = disk.0.join("run");
+    let run = support::emsus(
+        &[
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--in-process",
+            "--no-record",
+            "--csv",
+            "--out",
+            path_arg(&out),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(1), "{}", run.stderr);
+    assert!(run.stderr.contains("No space left"), "{}", run.stderr);
+    assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
+    for name in ["timeseries.csv", "controller_inputs.bin", "summary.json"] {
+        assert!(!out.join(name).exists(), "{name} looks whole");
+    }
+    let csv = std::fs::read(out.join("timeseries.csv.partial")).expect("the partial CSV");
+    assert!(
+        csv.len() > 1000 && csv.ends_with(b"\n"),
+        "{} bytes",
+        csv.len()
+    );
+    let text = String::from_utf8(csv).expect("utf-8");
+    let width = text.lines().next().expect("header").split(',').count();
+    assert!(text.lines().all(|l| l.split(',').count() == width));
+    if let Ok(bin) = std::fs::metadata(out.join("controller_inputs.bin.partial")) {
+        let record = (8 + 16 * 8 + 4 * 8) as u64;
+        assert_eq!(
+            bin.len().saturating_sub(16) % record,
+            0,
+            "{} bytes",
+            bin.len()
+        );
+    }
+}

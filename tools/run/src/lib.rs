@@ -15,6 +15,7 @@ pub mod psd;
 pub mod replay;
 pub mod runner;
 pub mod simulate;
+pub mod whole;
 pub mod wk;
 
 pub use logging::Interrupted;

@@ -10,6 +10,7 @@ use emsus_types::Corner;
 use serde::Serialize;
 
 use crate::metrics::Metrics;
+use crate::whole::{Records, Stream};
 use emsus_types::columns::{StepRow, csv_header, csv_line};
 
 /// The file that reserves a run directory for one run (it holds the run's pid).
@@ -194,48 +195,44 @@ fn utc_stamp() -> String {
     )
 }
 
-/// Writes rows to `timeseries.csv` as they come.
+/// Writes rows to `timeseries.csv` as they come (see [`crate::whole`]).
 pub struct CsvWriter {
-    out: std::io::BufWriter<std::fs::File>,
+    out: Stream,
     line: String,
-    path: PathBuf,
 }
 
 impl CsvWriter {
     /// Creates `dir/timeseries.csv` with its header.
     pub fn create(dir: &Path) -> anyhow::Result<Self> {
-        let path = dir.join("timeseries.csv");
-        let file = std::fs::File::create(&path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
-        let mut out = std::io::BufWriter::new(file);
-        writeln!(out, "{}", csv_header())?;
+        let mut out = Stream::create(&dir.join("timeseries.csv"), Records::Lines, 1 << 13)?;
+        out.write(format!("{}\n", csv_header()).as_bytes())?;
         Ok(Self {
             out,
             line: String::new(),
-            path,
         })
     }
 
     /// Appends a row.
     pub fn write(&mut self, row: &StepRow) -> anyhow::Result<()> {
         csv_line(row, &mut self.line);
-        self.out
-            .write_all(self.line.as_bytes())
-            .with_context(|| format!("cannot write {}", self.path.display()))
+        self.out.write(self.line.as_bytes())
     }
 
-    /// Flushes the file.
-    pub fn finish(mut self) -> anyhow::Result<()> {
-        self.out
-            .flush()
-            .with_context(|| format!("cannot write {}", self.path.display()))
+    /// Flushes the file and gives it its name.
+    pub fn finish(self) -> anyhow::Result<()> {
+        self.out.finish()
+    }
+
+    /// Leaves the file unfinished, ending on a whole record (another output failed).
+    pub fn abandon(self) {
+        self.out.abandon();
     }
 }
 
 /// Writes `value` as pretty JSON to `path`.
 pub fn write_json(path: &Path, value: &impl Serialize) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(value)?;
-    std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+    crate::whole::write(path, (text + "\n").as_bytes())
 }
 
 /// The printed table of a run's metrics.

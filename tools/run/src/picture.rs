@@ -45,7 +45,9 @@ fn register_font() {
 /// pixels and about the same size (232 against 225 KB; the Sub filter's file was 493 KB).
 fn save(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> anyhow::Result<()> {
     let fail = |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot write {}: {e}", path.display());
-    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
+    // Whole or under its `.partial` name (see `crate::whole`).
+    let tmp = crate::whole::partial(path);
+    let file = std::fs::File::create(&tmp).map_err(|e| fail(&e))?;
     let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
@@ -54,5 +56,6 @@ fn save(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> anyhow::Result<
     encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
     let mut writer = encoder.write_header().map_err(|e| fail(&e))?;
     writer.write_image_data(rgb).map_err(|e| fail(&e))?;
-    writer.finish().map_err(|e| fail(&e))
+    writer.finish().map_err(|e| fail(&e))?;
+    std::fs::rename(&tmp, path).map_err(|e| fail(&e))
 }

@@ -8,14 +8,15 @@
 //! a step, 10 MB a simulated minute at 1 kHz.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Write};
-use std::path::{Path, PathBuf};
+use std::io::{BufReader, Read};
+use std::path::Path;
 
 use anyhow::Context as _;
 use emsus_types::columns::StepRow;
 use emsus_types::samples::{PlantCorner, PlantState};
 
 use crate::input::InputError;
+use crate::whole::{Records, Stream};
 
 /// The file's name in a run directory.
 pub const FILE: &str = "controller_inputs.bin";
@@ -23,6 +24,9 @@ pub const FILE: &str = "controller_inputs.bin";
 pub const MAGIC: &[u8; 8] = b"emsus-ci";
 /// The format's version.
 pub const VERSION: u32 = 1;
+
+/// The header's bytes: the magic, the version and the record size.
+pub const HEADER: usize = 16;
 /// Bytes of one record.
 pub const RECORD: usize = 8 + 16 * 8 + 4 * 8;
 
@@ -103,37 +107,40 @@ impl Record {
     }
 }
 
-/// Writes the records of a run as its rows come.
+/// Writes the records of a run as its rows come (see [`crate::whole`]).
 pub struct Writer {
-    out: BufWriter<File>,
-    path: PathBuf,
+    out: Stream,
 }
 
 impl Writer {
     /// Creates `dir/controller_inputs.bin`.
     pub fn create(dir: &Path) -> anyhow::Result<Self> {
-        let path = dir.join(FILE);
-        let file =
-            File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-        let mut out = BufWriter::with_capacity(1 << 16, file);
-        out.write_all(MAGIC)?;
-        out.write_all(&VERSION.to_le_bytes())?;
-        out.write_all(&(RECORD as u32).to_le_bytes())?;
-        Ok(Self { out, path })
+        let records = Records::Fixed {
+            header: HEADER as u64,
+            size: RECORD as u64,
+        };
+        let mut out = Stream::create(&dir.join(FILE), records, 1 << 16)?;
+        let mut head = Vec::with_capacity(HEADER);
+        head.extend_from_slice(MAGIC);
+        head.extend_from_slice(&VERSION.to_le_bytes());
+        head.extend_from_slice(&(RECORD as u32).to_le_bytes());
+        out.write(&head)?;
+        Ok(Self { out })
     }
 
     /// Appends the record of a row.
     pub fn write(&mut self, row: &StepRow) -> anyhow::Result<()> {
-        self.out
-            .write_all(&Record::of(row).bytes())
-            .with_context(|| format!("cannot write {}", self.path.display()))
+        self.out.write(&Record::of(row).bytes())
     }
 
-    /// Flushes the file.
-    pub fn finish(mut self) -> anyhow::Result<()> {
-        self.out
-            .flush()
-            .with_context(|| format!("cannot write {}", self.path.display()))
+    /// Flushes the file and gives it its name.
+    pub fn finish(self) -> anyhow::Result<()> {
+        self.out.finish()
+    }
+
+    /// Leaves the file unfinished, ending on a whole record (another output failed).
+    pub fn abandon(self) {
+        self.out.abandon();
     }
 }
 
@@ -147,7 +154,7 @@ pub fn read(dir: &Path) -> anyhow::Result<Vec<Record>> {
         ))
     })?;
     let mut r = BufReader::new(file);
-    let mut head = [0u8; 16];
+    let mut head = [0u8; HEADER];
     r.read_exact(&mut head)
         .map_err(|e| bad(format!("not a controller-inputs file: {e}")))?;
     if &head[..8] != MAGIC {

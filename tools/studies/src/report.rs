@@ -167,7 +167,7 @@ pub fn write(dir: &Path, r: &Report) -> anyhow::Result<()> {
         esc(r.scenario_toml)
     );
     let path = dir.join("report.html");
-    std::fs::write(&path, h).with_context(|| format!("cannot write {}", path.display()))
+    emsus_run::whole::write(&path, h.as_bytes())
 }
 
 #[cfg(test)]

@@ -166,6 +166,12 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         ..
     } = outputs;
     if let Some(e) = write_error {
+        if let Some(w) = inputs {
+            w.abandon();
+        }
+        if let Some(w) = csv {
+            w.abandon();
+        }
         return Err(e);
     }
     if let Some(w) = inputs {

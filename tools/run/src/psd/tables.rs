@@ -3,8 +3,6 @@
 
 use std::path::Path;
 
-use anyhow::Context as _;
-
 use super::{SIGNALS, Spectra};
 
 /// `psd.csv`: the frequency, then each signal's PSD; with `passive`, each signal as
@@ -109,7 +107,7 @@ pub fn write(
 ) -> anyhow::Result<String> {
     let put = |name: &str, text: &[u8]| {
         let p = dir.join(name);
-        std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))
+        crate::whole::write(&p, text)
     };
     put("psd.csv", &psd_csv(active, passive))?;
     put("bands.csv", bands_csv(active, passive).as_bytes())?;
