@@ -674,7 +674,11 @@ fn an_interrupted_in_process_run_exits_130_with_outputs_complete_up_to_its_last_
                 path_arg(&out),
             ],
             sig,
-            || std::fs::metadata(&csv).is_ok_and(|m| m.len() > 1_000_000),
+            // While the run goes on its CSV is not whole: it is written as `.partial`.
+            || {
+                std::fs::metadata(out.join("timeseries.csv.partial"))
+                    .is_ok_and(|m| m.len() > 1_000_000)
+            },
         );
         assert_eq!(code, Some(130), "SIG{sig}: {seen}");
         let s = summary(&out);

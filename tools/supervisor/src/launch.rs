@@ -3,7 +3,6 @@
 //! run directory, its files and the printed table.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use emsus_road::Road;
@@ -113,6 +112,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         writer,
         write_error: None,
         diverged: None,
+        diverged_at: None,
     };
     let interrupt = supervisor::interrupt_flag()?;
     let (rows, wall_s, mut bus, preview) = match &plan.runner {
@@ -123,16 +123,9 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             let start = Instant::now();
             let sim = Simulation::new(s, road, plan.controller)
                 .map_err(|e| InputError(format!("error: {e}")))?;
-            // Ends at an interrupt, or once a row shows the plant diverged.
-            let stop = AtomicBool::new(false);
-            let (rows, preview) = sim.run_reporting(&stop, |row| {
-                outputs.row(row);
-                if outputs.diverged.is_some() || interrupt.load(Ordering::SeqCst) {
-                    stop.store(true, Ordering::SeqCst);
-                }
-            });
-            // The row that diverged is not an output.
-            let rows = rows - u64::from(outputs.diverged.is_some());
+            let (rows, preview) = sim.run_reporting(&interrupt, |row| outputs.row(row));
+            // The rows from the one that diverged on are not outputs.
+            let rows = outputs.diverged_at.map_or(rows, |k| rows.min(k));
             (rows, start.elapsed().as_secs_f64(), None, preview)
         }
         Runner::Bus(opts) => {
@@ -351,6 +344,8 @@ struct Outputs {
     write_error: Option<anyhow::Error>,
     /// The first quantity that was not a finite number, with its step: the run ends there.
     diverged: Option<String>,
+    /// The step of that row.
+    diverged_at: Option<u64>,
 }
 
 impl supervisor::Collector for Outputs {
@@ -361,7 +356,7 @@ impl supervisor::Collector for Outputs {
             return;
         }
         if let Some(why) = emsus_types::columns::divergence(row) {
-            self.diverged = Some(why);
+            (self.diverged, self.diverged_at) = (Some(why), Some(row.k));
             return;
         }
         self.all.add(row);
