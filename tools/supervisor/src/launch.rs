@@ -112,7 +112,6 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         writer,
         write_error: None,
         diverged: None,
-        diverged_at: None,
     };
     let interrupt = supervisor::interrupt_flag()?;
     let (rows, wall_s, mut bus, preview) = match &plan.runner {
@@ -125,7 +124,10 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
                 .map_err(|e| InputError(format!("error: {e}")))?;
             let (rows, preview) = sim.run_reporting(&interrupt, |row| outputs.row(row));
             // The rows from the one that diverged on are not outputs.
-            let rows = outputs.diverged_at.map_or(rows, |k| rows.min(k));
+            let rows = outputs
+                .diverged
+                .as_ref()
+                .map_or(rows, |(k, _)| rows.min(*k));
             (rows, start.elapsed().as_secs_f64(), None, preview)
         }
         Runner::Bus(opts) => {
@@ -158,6 +160,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         diverged,
         ..
     } = outputs;
+    let diverged = diverged.map(|(_, why)| why);
     if let Some(e) = write_error {
         if let Some(w) = inputs {
             w.abandon();
@@ -342,10 +345,9 @@ struct Outputs {
     writer: Option<emsus_logger::Writer>,
     /// The first write that failed; nothing more is written after it.
     write_error: Option<anyhow::Error>,
-    /// The first quantity that was not a finite number, with its step: the run ends there.
-    diverged: Option<String>,
-    /// The step of that row.
-    diverged_at: Option<u64>,
+    /// The step of the first row with a quantity that was not a finite number, and what it was:
+    /// the outputs end before it.
+    diverged: Option<(u64, String)>,
 }
 
 impl supervisor::Collector for Outputs {
@@ -356,7 +358,7 @@ impl supervisor::Collector for Outputs {
             return;
         }
         if let Some(why) = emsus_types::columns::divergence(row) {
-            (self.diverged, self.diverged_at) = (Some(why), Some(row.k));
+            self.diverged = Some((row.k, why));
             return;
         }
         self.all.add(row);
