@@ -67,6 +67,16 @@ pub fn emsus_with(vars: &[(&str, &str)], args: &[&str], deadline: Duration) -> R
     wait_for(c, args, deadline)
 }
 
+/// Runs `command` (another program that runs emsus) with output piped; kills it and fails the
+/// test past `deadline`.
+pub fn run_command(mut command: Command, deadline: Duration) -> Run {
+    command
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    wait_for(command, &[], deadline)
+}
+
 fn wait_for(mut command: Command, args: &[&str], deadline: Duration) -> Run {
     let child = command.spawn().expect("start emsus");
     let pid = child.id();
@@ -275,7 +285,11 @@ pub fn shm_files_of(prefix: &str) -> Vec<String> {
     }
     let mut out = Vec::new();
     walk(Path::new("/dev/shm"), prefix, &mut out);
-    walk(Path::new("/tmp/iceoryx2"), prefix, &mut out);
+    let root = std::env::temp_dir().join(format!(
+        "emsus-iceoryx2-{}",
+        nix::unistd::geteuid().as_raw()
+    ));
+    walk(&root, prefix, &mut out);
     out
 }
 

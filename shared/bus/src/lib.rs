@@ -47,6 +47,14 @@ pub enum BusError {
         /// The prefix.
         prefix: String,
     },
+    /// The folder of this user's iceoryx2 files cannot be used (see [`iceoryx_root`]).
+    #[error("the iceoryx2 folder {path}: {why}")]
+    Root {
+        /// The folder.
+        path: String,
+        /// What is wrong with it, and what to do.
+        why: String,
+    },
     /// An iceoryx2 call failed.
     #[error("{what}: {message}")]
     Iceoryx {
@@ -95,9 +103,82 @@ fn ice<E: Debug>(what: impl FnOnce() -> String) -> impl FnOnce(E) -> BusError {
     }
 }
 
-/// The iceoryx2 configuration of a run: the default one with the run's prefix.
+/// The folder of this user's iceoryx2 files (its services and nodes): `emsus-iceoryx2-<uid>` in
+/// the temporary folder (`TMPDIR`, else /tmp). iceoryx2's own default, `/tmp/iceoryx2`, is one
+/// folder for every user of the machine: the first user to make it owns it, and another user's
+/// runs then fail, or run inside a folder that user can change.
+pub fn iceoryx_root() -> std::path::PathBuf {
+    std::env::temp_dir().join(format!(
+        "emsus-iceoryx2-{}",
+        nix::unistd::geteuid().as_raw()
+    ))
+}
+
+/// Makes [`iceoryx_root`] if it is not there (owner-only), and checks one that is: a folder, not a
+/// link, owned by this user; one of this user's that others may enter is narrowed to owner-only.
+/// Returns its path as iceoryx2 takes it (ending in `/`).
+pub fn ensure_iceoryx_root() -> Result<String, BusError> {
+    use std::os::unix::fs::{DirBuilderExt as _, MetadataExt as _, PermissionsExt as _};
+    let path = iceoryx_root();
+    let refuse = |why: String| BusError::Root {
+        path: path.display().to_string(),
+        why,
+    };
+    let meta = match std::fs::symlink_metadata(&path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            match std::fs::DirBuilder::new().mode(0o700).create(&path) {
+                // Another run of this user may have made it in the meantime: checked below.
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+                Err(e) => return Err(refuse(format!("cannot create it: {e}"))),
+            }
+            std::fs::symlink_metadata(&path).map_err(|e| refuse(e.to_string()))?
+        }
+        Err(e) => return Err(refuse(e.to_string())),
+        Ok(meta) => meta,
+    };
+    let me = nix::unistd::geteuid().as_raw();
+    if meta.file_type().is_symlink() || !meta.is_dir() {
+        return Err(refuse(format!(
+            "is {}, not a folder; remove it, or set TMPDIR to a folder of your own",
+            if meta.file_type().is_symlink() {
+                "a symbolic link"
+            } else {
+                "a file"
+            }
+        )));
+    }
+    if meta.uid() != me {
+        return Err(refuse(format!(
+            "belongs to uid {}, not to you (uid {me}): another user made it, and emsus does not \
+             run inside a folder another user can change; remove it, or set TMPDIR to a folder of \
+             your own",
+            meta.uid()
+        )));
+    }
+    if meta.permissions().mode() & 0o077 != 0 {
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o700))
+            .map_err(|e| refuse(format!("cannot make it owner-only: {e}")))?;
+    }
+    let text = format!("{}/", path.display());
+    if path.to_str().is_none() {
+        return Err(refuse(
+            "is not a UTF-8 path; set TMPDIR to one that is".into(),
+        ));
+    }
+    Ok(text)
+}
+
+/// The iceoryx2 configuration of a run: the default one with this user's root
+/// ([`ensure_iceoryx_root`]) and the run's prefix.
 pub fn run_config(prefix: &str) -> Result<Config, BusError> {
     let mut config = Config::default();
+    let root = ensure_iceoryx_root()?;
+    let root_path = iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|e| BusError::Root {
+        path: root.clone(),
+        why: format!("iceoryx2 does not take it as a path ({e:?}); set TMPDIR to a shorter one"),
+    })?;
+    config.global.set_root_path(&root_path);
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|_| BusError::Prefix {
         prefix: prefix.to_string(),
     })?;

@@ -64,6 +64,7 @@ class Bus:
         self.node_name = f"controller-{corner}"
         config = iox.config.default()
         config.global_cfg.prefix = iox.FileName.new(cfg["prefix"])
+        config.global_cfg.root_path = iox.Path.new(cfg["iceoryx_root"])
         self.config = config
         self.node = (
             iox.NodeBuilder.new()

@@ -14,7 +14,7 @@ use iceoryx2::prelude::*;
 const SHM_DIR: &str = "/dev/shm";
 
 fn iceoryx_root() -> String {
-    Config::default().global.root_path().to_string()
+    bus::iceoryx_root().display().to_string()
 }
 
 fn walk(dir: &Path, found: &mut Vec<String>, keep: &dyn Fn(&str) -> bool) {
@@ -64,15 +64,19 @@ pub(crate) fn make_owner_only(prefix: &str) -> Vec<String> {
     changed
 }
 
-/// The prefixes of every emsus run with files in /dev/shm or the iceoryx2 root.
+/// The prefixes of every emsus run of this user with files in /dev/shm or the iceoryx2 root
+/// (another user's runs in /dev/shm are theirs to clean).
 pub(crate) fn run_prefixes() -> BTreeSet<String> {
+    use std::os::unix::fs::MetadataExt as _;
     let mut names = Vec::new();
     let keep = |name: &str| name.contains(PREFIX_FAMILY);
     walk(Path::new(SHM_DIR), &mut names, &keep);
     walk(Path::new(&iceoryx_root()), &mut names, &keep);
+    let me = nix::unistd::geteuid().as_raw();
     let len = bus::run_prefix(0).len();
     names
         .iter()
+        .filter(|path| std::fs::symlink_metadata(path).is_ok_and(|m| m.uid() == me))
         .filter_map(|path| {
             let name = path.rsplit('/').next()?;
             let at = name.find(PREFIX_FAMILY)?;

@@ -420,6 +420,7 @@ pub(crate) fn write_role_file(dir: &Path, r: &RoleSetup) -> anyhow::Result<PathB
         "role_code": role.code(),
         "run_id": r.run_id,
         "prefix": r.prefix,
+        "iceoryx_root": emsus_bus::ensure_iceoryx_root()?,
         "wait": r.args.wait.name(),
         "sample_timeout_ms": r.args.sample_timeout_ms,
         "control_timeout_ms": r.args.control_timeout_ms,
