@@ -631,3 +631,103 @@ fn four_python_controllers_slower_than_the_stall_limit_leave_a_passive_car_at_fu
         );
     }
 }
+
+/// Whether process `pid` has ended (gone, or a zombie that holds nothing).
+fn ended(pid: &str) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).map_or(true, |s| {
+        s.rsplit(')')
+            .next()
+            .is_some_and(|r| r.trim_start().starts_with('Z'))
+    })
+}
+
+#[test]
+fn a_process_a_python_controller_forks_ends_with_the_run_and_leaves_no_file_behind() {
+    if python().is_none() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let pid_file = t.join("forked.pid");
+    // At its first step in the role (not in the check before the run), the FR controller forks a
+    // child that would sleep for five minutes, holding what its parent held.
+    write(
+        t,
+        "forks.py",
+        &format!(
+            "import os, sys, time\nforked = False\n\ndef reset(params):\n    pass\n\n\
+             def step(m, dt_s):\n    global forked\n    if not forked and \
+             sys.argv[0].endswith('role.py'):\n        forked = True\n        pid = os.fork()\n        \
+             if pid == 0:\n            time.sleep(300)\n            os._exit(0)\n        \
+             open({:?}, 'w').write(str(pid))\n    return 0.0\n",
+            pid_file.display().to_string()
+        ),
+    );
+    let s = scenario(
+        t,
+        "forks",
+        "[controller]\nkind = \"skyhook\"\n\n[controller.FR]\nkind = \"python\"\nscript = \"forks.py\"\n",
+        "",
+    );
+    let dir = t.join("run");
+    let run = emsus(
+        &["run", path_arg(&s), "--no-record", "--out", path_arg(&dir)],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}\n{}", run.stdout, run.stderr);
+    let pid = std::fs::read_to_string(&pid_file).expect("the controller forked");
+    support::wait_until(
+        std::time::Duration::from_secs(10),
+        "the forked child to end",
+        || ended(&pid),
+    );
+    let sum = summary(&dir);
+    assert_eq!(
+        sum["bus"]["leftover_resources"],
+        serde_json::json!([]),
+        "{sum}"
+    );
+    let prefix = sum["bus"]["prefix"].as_str().expect("prefix");
+    assert_eq!(support::shm_files_of(prefix), Vec::<String>::new());
+}
+
+#[test]
+fn an_interrupted_replay_ends_its_python_child() {
+    if python().is_none() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let dir = t.join("run");
+    csv_run(&root().join(SKYHOOK), &dir, &["--controller", "skyhook"]);
+    // 50 ms a step: the replay of 2 001 steps would take 100 s.
+    let slow = write(
+        t,
+        "slow.py",
+        "import time\n\ndef reset(params):\n    pass\n\ndef step(m, dt_s):\n    time.sleep(0.05)\n    return 0.0\n",
+    );
+    for sig in ["TERM", "INT", "KILL"] {
+        let mut replay = support::spawn(&[
+            "replay",
+            path_arg(&dir),
+            "--corner",
+            "FL",
+            "--script",
+            path_arg(&slow),
+        ]);
+        let mut child = None;
+        support::wait_until(DEADLINE, "the Python replay to start", || {
+            child = support::child_pid(replay.pid, &["emsus.replay"]);
+            child.is_some()
+        });
+        let child = child.expect("the Python child");
+        support::signal(replay.pid, sig);
+        let code = replay.wait_exit(DEADLINE);
+        assert_ne!(code, Some(0), "SIG{sig}: an interrupted replay succeeded");
+        support::wait_until(
+            std::time::Duration::from_secs(10),
+            &format!("the Python child to end after SIG{sig} of emsus"),
+            || ended(&child),
+        );
+    }
+}

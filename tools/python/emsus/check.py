@@ -9,11 +9,13 @@ PARAMS_FILE holds the params as JSON (a file: a large table does not fit on a co
 import json
 import sys
 
+from .parent import end_with_parent
 from .user import ControllerError, Corner, load, reset
 
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
+    end_with_parent()
     if not 1 <= len(argv) <= 3:
         print("usage: python -m emsus.check SCRIPT [CLASS] [PARAMS_FILE]", file=sys.stderr)
         return 2

@@ -16,6 +16,7 @@ import struct
 import sys
 
 from .faults import CornerFaults
+from .parent import end_with_parent
 from .user import ControllerError, Corner, Measurement, command, load, reset
 
 def read_records(path, fmt):
@@ -56,6 +57,7 @@ def replay_corner(c, records, dt, protocol):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
+    end_with_parent()
     if len(argv) != 1:
         print("usage: python -m emsus.replay REPLAY.json", file=sys.stderr)
         return 2

@@ -124,6 +124,18 @@ impl Python {
         c
     }
 
+    /// [`Python::command`] for a helper that must not outlive this process (the check of a
+    /// script, a replay): it ends when this process does, however this one ends
+    /// (`emsus.parent.end_with_parent`), and is in a process group of its own, so that whatever it
+    /// starts can be ended with it.
+    fn helper(&self) -> Command {
+        use std::os::unix::process::CommandExt as _;
+        let mut c = self.command();
+        c.env("EMSUS_PARENT_PID", std::process::id().to_string())
+            .process_group(0);
+        c
+    }
+
     /// Puts the package on the path of `c` (a command that runs this interpreter, perhaps
     /// through `chrt`).
     pub(crate) fn set_env(&self, c: &mut Command) {
@@ -257,11 +269,17 @@ fn wait_with_deadline(
     std::thread::spawn(move || {
         let _ = tx.send(child.wait_with_output());
     });
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(pid).unwrap_or(i32::MAX));
+    // The child leads a process group of its own (`Python::helper`): whatever it left there ends
+    // with it.
+    let end_group = || nix::sys::signal::killpg(pid, nix::sys::signal::Signal::SIGKILL);
     match rx.recv_timeout(deadline) {
-        Ok(out) => Ok(Some(out.context("cannot wait for the Python check")?)),
+        Ok(out) => {
+            let _ = end_group();
+            Ok(Some(out.context("cannot wait for the Python check")?))
+        }
         Err(_) => {
-            let pid = nix::unistd::Pid::from_raw(i32::try_from(pid).unwrap_or(i32::MAX));
-            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL);
+            let _ = end_group();
             // Reaped by the thread once it is gone.
             let _ = rx.recv_timeout(std::time::Duration::from_secs(5));
             Ok(None)
@@ -291,7 +309,7 @@ pub fn check_scripts(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> a
         let params_file = dir.join("params.json");
         write_private(&params_file, &params_json(&p))?;
         let child = python
-            .command()
+            .helper()
             .args(["-m", "emsus.check"])
             .arg(&script)
             .arg(p.class.as_deref().unwrap_or(""))
@@ -462,7 +480,7 @@ pub fn replay(
     });
     write_private(&config, &doc)?;
     let status = python
-        .command()
+        .helper()
         .args(["-m", "emsus.replay"])
         .arg(&config)
         .status()

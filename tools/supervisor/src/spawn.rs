@@ -265,4 +265,10 @@ pub(super) fn wait_for_exits(
         tracing::warn!(role = %c.role, "did not exit in time; killed");
         let _ = kill(c.pid, Signal::SIGKILL);
     }
+    // What a role started and left in its process group (a Python controller's forked child)
+    // ends with the run: it would hold the run's shared memory, and with its `--run-id` command
+    // line keep the run's files from being cleaned.
+    for c in children {
+        let _ = nix::sys::signal::killpg(c.pid, Signal::SIGKILL);
+    }
 }
