@@ -2,7 +2,7 @@
 
 mod support;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
@@ -1404,4 +1404,105 @@ fn a_plant_that_diverges_fails_the_run_naming_its_first_non_finite_quantity_and_
         assert_eq!(s["steps"].as_u64(), Some(step as u64 - 1), "{mode}: {s}");
         assert!(!run.stderr.contains("stuck"), "{}", run.stderr);
     }
+}
+
+#[test]
+fn replay_refuses_an_inputs_file_that_was_cut_emptied_or_belongs_to_another_scenario() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let run = tmp.path().join("run");
+    let made = emsus(
+        &[
+            "run",
+            "scenarios/speed-bump.toml",
+            "--in-process",
+            "--no-record",
+            "--set",
+            "duration_s=1",
+            "--out",
+            path_arg(&run),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(made.code, Some(0), "{}", made.stderr);
+    let replay = |dir: &Path, extra: &[&str]| {
+        let mut args = vec!["replay", path_arg(dir)];
+        args.extend(extra);
+        emsus(&args, DEADLINE)
+    };
+    let whole = replay(&run, &[]);
+    assert_eq!(whole.code, Some(0), "{}", whole.stderr);
+    // One format for every number, and a wall time in a unit it can be read in.
+    let table: Vec<&str> = whole
+        .stdout
+        .lines()
+        .filter(|l| {
+            ["FL ", "FR ", "RL ", "RR "]
+                .iter()
+                .any(|c| l.starts_with(c))
+        })
+        .collect();
+    assert_eq!(table.len(), 4, "{}", whole.stdout);
+    for row in table {
+        assert!(row.ends_with("0.000e0"), "{row}");
+    }
+    assert!(!whole.stdout.contains("in 0.000 s"), "{}", whole.stdout);
+    let inputs = std::fs::read(run.join("controller_inputs.bin")).expect("inputs");
+    let copy = |name: &str, bytes: &[u8], scenario_edit: Option<(&str, &str)>| {
+        let dir = tmp.path().join(name);
+        std::fs::create_dir(&dir).expect("dir");
+        let mut scenario = std::fs::read_to_string(run.join("scenario.toml")).expect("scenario");
+        if let Some((from, to)) = scenario_edit {
+            assert!(scenario.contains(from), "{scenario}");
+            scenario = scenario.replacen(from, to, 1);
+        }
+        std::fs::write(dir.join("scenario.toml"), scenario).expect("scenario");
+        std::fs::write(dir.join("controller_inputs.bin"), bytes).expect("inputs");
+        dir
+    };
+    let record = 168;
+    let cases = [
+        (
+            copy("cut", &inputs[..inputs.len() - 400 * record - 17], None),
+            "says it holds 1001 steps but holds 600 and 151 bytes",
+        ),
+        (
+            copy("header-only", &inputs[..32], None),
+            "says it holds 1001 steps but holds 0",
+        ),
+        (
+            copy("other-seed", &inputs, Some(("seed = 0", "seed = 7"))),
+            "belongs to another scenario",
+        ),
+    ];
+    for (dir, needle) in cases {
+        let r = replay(&dir, &[]);
+        assert_eq!(
+            r.code,
+            Some(2),
+            "{}: {}{}",
+            dir.display(),
+            r.stdout,
+            r.stderr
+        );
+        assert!(r.stderr.contains(needle), "{}: {}", dir.display(), r.stderr);
+        assert!(!r.stdout.contains("identical"), "{}", r.stdout);
+    }
+    // --out never overwrites the run's own files, and --script is named as given.
+    let before = std::fs::read(run.join("controller_inputs.bin")).expect("inputs");
+    let target = run.join("controller_inputs.bin");
+    let r = replay(&run, &["--out", path_arg(&target)]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("the run's own controller_inputs.bin"),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(std::fs::read(&target).expect("inputs"), before);
+    let r = replay(&run, &["--script", "/nonexistent/ctl.py"]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("error: --script /nonexistent/ctl.py"),
+        "{}",
+        r.stderr
+    );
 }

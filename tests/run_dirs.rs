@@ -240,7 +240,7 @@ fn a_full_disk_leaves_outputs_that_end_on_a_whole_record_and_do_not_look_whole()
     if let Ok(bin) = std::fs::metadata(out.join("controller_inputs.bin.partial")) {
         let record = (8 + 16 * 8 + 4 * 8) as u64;
         assert_eq!(
-            bin.len().saturating_sub(16) % record,
+            bin.len().saturating_sub(32) % record,
             0,
             "{} bytes",
             bin.len()

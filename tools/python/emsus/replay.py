@@ -31,7 +31,9 @@ def read_records(path, fmt):
         raise ControllerError(
             f"{path}: version {version}, {size}-byte records; expected {fmt['version']}, {record.size}"
         )
-    return list(record.iter_unpack(memoryview(data)[16 : 16 + (len(data) - 16) // size * size]))
+    # emsus checked the file before (its count and scenario): the records follow the header.
+    head = fmt["header_bytes"]
+    return list(record.iter_unpack(memoryview(data)[head : head + (len(data) - head) // size * size]))
 
 
 def replay_corner(c, records, dt, protocol):

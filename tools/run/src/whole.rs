@@ -84,6 +84,20 @@ impl Stream {
             .with_context(|| format!("cannot write {}", self.path.display()))
     }
 
+    /// As [`Stream::finish`], with `bytes` written at `at` first (a header's counts, known only
+    /// at the end).
+    pub fn finish_with(mut self, at: u64, bytes: &[u8]) -> anyhow::Result<()> {
+        use std::os::unix::fs::FileExt as _;
+        let result = match self.out.as_mut() {
+            Some(out) => out
+                .flush()
+                .and_then(|()| out.get_ref().write_all_at(bytes, at)),
+            None => Err(std::io::Error::other("an earlier write failed")),
+        };
+        result.map_err(|e| self.failed(e))?;
+        self.finish()
+    }
+
     /// Leaves the file under its `.partial` name, cut back to its last whole record (another
     /// output of the run failed).
     pub fn abandon(mut self) {

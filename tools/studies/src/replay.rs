@@ -34,9 +34,10 @@ pub struct CornerReplay {
     pub max_abs_difference_a: f64,
 }
 
-/// Whether two commands are the same: bit for bit, or both NaN.
+/// Whether two commands are the same current: equal (a zero of either sign is no current), or
+/// both NaN.
 fn same(a: f64, b: f64) -> bool {
-    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    a == b || (a.is_nan() && b.is_nan())
 }
 
 /// Compares replayed commands (per corner, one per record) with the recorded ones.
@@ -148,6 +149,48 @@ pub fn write_csv(
     }
     out.flush()
         .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The files of a run directory that `emsus replay --out` must not overwrite.
+const RUN_OUTPUTS: [&str; 12] = [
+    emsus_run::replay::FILE,
+    "scenario.toml",
+    "summary.json",
+    "timeseries.csv",
+    "recording.rrd",
+    "roles.json",
+    "emsus.log",
+    "psd.csv",
+    "bands.csv",
+    "psd.png",
+    "report.html",
+    "changes.txt",
+];
+
+/// Refuses an `--out` that is one of the run's own outputs (it would be overwritten).
+pub fn check_out(run: &Path, out: &Path) -> anyhow::Result<()> {
+    let (Ok(run), Some(name)) = (std::fs::canonicalize(run), out.file_name()) else {
+        return Ok(());
+    };
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let same_dir = std::fs::canonicalize(parent).is_ok_and(|p| p == run);
+    let theirs = RUN_OUTPUTS.iter().any(|f| name == *f);
+    // A link to one of them counts too.
+    let linked = std::fs::canonicalize(out).is_ok_and(|o| {
+        o.parent() == Some(run.as_path()) && RUN_OUTPUTS.iter().any(|f| o.ends_with(f))
+    });
+    if (same_dir && theirs) || linked {
+        bail!(InputError(format!(
+            "error: --out {}: that is the run's own {}; replay writes its commands elsewhere \
+             (by default replay.csv in the run directory)",
+            out.display(),
+            name.to_string_lossy()
+        )));
+    }
+    Ok(())
 }
 
 /// Checks that a run directory can be replayed: its scenario and its inputs.

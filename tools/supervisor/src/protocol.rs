@@ -79,6 +79,7 @@ pub fn protocol() -> Value {
             "file": emsus_run::replay::FILE,
             "magic": String::from_utf8_lossy(emsus_run::replay::MAGIC),
             "version": emsus_run::replay::VERSION,
+            "header_bytes": emsus_run::replay::HEADER,
             "record_bytes": emsus_run::replay::RECORD,
             "record_struct": "<Q16d4d",
         },

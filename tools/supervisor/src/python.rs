@@ -161,18 +161,20 @@ impl Python {
     }
 }
 
-/// Applies `--controller-script FILE`: every corner runs that script (the scenario's controller
+/// Applies `--controller-script FILE` (`flag`: the option as the command names it, `--script`
+/// for `emsus replay`): every corner runs that script (the scenario's controller
 /// becomes `kind = "python"` with it). Returns the `--controller` kind left to apply at every
 /// corner. `--controller python` without a script needs the scenario's `controller.script`.
 pub fn apply_script(
     loaded: &mut LoadedScenario,
     kind: Option<ControllerKind>,
     script: Option<&Path>,
+    flag: &str,
 ) -> Result<Option<ControllerKind>, InputError> {
     let Some(script) = script else {
         if kind == Some(ControllerKind::Python) && loaded.scenario.controller.script.is_none() {
             return Err(InputError(format!(
-                "error: --controller python needs a script: --controller-script FILE, or \
+                "error: --controller python needs a script: {flag} FILE, or \
                  `controller.script` in {}",
                 loaded.path.display()
             )));
@@ -181,17 +183,13 @@ pub fn apply_script(
     };
     if let Some(k) = kind.filter(|k| k.is_builtin()) {
         return Err(InputError(format!(
-            "error: --controller-script runs a Python controller at every corner; it cannot be \
-             combined with --controller {}",
+            "error: {flag} runs a Python controller at every corner; it cannot be combined with \
+             --controller {}",
             k.name()
         )));
     }
-    let path = std::fs::canonicalize(script).map_err(|e| {
-        InputError(format!(
-            "error: --controller-script {}: {e}",
-            script.display()
-        ))
-    })?;
+    let path = std::fs::canonicalize(script)
+        .map_err(|e| InputError(format!("error: {flag} {}: {e}", script.display())))?;
     // Every corner runs the script: the scenario's controller becomes it (its class and params
     // kept when it was a Python one already), so the run's scenario.toml says what ran.
     let c = &loaded.scenario.controller;

@@ -167,8 +167,12 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         None => parse_scenario(Path::new("scenarios/c-grade-road.toml"), C_GRADE_ROAD, &[])
             .map_err(|e| InputError(e.to_string()))?,
     };
-    let kind =
-        emsus_supervisor::python::apply_script(&mut loaded, a.controller, a.controller_script)?;
+    let kind = emsus_supervisor::python::apply_script(
+        &mut loaded,
+        a.controller,
+        a.controller_script,
+        "--controller-script",
+    )?;
     let python = !emsus_supervisor::python::corners(&loaded.scenario, kind).is_empty();
     if python {
         if in_process_only {

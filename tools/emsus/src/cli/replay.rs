@@ -52,7 +52,7 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
     let mut loaded = emsus_run::input::load(&a.run.join("scenario.toml"), &[], None)?;
     let mut kind = a.controller.or_else(|| run_kind(&a.run));
     if let Some(script) = &a.script {
-        kind = emsus_supervisor::python::apply_script(&mut loaded, None, Some(script))?;
+        kind = emsus_supervisor::python::apply_script(&mut loaded, None, Some(script), "--script")?;
         loaded.scenario.controller.class = a.class.clone();
     }
     let s = &loaded.scenario;
@@ -70,6 +70,8 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
     if !python.is_empty() {
         emsus_supervisor::python::check_scripts(&loaded, kind)?;
     }
+    let out = a.out.clone().unwrap_or_else(|| a.run.join("replay.csv"));
+    replay::check_out(&a.run, &out)?;
     let start = Instant::now();
     let from_python = if python.is_empty() {
         Vec::new()
@@ -85,12 +87,11 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
         }
     }
     let wall = start.elapsed().as_secs_f64();
-    let out = a.out.clone().unwrap_or_else(|| a.run.join("replay.csv"));
     replay::write_csv(&out, &records, &corners, &replayed)?;
     let result = replay::compare(s, &records, &corners, &replayed);
     let steps = records.len() * corners.len();
     println!(
-        "replayed {} steps at {} ({}) in {:.3} s: {:.0} controller steps/s",
+        "replayed {} steps at {} ({}) in {}: {:.0} controller steps/s",
         records.len(),
         corners
             .iter()
@@ -98,12 +99,21 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
             .collect::<Vec<_>>()
             .join(" "),
         s.controller.label(kind),
-        wall,
+        duration(wall),
         steps as f64 / wall.max(1e-9)
     );
     print_table(&result);
     println!("wrote {}", out.display());
     Ok(result.iter().all(|r| r.differing == 0))
+}
+
+/// A wall time for a person: milliseconds below a second.
+fn duration(s: f64) -> String {
+    if s < 1.0 {
+        format!("{:.1} ms", s * 1e3)
+    } else {
+        format!("{s:.2} s")
+    }
 }
 
 fn print_table(result: &[CornerReplay]) {
@@ -120,7 +130,7 @@ fn print_table(result: &[CornerReplay]) {
             r.differing,
             r.first_difference_step
                 .map_or("-".to_string(), |k| k.to_string()),
-            format!("{:e}", r.max_abs_difference_a)
+            format!("{:.3e}", r.max_abs_difference_a)
         );
     }
 }

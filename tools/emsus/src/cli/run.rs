@@ -57,6 +57,7 @@ pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
         &mut loaded,
         a.controller,
         a.controller_script.as_deref(),
+        "--controller-script",
     )?;
     let s = &loaded.scenario;
     let label = s.controller.label(controller);
