@@ -50,6 +50,22 @@ fn emsus_fault_kills_a_role_of_a_running_run_and_rejects_what_it_cannot_inject()
             "{m}: {s}"
         );
     }
+    // The printed table shows it, marked as injected by hand, at the step it was.
+    let row = run
+        .seen
+        .iter()
+        .find(|l| l.starts_with("0 process:controller:FL kill (by hand)"))
+        .unwrap_or_else(|| panic!("no fault row:\n{}", run.seen.join("\n")));
+    let dt = s["dt_s"].as_f64().expect("dt");
+    assert!(
+        row.contains(&format!("{:.3} s", injected as f64 * dt)),
+        "{row}: injected at step {injected}"
+    );
+    assert!(
+        run.seen.iter().any(|l| l.starts_with("RMS before / from ")),
+        "{}",
+        run.seen.join("\n")
+    );
     // The run is over: nothing left to kill.
     let late = emsus(
         &["fault", path_arg(&dir), "process:plant", "kill"],

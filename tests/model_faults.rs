@@ -78,6 +78,34 @@ fn faults_are_reported_in_the_summary_and_the_recording_of_a_bus_run() {
         .as_f64()
         .expect("after");
     assert!(before > 0.0 && after > 0.0, "{s}");
+    // The printed table has the fault, its times, and the RMS before and after it.
+    let row = run
+        .stdout
+        .lines()
+        .find(|l| l.starts_with("0 actuator:FL open-circuit"))
+        .unwrap_or_else(|| panic!("no fault row:\n{}", run.stdout));
+    let cols: Vec<&str> = row.split_whitespace().collect();
+    assert_eq!(
+        &cols[3..9],
+        ["2.000", "s", "2.000", "s", "2.000", "s"],
+        "{row}"
+    );
+    assert!(row.ends_with("FL: no force (passive strut)"), "{row}");
+    let heave = run
+        .stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("RMS before / from 2.000 s"))
+        .find(|l| l.starts_with("body heave acceleration"))
+        .unwrap_or_else(|| panic!("no before/after block:\n{}", run.stdout));
+    let printed: Vec<f64> = heave
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(printed.len(), 2, "{heave}");
+    assert!(
+        (printed[0] - before).abs() < 1e-5 && (printed[1] - after).abs() < 1e-5,
+        "{heave}"
+    );
     let rec = emsus_logger::read(&dir.join("recording.rrd")).expect("recording");
     let events = &rec.events["events"];
     let at = |prefix: &str| {

@@ -326,3 +326,98 @@ pub fn metrics_table(m: &Metrics) -> String {
     );
     t
 }
+
+/// The printed block of a run's faults, scheduled and injected by hand: what, at which time it
+/// was injected, detected, handled, ended and recovered, how it was handled; then the body's
+/// metrics before the first fault and from it on. Empty for a run without a fault.
+pub fn faults_table(
+    faults: &[emsus_types::faults::FaultRecord],
+    dt_s: f64,
+    before: Option<&Metrics>,
+    after: Option<&Metrics>,
+) -> String {
+    let mut t = String::new();
+    if faults.is_empty() {
+        return t;
+    }
+    let at = |k: Option<u64>| k.map_or(String::from("-"), |k| format!("{:.3} s", k as f64 * dt_s));
+    let _ = writeln!(
+        t,
+        "{:<34} {:>9} {:>9} {:>9} {:>9} {:>9}  handling",
+        "fault", "injected", "detected", "handled", "ended", "recovered"
+    );
+    for f in faults {
+        let what = format!(
+            "{} {} {}{}",
+            f.index,
+            f.target,
+            f.kind,
+            if f.manual { " (by hand)" } else { "" }
+        );
+        let _ = writeln!(
+            t,
+            "{what:<34} {:>9} {:>9} {:>9} {:>9} {:>9}  {}",
+            at(Some(f.injected_step)),
+            at(f.detected_step),
+            at(f.handled_step),
+            at(f.ended_step),
+            at(f.recovered_step),
+            if f.handling.is_empty() {
+                "-"
+            } else {
+                &f.handling
+            }
+        );
+    }
+    let (Some(b), Some(a)) = (before, after) else {
+        return t;
+    };
+    let first = faults.iter().map(|f| f.injected_step).min().unwrap_or(0);
+    let _ = writeln!(
+        t,
+        "{:<34} {:>12} {:>12}  unit (two stretches of the road, not a comparison)",
+        format!("RMS before / from {}", at(Some(first))),
+        "before",
+        "after"
+    );
+    let mut row = |name: String, b: f64, a: f64, unit: &str| {
+        let _ = writeln!(t, "{name:<34} {b:>12.5} {a:>12.5}  {unit}");
+    };
+    row(
+        "body heave acceleration".into(),
+        b.heave_acc_rms,
+        a.heave_acc_rms,
+        "m/s^2",
+    );
+    row(
+        "body pitch acceleration".into(),
+        b.pitch_acc_rms,
+        a.pitch_acc_rms,
+        "rad/s^2",
+    );
+    row(
+        "body roll acceleration".into(),
+        b.roll_acc_rms,
+        a.roll_acc_rms,
+        "rad/s^2",
+    );
+    for c in Corner::ALL {
+        let i = c.index();
+        row(
+            format!("deflection {c}"),
+            b.deflection_rms[i] * 1000.0,
+            a.deflection_rms[i] * 1000.0,
+            "mm",
+        );
+    }
+    for c in Corner::ALL {
+        let i = c.index();
+        row(
+            format!("actuator current {c}"),
+            b.current_rms[i],
+            a.current_rms[i],
+            "A",
+        );
+    }
+    t
+}

@@ -257,6 +257,15 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         );
     }
     print!("{}", output::metrics_table(&summary.metrics));
+    print!(
+        "{}",
+        output::faults_table(
+            &summary.faults,
+            s.dt_s,
+            summary.metrics_before_fault.as_ref(),
+            summary.metrics_after_fault.as_ref()
+        )
+    );
     let unplanned = lost_without_fault(&summary);
     if !unplanned.is_empty() {
         println!("lost without a fault of the run (its corner passive from there):");
