@@ -354,6 +354,20 @@ fn compare_reports_every_paper_quantity_with_the_papers_claims() {
         "fuzzy PID must reduce body acceleration"
     );
     assert!(out.join("compare.txt").is_file());
+    // What std is, said where it is printed: the per-seed change, in points.
+    let std = rows[0]["change_pct_std"].as_f64().expect("std");
+    let body = run
+        .stdout
+        .lines()
+        .find(|l| l.starts_with("body acceleration RMS"))
+        .expect("body row");
+    assert!(body.contains(&format!("{std:.2}")), "{body}");
+    assert!(
+        run.stdout
+            .contains("std and min..max: of each seed's change, in percentage points"),
+        "{}",
+        run.stdout
+    );
     // The frequency picture: 2001 rows give Welch segments of 512 samples, 257 bins to 500 Hz.
     assert!(run.stdout.contains("512 samples"), "{}", run.stdout);
     let psd = read_csv(&out.join("psd.csv"));

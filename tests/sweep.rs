@@ -493,6 +493,55 @@ fn a_sweep_with_the_passive_car_reports_each_controllers_paired_change_against_i
         assert!(got < 0.0, "{kind} takes acceleration off the body: {got}");
         assert_eq!(row[col("runs")], "3");
     }
+    // The printed tables: the same quantities in the same order, every group's runs under the
+    // header's, the energy headed in its unit, and what "+-" is said under each.
+    let printed = |title: &str| -> Vec<String> {
+        r.stdout
+            .lines()
+            .skip_while(|l| !l.starts_with(title))
+            .take_while(|l| !l.is_empty())
+            .map(str::to_string)
+            .collect()
+    };
+    let groups = printed("group ");
+    let changes_txt = read(&out.join("changes.txt"));
+    let mut changed = printed("change against passive (%)");
+    changed.truncate(changes_txt.lines().count());
+    assert_eq!(changes_txt.lines().collect::<Vec<_>>(), changed);
+    for table in [&groups, &changed] {
+        let head = &table[0];
+        let runs_end = head.find(" runs").expect("runs column") + 5;
+        let rows: Vec<&String> = table
+            .iter()
+            .filter(|l| l.contains("controller.kind"))
+            .collect();
+        assert!(!rows.is_empty(), "{table:?}");
+        for row in rows {
+            let before = &row[..runs_end];
+            assert!(
+                before.ends_with(|c: char| c.is_ascii_digit()),
+                "{head}\n{row}"
+            );
+            assert_eq!(row.as_bytes()[runs_end], b' ', "{head}\n{row}");
+        }
+        assert!(
+            table
+                .last()
+                .expect("note")
+                .contains("+- the half-width of its 95 % confidence interval"),
+            "{table:?}"
+        );
+    }
+    let quantities = |head: &str| -> Vec<String> {
+        head.split_whitespace()
+            .filter(|w| w.ends_with("_rms"))
+            .map(str::to_string)
+            .collect()
+    };
+    let (g, c) = (quantities(&groups[0]), quantities(&changed[0]));
+    assert_eq!(g[..], c[..g.len()], "{}\n{}", groups[0], changed[0]);
+    assert!(changed[0].contains("energy_drawn_j (J)"), "{}", changed[0]);
+    assert!(!changed[0].contains("not %"), "{}", changed[0]);
 }
 
 #[test]

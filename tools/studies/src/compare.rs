@@ -193,6 +193,11 @@ impl Comparison {
                 paper
             );
         }
+        let _ = writeln!(
+            t,
+            "change%: (active - passive) / passive, the mean over the seeds; std and min..max: \
+             of each seed's change, in percentage points; paper%: the paper's figure"
+        );
         t
     }
 }

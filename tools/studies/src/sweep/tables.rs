@@ -184,27 +184,35 @@ pub fn summary_csv(sweep: &Sweep, results: &Results) -> String {
 
 /// The printed table: per group, body acceleration RMS (mean +- ci95) and a few more.
 pub fn table(sweep: &Sweep, results: &Results) -> String {
+    // In the order of the change table.
     let pick = [
         "heave_acc_rms",
-        "roll_acc_rms",
         "pitch_acc_rms",
+        "roll_acc_rms",
         "heave_acc_wk_rms",
     ];
-    let mut out = format!("{:<48} {:>5}", "group", "runs");
+    let groups = groups(sweep, results);
+    let names: Vec<String> = groups
+        .iter()
+        .map(|(key, _)| {
+            if key.is_empty() {
+                "all".to_string()
+            } else {
+                describe(&RunSpec {
+                    index: 0,
+                    values: key.clone(),
+                })
+            }
+        })
+        .collect();
+    let width = group_width(&names, "group");
+    let mut out = format!("{:<width$} {:>5}", "group", "runs");
     for p in pick {
         out += &format!(" {:>22}", p);
     }
     out.push('\n');
-    for (key, runs) in groups(sweep, results) {
-        let name = if key.is_empty() {
-            "all".to_string()
-        } else {
-            describe(&RunSpec {
-                index: 0,
-                values: key,
-            })
-        };
-        out += &format!("{name:<48} {:>5}", runs.len());
+    for (name, (_, runs)) in names.iter().zip(groups) {
+        out += &format!("{name:<width$} {:>5}", runs.len());
         for p in pick {
             let xs: Vec<f64> = runs
                 .iter()
@@ -215,11 +223,24 @@ pub fn table(sweep: &Sweep, results: &Results) -> String {
         }
         out.push('\n');
     }
+    out += "each cell: the mean over the group's runs +- the half-width of its 95 % confidence \
+            interval (Student's t)\n";
     out
+}
+
+/// The width of a table's group column: its longest name, at least the header's.
+fn group_width(names: &[String], header: &str) -> usize {
+    names
+        .iter()
+        .map(|n| n.chars().count())
+        .chain([header.chars().count()])
+        .max()
+        .unwrap_or(0)
 }
 
 /// The quantities of the change table and how each is read from a run: one metric, or the
 /// mean of the four corners' changes.
+/// The energy drawn is given as itself (J): the passive car draws none.
 const CHANGES: [(&str, &[&str]); 7] = [
     ("heave_acc_rms", &["heave_acc_rms"]),
     ("pitch_acc_rms", &["pitch_acc_rms"]),
@@ -243,8 +264,11 @@ const CHANGES: [(&str, &[&str]); 7] = [
             "tyre_load_rms_rr",
         ],
     ),
-    ("energy_drawn_j (J, not %)", &["energy_drawn_j"]),
+    (ENERGY, &["energy_drawn_j"]),
 ];
+
+/// The one quantity of [`CHANGES`] given in its own unit, not as a change.
+const ENERGY: &str = "energy_drawn_j (J)";
 
 /// Each non-passive group's change against the passive car, paired run by run (the same values of
 /// every other axis, seed included; axes zipped with `controller.kind` go with the controller):
@@ -286,12 +310,29 @@ pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
         csv += &format!(",{q}_change_mean,{q}_change_ci95");
     }
     csv.push('\n');
-    let mut table = format!("{:<48} {:>5}", "change against passive (%)", "runs");
+    let title = "change against passive (%)";
+    let groups = groups(sweep, results);
+    let names: Vec<String> = groups
+        .iter()
+        .map(|(key, _)| {
+            describe(&RunSpec {
+                index: 0,
+                values: key.clone(),
+            })
+        })
+        .collect();
+    let width = group_width(&names, title);
+    let mut table = format!("{title:<width$} {:>5}", "runs");
     for (q, _) in CHANGES {
-        table += &format!(" {:>26}", q.split(' ').next().unwrap_or(q));
+        let head = if q == ENERGY {
+            q
+        } else {
+            q.split(' ').next().unwrap_or(q)
+        };
+        table += &format!(" {head:>26}");
     }
     table.push('\n');
-    for (key, runs) in groups(sweep, results) {
+    for (name, (key, runs)) in names.iter().zip(groups) {
         let active: Vec<&Row> = runs.iter().map(|&i| &results.rows[i]).collect();
         if active.first().and_then(|r| kind_of(r)).as_deref() == Some("passive") {
             continue;
@@ -302,13 +343,9 @@ pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
             .collect();
         let mut row: Vec<String> = key.iter().map(|(_, v)| csv_value(v)).collect();
         row.push(pairs.len().to_string());
-        let name = describe(&RunSpec {
-            index: 0,
-            values: key,
-        });
-        table += &format!("{name:<48} {:>5}", pairs.len());
+        table += &format!("{name:<width$} {:>5}", pairs.len());
         for (q, metrics) in CHANGES {
-            let absolute = q.contains("not %");
+            let absolute = q == ENERGY;
             let xs: Vec<f64> = pairs
                 .iter()
                 .filter_map(|(a, p)| {
@@ -348,5 +385,8 @@ pub fn changes(sweep: &Sweep, results: &Results) -> Option<(String, String)> {
         csv.push('\n');
         table.push('\n');
     }
+    table += "each cell: the mean over the pairs (each run against the passive run of the same \
+              seed and axes) of (active - passive) / passive +- the half-width of its 95 % \
+              confidence interval (Student's t); energy_drawn_j in J, the passive car draws none\n";
     Some((csv, table))
 }
