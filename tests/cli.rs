@@ -986,6 +986,40 @@ fn a_compare_report_is_one_page_that_a_real_browser_renders_with_its_table_and_p
         html.contains("compare scenarios/c-grade-road.toml --seeds 2"),
         "no command"
     );
+    // The spectra said in words, not the console's line; the figure one panel under another at
+    // the page's width (1100 pixels); bands the road does not reach marked, not given a ratio.
+    assert!(html.contains("are Welch estimates (Hann window"), "{html}");
+    assert!(
+        !html.contains("psd.csv, bands.csv (W_k heave RMS"),
+        "{html}"
+    );
+    let b64 = html.split("data:image/png;base64,").nth(1).expect("image");
+    let head = base64_prefix(&b64[..32]);
+    let size = |at: usize| u32::from_be_bytes([head[at], head[at + 1], head[at + 2], head[at + 3]]);
+    assert_eq!(size(16), 1100, "figure width");
+    assert!(
+        size(20) > size(16),
+        "one panel under another: {}x{}",
+        size(16),
+        size(20)
+    );
+    assert!(!out.join(".report-psd.png").exists());
+    let bands = read_csv(&out.join("bands.csv"));
+    let largest = bands.columns["passive_rms"]
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    let empty = bands.columns["passive_rms"]
+        .iter()
+        .filter(|p| **p < 1e-3 * largest)
+        .count();
+    assert!(empty > 0, "a 20 km/h road reaches every band?");
+    let table = html
+        .split("id=\"bands-table\"")
+        .nth(1)
+        .and_then(|t| t.split("</table>").next())
+        .expect("bands table");
+    assert_eq!(table.matches("no passive energy").count(), empty, "{table}");
     let url = format!("file://{}", page.display());
     let browser = |args: &[&str]| {
         let o = Command::new("timeout")
@@ -1033,6 +1067,21 @@ fn a_compare_report_is_one_page_that_a_real_browser_renders_with_its_table_and_p
         .filter(|p| p[0] > 180 && p[1] < 90 && p[2] < 60)
         .count();
     assert!(red > 2000, "{red} red pixels: the plot is not on the page");
+}
+
+/// The bytes of a base64 text (standard alphabet, whole groups of four).
+fn base64_prefix(text: &str) -> Vec<u8> {
+    const ABC: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let six: Vec<u32> = text
+        .bytes()
+        .map(|c| ABC.iter().position(|a| *a == c).expect("base64") as u32)
+        .collect();
+    six.chunks_exact(4)
+        .flat_map(|g| {
+            let n = g[0] << 18 | g[1] << 12 | g[2] << 6 | g[3];
+            [(n >> 16) as u8, (n >> 8) as u8, n as u8]
+        })
+        .collect()
 }
 
 /// The change (%) of quantity `q` in a comparison's `compare.json` under `out`.

@@ -54,7 +54,7 @@ pub struct Report<'a> {
     pub scenario_toml: &'a str,
     /// `bands.csv`'s text, if written.
     pub bands_csv: Option<&'a str>,
-    /// How the spectra were estimated.
+    /// How the spectra were estimated (`Spectra::describe`).
     pub spectra: Option<&'a str>,
     /// Images to embed, PNG files with captions.
     pub images: Vec<(&'a Path, String)>,
@@ -74,7 +74,7 @@ pub fn write(dir: &Path, r: &Report) -> anyhow::Result<()> {
          table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}\
          th{{background:#eee}}td:first-child,th:first-child{{text-align:left}}\
          .better{{color:#1a7f37}}.worse{{color:#a61b1b}}pre{{background:#f6f6f6;padding:1em;overflow-x:auto}}\
-         img{{max-width:100%;border:1px solid #ddd}}</style></head><body>\n",
+         figure{{margin:1em 0}}img{{max-width:100%;border:1px solid #ddd}}</style></head><body>\n",
         esc(&title)
     );
     let seeds = c.seeds.len();
@@ -128,7 +128,15 @@ pub fn write(dir: &Path, r: &Report) -> anyhow::Result<()> {
         h += "<h2 id=\"spectra\">The frequency picture</h2>\n";
     }
     if let Some(s) = r.spectra {
-        let _ = writeln!(h, "<p>{}</p>", esc(s));
+        let _ = writeln!(
+            h,
+            "<p>The power spectral densities are Welch estimates ({}). The figure shows those of \
+             the body's heave, pitch and roll acceleration and of the front-left tyre load, the \
+             passive car in grey and the active one in red, with the car's natural modes marked. \
+             <code>psd.csv</code> holds every signal's (the W_k-weighted heave, each tyre load, \
+             the road under each wheel), <code>bands.csv</code> the band table below.</p>",
+            esc(&s.replacen("Welch, ", "", 1))
+        );
     }
     for (path, caption) in &r.images {
         let bytes =
@@ -141,21 +149,7 @@ pub fn write(dir: &Path, r: &Report) -> anyhow::Result<()> {
         );
     }
     if let Some(bands) = r.bands_csv {
-        h += "<h3>W_k-weighted heave acceleration per ISO 2631-1 one-third-octave band (m/s^2)</h3>\n\
-              <table id=\"bands-table\">\n";
-        for (i, line) in bands.lines().enumerate() {
-            let tag = if i == 0 { "th" } else { "td" };
-            h += "<tr>";
-            for cell in line.split(',') {
-                let text = match cell.parse::<f64>() {
-                    Ok(x) if i > 0 => num(x),
-                    _ => cell.to_string(),
-                };
-                let _ = write!(h, "<{tag}>{}</{tag}>", esc(&text));
-            }
-            h += "</tr>\n";
-        }
-        h += "</table>\n";
+        h += &bands_table(bands);
     }
     let _ = write!(
         h,
@@ -168,6 +162,66 @@ pub fn write(dir: &Path, r: &Report) -> anyhow::Result<()> {
     );
     let path = dir.join("report.html");
     emsus_run::whole::write(&path, h.as_bytes())
+}
+
+/// A band whose passive RMS is below this fraction of the passive car's largest band holds no
+/// energy of the road's: a ratio there is of nothing.
+const NO_ENERGY: f64 = 1e-3;
+
+/// The report's band table from `bands.csv`; a band where the passive car has no energy has no
+/// ratio, and says so.
+fn bands_table(bands: &str) -> String {
+    let mut lines = bands.lines();
+    let Some(header) = lines.next() else {
+        return String::new();
+    };
+    let heads: Vec<&str> = header.split(',').collect();
+    let col = |name: &str| heads.iter().position(|h| *h == name);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let passive = |row: &[&str]| {
+        col("passive_rms")
+            .and_then(|i| row.get(i))
+            .and_then(|v| v.parse::<f64>().ok())
+    };
+    let largest = rows
+        .iter()
+        .filter_map(|r| passive(r))
+        .fold(0.0_f64, f64::max);
+    let mut h = String::from(
+        "<h3>W_k-weighted heave acceleration per ISO 2631-1 one-third-octave band (m/s^2)</h3>\n\
+         <table id=\"bands-table\">\n<tr>",
+    );
+    for head in &heads {
+        let _ = write!(h, "<th>{}</th>", esc(head));
+    }
+    h += "</tr>\n";
+    let mut empty = 0;
+    for row in &rows {
+        let no_energy = passive(row).is_some_and(|p| p < NO_ENERGY * largest);
+        empty += usize::from(no_energy);
+        h += "<tr>";
+        for (i, cell) in row.iter().enumerate() {
+            let text = match cell.parse::<f64>() {
+                _ if no_energy && Some(i) == col("ratio") => "no passive energy".to_string(),
+                Ok(x) => num(x),
+                Err(_) => cell.to_string(),
+            };
+            let _ = write!(h, "<td>{}</td>", esc(&text));
+        }
+        h += "</tr>\n";
+    }
+    h += "</table>\n";
+    if empty > 0 {
+        let _ = writeln!(
+            h,
+            "<p>In the {empty} band{} marked <em>no passive energy</em> the road gives the \
+             passive car less than a thousandth of the RMS of its largest band (the road's \
+             spectrum ends below them at this speed): a ratio there would be of nothing, and what \
+             the active car shows there is its own.</p>",
+            if empty == 1 { "" } else { "s" }
+        );
+    }
+    h
 }
 
 #[cfg(test)]

@@ -111,17 +111,18 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     cmp.interrupted = interrupted;
     let table = cmp.table();
     output::write_json(&dir.join("compare.json"), &cmp)?;
-    let mut spectra_line = None;
+    // How the spectra were estimated, and the report's figure (one panel under the other).
+    let mut estimate = None;
+    let column = dir.join(".report-psd.png");
     if let [Some(passive), Some(active)] = &spectra {
-        let spectra = emsus_run::psd::write(
-            &dir,
-            active,
-            Some(passive),
-            &emsus_plant::natural_modes(&base.scenario.vehicle),
-            &format!("{}: passive against {label}", base.scenario.name),
-        )?;
+        let modes = emsus_plant::natural_modes(&base.scenario.vehicle);
+        let title = format!("{}: passive against {label}", base.scenario.name);
+        let spectra = emsus_run::psd::write(&dir, active, Some(passive), &modes, &title)?;
         println!("{spectra}");
-        spectra_line = Some(spectra);
+        estimate = Some(active.describe());
+        if a.report {
+            emsus_run::psd::plot_column(&column, active, Some(passive), &modes, &title)?;
+        }
         if let Some(w) = writer.as_mut() {
             let png = std::fs::read(dir.join("psd.png")).context("cannot read psd.png")?;
             w.image(emsus_logger::SPECTRA, png)?;
@@ -133,7 +134,6 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     }
     if a.report {
         let bands = std::fs::read_to_string(dir.join("bands.csv")).ok();
-        let psd = dir.join("psd.png");
         // As typed, but the program by its name rather than the path it was started from.
         let args: Vec<String> = std::iter::once("emsus".to_string())
             .chain(std::env::args().skip(1))
@@ -145,10 +145,10 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
                 scenario_toml: &toml::to_string(&base.scenario)
                     .context("cannot write the scenario as TOML")?,
                 bands_csv: bands.as_deref(),
-                spectra: spectra_line.as_deref(),
-                images: if psd.is_file() {
+                spectra: estimate.as_deref(),
+                images: if column.is_file() {
                     vec![(
-                        psd.as_path(),
+                        column.as_path(),
                         "Power spectral densities, passive (grey) and active (red), the car's \
                          modes marked"
                             .to_string(),
@@ -159,6 +159,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
                 command: emsus_studies::report::command_line(&args),
             },
         )?;
+        let _ = std::fs::remove_file(&column);
         println!("wrote {}", dir.join("report.html").display());
     }
     std::fs::write(dir.join("compare.txt"), &table)

@@ -15,13 +15,28 @@ pub fn plot(
     title: &str,
 ) -> anyhow::Result<()> {
     crate::picture::png(path, (1400, 1000), |root| {
-        draw(root, active, passive, modes, title)
+        draw(root, (2, 2), active, passive, modes, title)
+    })
+}
+
+/// [`plot`]'s panels one under the other, 1100 pixels wide: the report's figure, readable at the
+/// page's width.
+pub fn plot_column(
+    path: &Path,
+    active: &Spectra,
+    passive: Option<&Spectra>,
+    modes: &[emsus_plant::Mode],
+    title: &str,
+) -> anyhow::Result<()> {
+    crate::picture::png(path, (1100, 50 + 4 * 420), |root| {
+        draw(root, (4, 1), active, passive, modes, title)
     })
 }
 
 /// [`plot`]'s picture, drawn on `root`.
 fn draw(
     root: &crate::picture::Area<'_>,
+    grid: (usize, usize),
     active: &Spectra,
     passive: Option<&Spectra>,
     modes: &[emsus_plant::Mode],
@@ -30,12 +45,13 @@ fn draw(
     use plotters::prelude::*;
     root.fill(&WHITE)?;
     let (top, body) = root.split_vertically(50);
-    top.draw(&Text::new(
-        format!("{title}: {}", active.describe()),
-        (20, 15),
-        ("sans-serif", 20),
-    ))?;
-    let panels = body.split_evenly((2, 2));
+    // The report's column says how the spectra were made in its text.
+    let heading = match grid {
+        (2, 2) => format!("{title}: {}", active.describe()),
+        _ => title.to_string(),
+    };
+    top.draw(&Text::new(heading, (20, 15), ("sans-serif", 20)))?;
+    let panels = body.split_evenly(grid);
     let freqs = active.freqs_hz();
     let (f_lo, f_hi) = (active.df_hz().max(0.1), (active.fs_hz / 2.0).min(50.0));
     let active_colour = RGBColor(200, 60, 30);
