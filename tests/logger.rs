@@ -146,7 +146,13 @@ fn the_recording_of_a_multi_process_run_equals_its_csv() {
             .filter(|e| e.ends_with("/PlotLegend"))
             .count()
     };
-    assert_eq!(legends(&rec), emsus_logger::series::PANELS.len());
+    let views = |comparing: bool| -> usize {
+        emsus_logger::series::PANELS
+            .iter()
+            .map(|p| p.views(comparing))
+            .sum()
+    };
+    assert_eq!(legends(&rec), views(false));
     assert!(
         rec.blueprint_entities
             .iter()
@@ -470,16 +476,16 @@ fn compare_records_the_passive_and_the_active_car_side_by_side() {
     assert!(peak("active") > 10.0);
     assert!(rec.has_blueprint);
     // A legend setting for each time-series panel: the per-corner ones split front and rear.
-    let split = emsus_logger::series::PANELS
+    let views: usize = emsus_logger::series::PANELS
         .iter()
-        .filter(|p| p.split)
-        .count();
+        .map(|p| p.views(true))
+        .sum();
     let legends = rec
         .blueprint_entities
         .iter()
         .filter(|e| e.ends_with("/PlotLegend"))
         .count();
-    assert_eq!(legends, emsus_logger::series::PANELS.len() + split);
+    assert_eq!(legends, views);
     // The frequency picture is in the recording, and the seed's result in its event log.
     assert!(
         rec.images.contains(emsus_logger::SPECTRA),

@@ -2,8 +2,8 @@
 //! panels) and the colour key beside it.
 
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial2DView, Spatial3DView,
-    TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel, Spatial2DView,
+    Spatial3DView, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::external::re_sdk_types::blueprint::archetypes::PlotLegend;
 use rerun::{RecordingStream, RecordingStreamBuilder};
@@ -50,7 +50,7 @@ pub fn blueprint(prefixes: &[&str], car: Option<&CarView>) -> Layout {
             .iter()
             .flat_map(|r| p.paths.iter().map(|path| format!("+ {}/**", join(r, path))))
             .collect();
-        if !(comparing && p.split) {
+        if !p.is_split(comparing) {
             let view = TimeSeriesView::new(p.title)
                 .with_origin("/")
                 .with_contents(contents);
@@ -58,10 +58,10 @@ pub fn blueprint(prefixes: &[&str], car: Option<&CarView>) -> Layout {
             continue;
         }
         for (half, visible) in [
-            ("front (FL, FR)", [true, true, false, false]),
-            ("rear (RL, RR)", [false, false, true, true]),
+            ("front", [true, true, false, false]),
+            ("rear", [false, false, true, true]),
         ] {
-            let mut view = TimeSeriesView::new(format!("{}, {half}", p.title))
+            let mut view = TimeSeriesView::new(format!("{} {half}", p.title))
                 .with_origin("/")
                 .with_contents(contents.clone());
             for e in entities
@@ -81,7 +81,7 @@ pub fn blueprint(prefixes: &[&str], car: Option<&CarView>) -> Layout {
     if comparing {
         // A comparison: its frequency picture (psd.png, logged when the seeds are done).
         panels.push(
-            Spatial2DView::new("Frequency picture: PSD, passive (grey) against active (red)")
+            Spatial2DView::new("Spectra")
                 .with_origin(format!("/{SPECTRA}"))
                 .into(),
         );
@@ -94,7 +94,7 @@ pub fn blueprint(prefixes: &[&str], car: Option<&CarView>) -> Layout {
         .with_origin("/")
         .with_contents(events);
     let key = TextDocumentView::new("Colours").with_origin(format!("/{KEY}"));
-    let grid: ContainerLike = Grid::new(panels).into();
+    let grid = rows(panels, 3);
     let root: ContainerLike = match car {
         Some(car) => {
             let cars: Vec<String> = prefixes
@@ -119,15 +119,39 @@ pub fn blueprint(prefixes: &[&str], car: Option<&CarView>) -> Layout {
     };
     use rerun::blueprint::components::{PanelState, PlayState};
     // Opened on a finished file, the cursor follows to the end, so every panel shows the run.
+    // The side panels (blueprint, selection) and the streams under the timeline start
+    // collapsed: the views get the window, and each panel opens with a click.
     let blueprint = Blueprint::new(root)
         .with_auto_views(false)
         .with_time_panel(
             TimePanel::new()
+                .with_state(PanelState::Collapsed)
                 .with_timeline("sim_time")
                 .with_play_state(PlayState::Following),
         )
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
         .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed));
     Layout { blueprint, legends }
+}
+
+/// `panels` in rows of at most `columns`, as even as can be (8 panels: 3, 3, 2): a row with fewer
+/// panels spreads them over its width, so no cell of the layout is left empty (a grid of 8 in
+/// 3 columns leaves one).
+fn rows(mut panels: Vec<ContainerLike>, columns: usize) -> ContainerLike {
+    let out: Vec<ContainerLike> = row_sizes(panels.len(), columns)
+        .into_iter()
+        .map(|take| Horizontal::new(panels.drain(..take).collect::<Vec<_>>()).into())
+        .collect();
+    Vertical::new(out).into()
+}
+
+/// How many of `n` panels each row of [`rows`] holds: as few rows as `columns` allow, the first
+/// ones one more where they cannot all be equal.
+fn row_sizes(n: usize, columns: usize) -> Vec<usize> {
+    let count = n.div_ceil(columns.max(1)).max(1);
+    (0..count)
+        .map(|r| n / count + usize::from(r < n % count))
+        .collect()
 }
 
 /// Entity path of the colour key (a text document).
@@ -208,5 +232,48 @@ impl Layout {
         }
         rec.send_blueprint(msgs, activation);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::series::PANELS;
+
+    #[test]
+    fn rows_hold_every_panel_leave_no_cell_empty_and_differ_by_one_at_most() {
+        for n in 1..=20 {
+            let sizes = row_sizes(n, 3);
+            assert_eq!(sizes.iter().sum::<usize>(), n, "{n}: {sizes:?}");
+            let (lo, hi) = (sizes.iter().min(), sizes.iter().max());
+            assert!(
+                hi.zip(lo)
+                    .is_some_and(|(h, l)| h - l <= 1 && *h <= 3 && *l >= 1),
+                "{n}: {sizes:?}"
+            );
+        }
+        assert_eq!(row_sizes(8, 3), [3, 3, 2]);
+        assert_eq!(row_sizes(11, 3), [3, 3, 3, 2]);
+    }
+
+    #[test]
+    fn panel_titles_are_short_enough_to_read_in_a_small_panel() {
+        for p in &PANELS {
+            for comparing in [false, true] {
+                let longest = p.title.len()
+                    + if p.is_split(comparing) {
+                        " front".len()
+                    } else {
+                        0
+                    };
+                assert!(longest <= 20, "{}: {longest} characters", p.title);
+            }
+        }
+        // Eight series of one car (the current and its command per corner) are split.
+        let current = PANELS
+            .iter()
+            .find(|p| p.paths == ["current"])
+            .expect("current");
+        assert!(current.is_split(false));
     }
 }

@@ -123,51 +123,78 @@ pub fn colour(prefix: &str, s: &Series) -> [u8; 3] {
 /// A panel of the default layout: a title and the entity subtrees it shows.
 #[derive(Debug, Clone)]
 pub struct Panel {
-    /// Title.
+    /// Title: short, so that it is read whole in a small panel.
     pub title: &'static str,
     /// Subtrees below a run's prefix.
     pub paths: &'static [&'static str],
-    /// Per-corner series: in a comparison (eight series), one panel for the front corners and one
-    /// for the rear.
-    pub split: bool,
+    /// Per-corner series in one panel for the front corners and one for the rear: in a
+    /// comparison (eight series of two cars), or always (eight series of one car).
+    pub split: Split,
     /// In a comparison, only the active car's: the passive car's is zero (current, force) or the
     /// same (road).
     pub active_only: bool,
+}
+
+/// When a per-corner panel is split into front and rear.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Split {
+    /// Never: four series.
+    Never,
+    /// In a comparison: four series of each car.
+    Comparing,
+    /// Always: two series per corner (the current and its command).
+    Always,
+}
+
+impl Panel {
+    /// Whether the panel is split front and rear.
+    pub fn is_split(&self, comparing: bool) -> bool {
+        match self.split {
+            Split::Never => false,
+            Split::Comparing => comparing,
+            Split::Always => true,
+        }
+    }
+
+    /// The time-series views of the panel: two when split.
+    pub fn views(&self, comparing: bool) -> usize {
+        1 + usize::from(self.is_split(comparing))
+    }
 }
 
 const fn panel(title: &'static str, paths: &'static [&'static str]) -> Panel {
     Panel {
         title,
         paths,
-        split: false,
+        split: Split::Never,
         active_only: false,
     }
 }
 
 /// The time-series panels of the default blueprint.
 pub const PANELS: [Panel; 7] = [
-    panel("Body accelerations", &["body/acceleration"]),
-    panel("Body heave, pitch and roll", &["body/heave", "body/angle"]),
+    panel("Body acceleration", &["body/acceleration"]),
+    panel("Heave, pitch, roll", &["body/heave", "body/angle"]),
     Panel {
-        split: true,
-        ..panel("Suspension deflection", &["deflection"])
+        split: Split::Comparing,
+        ..panel("Deflection", &["deflection"])
     },
     Panel {
-        split: true,
-        ..panel("Dynamic tyre load", &["tyre_load"])
+        split: Split::Comparing,
+        ..panel("Tyre load", &["tyre_load"])
     },
     Panel {
-        split: true,
+        split: Split::Always,
         active_only: true,
-        ..panel("Actuator current: command and actual", &["current"])
-    },
-    Panel {
-        active_only: true,
-        ..panel("Actuator force", &["force"])
+        ..panel("Current", &["current"])
     },
     Panel {
         active_only: true,
-        ..panel("Road under the wheels", &["road"])
+        ..panel("Force", &["force"])
+    },
+    Panel {
+        active_only: true,
+        ..panel("Road", &["road"])
     },
 ];
 

@@ -54,7 +54,8 @@ const ROAD: [u8; 3] = [150, 110, 70];
 pub const FORCE_UP: [u8; 3] = [0, 170, 80];
 /// An actuator force pulling the body down.
 pub const FORCE_DOWN: [u8; 3] = [200, 0, 170];
-const BODY: [u8; 3] = [214, 39, 40];
+/// Slate, unlike any colour that means something in the scene (a lifted wheel is red).
+const BODY: [u8; 3] = [95, 115, 150];
 const BODY_PASSIVE: [u8; 3] = [170, 170, 170];
 
 /// Entity paths below a run's prefix.
@@ -99,10 +100,7 @@ impl CarView {
 
     /// The 3D view's title, with the exaggeration it is drawn with.
     pub fn title(&self) -> String {
-        format!(
-            "The car in 3D, vertical motion x{} (force arrows and colours: see the key)",
-            self.exaggeration
-        )
+        format!("Car in 3D, motion x{}", self.exaggeration)
     }
 
     /// Road travelled per step (m).
