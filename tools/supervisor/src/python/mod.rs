@@ -14,6 +14,9 @@ use emsus_types::{Corner, LoadedScenario, Role, Scenario};
 
 use emsus_run::input::InputError;
 
+mod replay;
+pub use replay::replay;
+
 /// The folder of the `emsus` Python package in the source tree this binary was built from (its
 /// parent goes on `PYTHONPATH`); an installed binary looks beside itself first.
 pub(crate) const PACKAGE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../python");
@@ -454,53 +457,4 @@ pub(crate) fn write_role_file(dir: &Path, r: &RoleSetup) -> anyhow::Result<PathB
     let path = dir.join(format!("{}.json", role.node_name()));
     write_private(&path, &doc)?;
     Ok(path)
-}
-
-/// Replays `inputs` (a run's `controller_inputs.bin`) through the Python controllers of
-/// `corners` (`python -m emsus.replay`); the commands of each corner, one per record.
-pub fn replay(
-    s: &Scenario,
-    kind: Option<ControllerKind>,
-    corners: &[Corner],
-    inputs: &Path,
-    records: usize,
-    work: &Path,
-) -> anyhow::Result<Vec<Vec<f64>>> {
-    let python = Python::find()?;
-    let output = work.join("replay-commands.bin");
-    let config = work.join("replay.json");
-    let doc = serde_json::json!({
-        "inputs": inputs,
-        "output": output,
-        "dt_s": s.dt_s,
-        "layout": crate::protocol::document(),
-        "corners": corners.iter().map(|&c| corner_doc(s, c, kind)).collect::<Vec<_>>(),
-    });
-    write_private(&config, &doc)?;
-    let status = python
-        .helper()
-        .args(["-m", "emsus.replay"])
-        .arg(&config)
-        .status()
-        .with_context(|| format!("cannot run {}", python.interpreter.display()))?;
-    if !status.success() {
-        anyhow::bail!("the Python replay failed ({status}); its error is above");
-    }
-    let bytes =
-        std::fs::read(&output).with_context(|| format!("cannot read {}", output.display()))?;
-    let _ = std::fs::remove_file(&output);
-    let _ = std::fs::remove_file(&config);
-    let values: Vec<f64> = bytes
-        .chunks_exact(8)
-        .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
-        .collect();
-    if values.len() != records * corners.len() {
-        anyhow::bail!(
-            "the Python replay gave {} commands for {} steps at {} corners",
-            values.len(),
-            records,
-            corners.len()
-        );
-    }
-    Ok(values.chunks(records.max(1)).map(<[f64]>::to_vec).collect())
 }
