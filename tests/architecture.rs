@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use support::root;
 
 /// Every workspace crate by its folder, with the emsus crates it may depend on.
-const LAYERS: [(&str, &[&str]); 13] = [
+const LAYERS: [(&str, &[&str]); 15] = [
     ("math", &[]),
     ("shared/types", &[]),
     ("shared/bus", &["emsus-types"]),
@@ -30,6 +30,11 @@ const LAYERS: [(&str, &[&str]); 13] = [
             "emsus-logger",
         ],
     ),
+    (
+        "fmi/car",
+        &["emsus-types", "emsus-road", "emsus-plant", "emsus-actuator"],
+    ),
+    ("fmi/car-fmu", &["emsus-types", "emsus-road", "emsus-car"]),
     (
         "tools/run",
         &[
@@ -85,6 +90,7 @@ const LAYERS: [(&str, &[&str]); 13] = [
             "emsus-run",
             "emsus-supervisor",
             "emsus-studies",
+            "emsus-car",
         ],
     ),
 ];

@@ -20,6 +20,7 @@ use emsus_supervisor::role::stepping_role;
 mod bench;
 mod compare;
 mod fault;
+mod fmu;
 mod replay;
 pub mod run;
 mod sweep;
@@ -125,6 +126,9 @@ pub enum Command {
     /// load and deflection held to the passive car's, on training seeds; report it on held-out
     /// test seeds; write tuned.toml, history.csv and history.png.
     Tune(tune::TuneArgs),
+    /// FMI: `emsus fmu export SCENARIO --out car.fmu`, the car as an FMI 2.0 co-simulation FMU.
+    #[command(subcommand)]
+    Fmu(fmu::FmuCommand),
     /// Run one role of a run (started by the supervisor, or by hand with `--external`).
     #[command(hide = true)]
     Role(emsus_supervisor::role::RoleArgs),
@@ -333,6 +337,7 @@ pub fn run(args: Args) -> ExitCode {
         Command::Replay(a) => replay::command(&a),
         Command::Sweep(a) => sweep::run(&a),
         Command::Tune(a) => tune::run(&a),
+        Command::Fmu(c) => fmu::run(&c),
         Command::Role(a) => emsus_supervisor::role::run(&a),
     };
     match result {

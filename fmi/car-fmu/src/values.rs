@@ -1,0 +1,203 @@
+//! The FMI 2.0 getters and setters of the car FMU: outputs from the car, the four commands,
+//! the seed and the vehicle's parameters before initialisation.
+#![allow(unsafe_code)]
+
+use std::ffi::{c_char, c_int, c_uint, c_void};
+
+use emsus_car::{Causality, Source};
+
+use super::{OK, Status, slice, with};
+
+/// # Safety
+/// FMI 2.0's `fmi2GetReal`: `vr` and `value` hold `n` elements.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: *mut c_void,
+    vr: *const c_uint,
+    n: usize,
+    value: *mut f64,
+) -> Status {
+    with(c, |i| {
+        // SAFETY: FMI's contract on the arrays.
+        let refs = unsafe { slice(vr, n) };
+        for (j, r) in refs.iter().enumerate() {
+            let Some(v) = i.vars.get(*r as usize) else {
+                return i.fail(&format!("no variable has value reference {r}"));
+            };
+            let x = match (v.causality, v.source) {
+                (Causality::Parameter, src) => i
+                    .set
+                    .get(r)
+                    .copied()
+                    .or_else(|| {
+                        i.base
+                            .as_ref()
+                            .and_then(|b| emsus_car::parameter_value(b, src))
+                    })
+                    .unwrap_or(f64::NAN),
+                (Causality::Input, Source::Command { corner }) => i.commands[corner],
+                (_, src) => match &i.car {
+                    Some(car) => car.output(src),
+                    None => 0.0,
+                },
+            };
+            // SAFETY: `value` holds `n` elements.
+            unsafe { *value.add(j) = x };
+        }
+        OK
+    })
+}
+
+/// # Safety
+/// FMI 2.0's `fmi2SetReal`: `vr` and `value` hold `n` elements.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetReal(
+    c: *mut c_void,
+    vr: *const c_uint,
+    n: usize,
+    value: *const f64,
+) -> Status {
+    with(c, |i| {
+        // SAFETY: FMI's contract on the arrays.
+        let (refs, values) = unsafe { (slice(vr, n), slice(value, n)) };
+        for (r, x) in refs.iter().zip(values) {
+            let Some(v) = i.vars.get(*r as usize) else {
+                return i.fail(&format!("no variable has value reference {r}"));
+            };
+            match (v.causality, v.source) {
+                (Causality::Input, Source::Command { corner }) => {
+                    i.commands[corner] = *x;
+                    if let Some(car) = i.car.as_mut() {
+                        car.set_command(corner, *x);
+                    }
+                }
+                (Causality::Parameter, Source::Vehicle { .. }) if i.car.is_none() => {
+                    i.set.insert(*r, *x);
+                }
+                _ => {
+                    let name = v.name.clone();
+                    return i.fail(&format!("{name} cannot be set now"));
+                }
+            }
+        }
+        OK
+    })
+}
+
+/// # Safety
+/// FMI 2.0's `fmi2GetInteger`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: *mut c_void,
+    vr: *const c_uint,
+    n: usize,
+    value: *mut c_int,
+) -> Status {
+    with(c, |i| {
+        // SAFETY: FMI's contract on the arrays.
+        let refs = unsafe { slice(vr, n) };
+        for (j, r) in refs.iter().enumerate() {
+            match i.vars.get(*r as usize).map(|v| v.source) {
+                Some(Source::Seed) => {
+                    let base = i.base.as_ref().map_or(0.0, |b| b.seed as f64);
+                    let seed = i.set.get(r).copied().unwrap_or(base);
+                    // SAFETY: `value` holds `n` elements.
+                    unsafe { *value.add(j) = seed as c_int };
+                }
+                _ => return i.fail(&format!("value reference {r} is not an Integer")),
+            }
+        }
+        OK
+    })
+}
+
+/// # Safety
+/// FMI 2.0's `fmi2SetInteger`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: *mut c_void,
+    vr: *const c_uint,
+    n: usize,
+    value: *const c_int,
+) -> Status {
+    with(c, |i| {
+        // SAFETY: FMI's contract on the arrays.
+        let (refs, values) = unsafe { (slice(vr, n), slice(value, n)) };
+        for (r, x) in refs.iter().zip(values) {
+            match i.vars.get(*r as usize).map(|v| v.source) {
+                Some(Source::Seed) if i.car.is_none() => {
+                    if *x < 0 {
+                        return i.fail(&format!("seed must be at least 0, not {x}"));
+                    }
+                    i.set.insert(*r, f64::from(*x));
+                }
+                _ => return i.fail(&format!("value reference {r} cannot be set now")),
+            }
+        }
+        OK
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetBoolean(
+    c: *mut c_void,
+    _: *const c_uint,
+    n: usize,
+    _: *mut c_int,
+) -> Status {
+    with(c, |i| {
+        if n == 0 {
+            OK
+        } else {
+            i.fail("the car has no Boolean variable")
+        }
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetBoolean(
+    c: *mut c_void,
+    _: *const c_uint,
+    n: usize,
+    _: *const c_int,
+) -> Status {
+    with(c, |i| {
+        if n == 0 {
+            OK
+        } else {
+            i.fail("the car has no Boolean variable")
+        }
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetString(
+    c: *mut c_void,
+    _: *const c_uint,
+    n: usize,
+    _: *mut *const c_char,
+) -> Status {
+    with(c, |i| {
+        if n == 0 {
+            OK
+        } else {
+            i.fail("the car has no String variable")
+        }
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetString(
+    c: *mut c_void,
+    _: *const c_uint,
+    n: usize,
+    _: *const *const c_char,
+) -> Status {
+    with(c, |i| {
+        if n == 0 {
+            OK
+        } else {
+            i.fail("the car has no String variable")
+        }
+    })
+}

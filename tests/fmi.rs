@@ -1,0 +1,112 @@
+//! FMI: the car as an FMU (`emsus fmu export`), checked by FMPy, a tool emsus did not write (the
+//! project's pinned Python environment has it).
+
+mod support;
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use support::{DEADLINE, emsus, path_arg, root};
+
+/// The Python with FMPy, or `None` (skip) when it cannot be had and CI does not require it.
+fn python() -> Option<PathBuf> {
+    support::tool(
+        "EMSUS_PYTHON",
+        "python-env.sh",
+        &["-c", "import fmpy"],
+        "EMSUS_REQUIRE_PYTHON",
+        "Python with fmpy==0.3.32",
+    )
+}
+
+#[test]
+fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeseries_to_the_bit() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let fmu = t.join("car.fmu");
+    let set = ["--set", "duration_s=2"];
+    let mut args = vec![
+        "fmu",
+        "export",
+        "scenarios/c-grade-road.toml",
+        "--out",
+        path_arg(&fmu),
+    ];
+    args.extend(set);
+    let export = emsus(&args, DEADLINE);
+    assert_eq!(export.code, Some(0), "{}", export.stderr);
+    // Skyhook runs of the same scenario: their commands drive the FMU. The seed and a vehicle
+    // parameter set as the FMU's parameters give the runs with them set as overrides.
+    for (name, extra, start) in [
+        ("as-exported", vec![], "{}"),
+        ("seed", vec!["--seed", "5"], r#"{"seed": 5}"#),
+        (
+            "lighter",
+            vec!["--set", "vehicle.body_mass_kg=1500"],
+            r#"{"vehicle.body_mass_kg": 1500.0}"#,
+        ),
+    ] {
+        let run_dir = t.join(name);
+        let mut args = vec![
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--in-process",
+            "--controller",
+            "skyhook",
+            "--csv",
+            "--no-record",
+            "--out",
+            path_arg(&run_dir),
+        ];
+        args.extend(set);
+        args.extend(extra);
+        let run = emsus(&args, DEADLINE);
+        assert_eq!(run.code, Some(0), "{name}: {}", run.stderr);
+        let out = Command::new(&python)
+            .arg(root().join("tests/fmi/car_in_fmpy.py"))
+            .arg(&fmu)
+            .arg(run_dir.join("timeseries.csv"))
+            .arg(start)
+            .output()
+            .expect("run FMPy");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{name}: {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+        assert_eq!(r["problems"], serde_json::json!([]), "{name}: {r}");
+        assert_eq!(r["rows"], 2001, "{name}: {r}");
+        assert_eq!(r["compared"], 2000 * 46, "{name}: {r}");
+        assert_eq!(r["mismatches"], serde_json::json!([]), "{name}: {r}");
+        eprintln!(
+            "{name}: FMPy steps the car FMU at {} steps/s",
+            r["steps_per_s"]
+        );
+    }
+}
+
+#[test]
+fn an_fmi_version_not_built_is_refused_naming_it() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let fmu = tmp.path().join("car.fmu");
+    let r = emsus(
+        &[
+            "fmu",
+            "export",
+            "scenarios/c-grade-road.toml",
+            "--out",
+            path_arg(&fmu),
+            "--fmi",
+            "3",
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("--fmi 3"), "{}", r.stderr);
+    assert!(!fmu.exists());
+}
