@@ -91,6 +91,86 @@ fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeser
 }
 
 #[test]
+fn the_car_fmu_with_a_pythonfmu_skyhook_in_fmpy_gives_the_body_acceleration_of_emsus_s_skyhook() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let car = t.join("car.fmu");
+    let export = emsus(
+        &[
+            "fmu",
+            "export",
+            "scenarios/c-grade-road.toml",
+            "--set",
+            "duration_s=2",
+            "--out",
+            path_arg(&car),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(export.code, Some(0), "{}", export.stderr);
+    // The controller FMU, built by a third-party tool from a Python class.
+    let built = Command::new(&python)
+        .args(["-m", "pythonfmu", "build", "-f"])
+        .arg(root().join("tests/fmi/skyhook_fmu.py"))
+        .arg("-d")
+        .arg(t)
+        .output()
+        .expect("run pythonfmu");
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let hook = t.join("Skyhook.fmu");
+    assert!(hook.is_file(), "pythonfmu wrote no {}", hook.display());
+    let out = Command::new(&python)
+        .arg(root().join("tests/fmi/cosim_skyhook.py"))
+        .arg(&car)
+        .arg(&hook)
+        .current_dir(t)
+        .output()
+        .expect("run the co-simulation");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+    assert_eq!(r["rows"], 2001, "{r}");
+    // emsus's own skyhook, in process, on the same road.
+    let dir = t.join("run");
+    let run = emsus(
+        &[
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--in-process",
+            "--controller",
+            "skyhook",
+            "--no-record",
+            "--set",
+            "duration_s=2",
+            "--out",
+            path_arg(&dir),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let theirs = r["heave_acc_rms"].as_f64().expect("rms");
+    let ours = support::summary(&dir)["metrics"]["heave_acc_rms"]
+        .as_f64()
+        .expect("rms");
+    assert!(
+        (theirs - ours).abs() <= 1e-9 * ours,
+        "co-simulation {theirs} against emsus {ours}"
+    );
+    eprintln!("FMPy co-simulation: {} steps/s", r["steps_per_s"]);
+}
+
+#[test]
 fn an_fmi_version_not_built_is_refused_naming_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let fmu = tmp.path().join("car.fmu");

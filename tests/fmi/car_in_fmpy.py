@@ -26,8 +26,8 @@ def main(fmu, csv, start_values="{}"):
     rows = np.loadtxt(csv, delimiter=",", skiprows=1, dtype=np.float64)
     col = {name: i for i, name in enumerate(header)}
     md = read_model_description(fmu)
-    dt = md.defaultExperiment.stepSize
-    stop = md.defaultExperiment.stopTime
+    dt = float(md.defaultExperiment.stepSize)
+    stop = float(md.defaultExperiment.stopTime)
     corners = ("fl", "fr", "rl", "rr")
     signals = np.zeros(len(rows), dtype=[("time", np.float64)] + [(f"current_command_{c}", np.float64) for c in corners])
     signals["time"] = rows[:, col["t"]]
@@ -39,8 +39,8 @@ def main(fmu, csv, start_values="{}"):
         fmu,
         start_time=0.0,
         stop_time=stop,
-        step_size=float(dt),
-        output_interval=float(dt),
+        step_size=dt,
+        output_interval=dt,
         input=signals,
         output=outputs,
         start_values=json.loads(start_values),
