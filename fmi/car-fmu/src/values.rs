@@ -138,66 +138,28 @@ pub unsafe extern "C" fn fmi2SetInteger(
     })
 }
 
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2GetBoolean(
-    c: *mut c_void,
-    _: *const c_uint,
-    n: usize,
-    _: *mut c_int,
-) -> Status {
-    with(c, |i| {
-        if n == 0 {
-            OK
-        } else {
-            i.fail("the car has no Boolean variable")
-        }
-    })
+/// Getters and setters of a type the car has no variable of: nothing to do for no variable, an
+/// error for any.
+macro_rules! none_of {
+    ($($name:ident($value:ty, $what:literal)),* $(,)?) => {
+        $(
+            #[unsafe(no_mangle)]
+            pub extern "C" fn $name(c: *mut c_void, _: *const c_uint, n: usize, _: $value) -> Status {
+                with(c, |i| {
+                    if n == 0 {
+                        OK
+                    } else {
+                        i.fail(concat!("the car has no ", $what, " variable"))
+                    }
+                })
+            }
+        )*
+    };
 }
 
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2SetBoolean(
-    c: *mut c_void,
-    _: *const c_uint,
-    n: usize,
-    _: *const c_int,
-) -> Status {
-    with(c, |i| {
-        if n == 0 {
-            OK
-        } else {
-            i.fail("the car has no Boolean variable")
-        }
-    })
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2GetString(
-    c: *mut c_void,
-    _: *const c_uint,
-    n: usize,
-    _: *mut *const c_char,
-) -> Status {
-    with(c, |i| {
-        if n == 0 {
-            OK
-        } else {
-            i.fail("the car has no String variable")
-        }
-    })
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2SetString(
-    c: *mut c_void,
-    _: *const c_uint,
-    n: usize,
-    _: *const *const c_char,
-) -> Status {
-    with(c, |i| {
-        if n == 0 {
-            OK
-        } else {
-            i.fail("the car has no String variable")
-        }
-    })
-}
+none_of!(
+    fmi2GetBoolean(*mut c_int, "Boolean"),
+    fmi2SetBoolean(*const c_int, "Boolean"),
+    fmi2GetString(*mut *const c_char, "String"),
+    fmi2SetString(*const *const c_char, "String"),
+);

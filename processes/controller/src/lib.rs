@@ -26,7 +26,7 @@ pub mod oracle;
 pub mod riccati;
 mod task;
 
-pub use task::{ControllerTask, PreviewCounts};
+pub use task::{ControllerTask, PreviewCounts, step_all};
 
 use emsus_types::samples::PlantCorner;
 use emsus_types::scenario::{ControllerKind, ControllerParams, RuleTable as RuleChoice};

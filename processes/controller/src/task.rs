@@ -252,3 +252,19 @@ impl ControllerTask {
         self.corner
     }
 }
+
+/// The four controllers' step as the runners take it: each rear corner that previews first takes
+/// its front's road of the step before its own (as on the bus), then every corner's command.
+pub fn step_all(controllers: &mut [ControllerTask; 4], state: &PlantState) -> [Option<f64>; 4] {
+    if controllers.iter().any(|c| c.previews_from().is_some()) {
+        let sent = controllers.each_ref().map(|c| c.preview_sample());
+        for c in controllers.iter_mut() {
+            if let Some(front) = c.previews_from() {
+                c.take_preview(sent[front.index()]);
+            }
+        }
+    }
+    controllers
+        .each_mut()
+        .map(|c| Some(c.step(state).current_a))
+}

@@ -61,8 +61,6 @@ impl<'a> Simulation<'a> {
         stop: &AtomicBool,
         mut on_row: impl FnMut(&StepRow),
     ) -> (u64, [Option<PreviewCounts>; 4]) {
-        // As on the bus: a rear corner takes the front's road of the step before its own.
-        let previewing = self.controllers.iter().any(|c| c.previews_from().is_some());
         let mut rows = self.steps + 1;
         for k in 0..=self.steps {
             if stop.load(Ordering::Relaxed) {
@@ -71,18 +69,7 @@ impl<'a> Simulation<'a> {
             }
             let road = self.road.step(k);
             let state = self.plant.state(&road);
-            if previewing {
-                let sent = self.controllers.each_ref().map(|c| c.preview_sample());
-                for c in &mut self.controllers {
-                    if let Some(front) = c.previews_from() {
-                        c.take_preview(sent[front.index()]);
-                    }
-                }
-            }
-            let commands = self
-                .controllers
-                .each_mut()
-                .map(|c| Some(c.step(&state).current_a));
+            let commands = emsus_controller::step_all(&mut self.controllers, &state);
             let output = self.actuator.step(k, &commands, &state);
             on_row(&StepRow::new(&state, &output, self.steps, self.dt_s));
             self.plant.integrate(&road, &output);

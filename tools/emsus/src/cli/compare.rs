@@ -121,7 +121,8 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
         println!("{spectra}");
         estimate = Some(active.describe());
         if a.report {
-            emsus_run::psd::plot_column(&column, active, Some(passive), &modes, &title)?;
+            let layout = emsus_run::psd::Layout::Column;
+            emsus_run::psd::plot_as(&column, layout, active, Some(passive), &modes, &title)?;
         }
         if let Some(w) = writer.as_mut() {
             let png = std::fs::read(dir.join("psd.png")).context("cannot read psd.png")?;

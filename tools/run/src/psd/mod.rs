@@ -14,7 +14,7 @@ use crate::wk::WkFilter;
 mod plot;
 mod tables;
 
-pub use plot::{plot, plot_column};
+pub use plot::{Layout, plot, plot_as};
 pub use tables::{Band, bands_csv, write};
 
 /// The unit of the PSD of the signal `name` (empty for an unknown one).

@@ -14,22 +14,33 @@ pub fn plot(
     modes: &[emsus_plant::Mode],
     title: &str,
 ) -> anyhow::Result<()> {
-    crate::picture::png(path, (1400, 1000), |root| {
-        draw(root, (2, 2), active, passive, modes, title)
-    })
+    plot_as(path, Layout::Grid, active, passive, modes, title)
 }
 
-/// [`plot`]'s panels one under the other, 1100 pixels wide: the report's figure, readable at the
-/// page's width.
-pub fn plot_column(
+/// How [`plot_as`] sets out its four panels.
+#[derive(Debug, Clone, Copy)]
+pub enum Layout {
+    /// Two by two, 1400 x 1000 pixels: `psd.png`.
+    Grid,
+    /// One under the other, 1100 pixels wide: the report's figure, readable at the page's width.
+    Column,
+}
+
+/// [`plot`]'s panels in `layout`.
+pub fn plot_as(
     path: &Path,
+    layout: Layout,
     active: &Spectra,
     passive: Option<&Spectra>,
     modes: &[emsus_plant::Mode],
     title: &str,
 ) -> anyhow::Result<()> {
-    crate::picture::png(path, (1100, 50 + 4 * 420), |root| {
-        draw(root, (4, 1), active, passive, modes, title)
+    let (size, grid) = match layout {
+        Layout::Grid => ((1400, 1000), (2, 2)),
+        Layout::Column => ((1100, 50 + 4 * 420), (4, 1)),
+    };
+    crate::picture::png(path, size, |root| {
+        draw(root, grid, active, passive, modes, title)
     })
 }
 
