@@ -32,7 +32,13 @@ const LAYERS: [(&str, &[&str]); 15] = [
     ),
     (
         "fmi/car",
-        &["emsus-types", "emsus-road", "emsus-plant", "emsus-actuator"],
+        &[
+            "emsus-types",
+            "emsus-road",
+            "emsus-plant",
+            "emsus-actuator",
+            "emsus-controller",
+        ],
     ),
     ("fmi/car-fmu", &["emsus-types", "emsus-road", "emsus-car"]),
     (

@@ -171,6 +171,90 @@ fn the_car_fmu_with_a_pythonfmu_skyhook_in_fmpy_gives_the_body_acceleration_of_e
 }
 
 #[test]
+fn the_whole_active_car_as_an_fmu_with_no_inputs_gives_the_runs_timeseries_to_the_bit() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let fmu = t.join("active.fmu");
+    let set = ["--set", "duration_s=2"];
+    // The C road's fuzzy PID, and the LQR with the rear axle's preview (a cross-corner stream).
+    for (name, extra) in [
+        ("fuzzy-pid", vec![]),
+        (
+            "preview",
+            vec![
+                "--set",
+                "controller.kind=lqr",
+                "--set",
+                "controller.preview=true",
+            ],
+        ),
+    ] {
+        let mut args = vec![
+            "fmu",
+            "export",
+            "scenarios/c-grade-road.toml",
+            "--with-controller",
+            "--out",
+            path_arg(&fmu),
+        ];
+        args.extend(set);
+        args.extend(extra.iter().copied());
+        let export = emsus(&args, DEADLINE);
+        assert_eq!(export.code, Some(0), "{name}: {}", export.stderr);
+        assert!(export.stdout.contains("no inputs"), "{}", export.stdout);
+        let dir = t.join(name);
+        let mut args = vec![
+            "run",
+            "scenarios/c-grade-road.toml",
+            "--in-process",
+            "--csv",
+            "--no-record",
+            "--out",
+            path_arg(&dir),
+        ];
+        args.extend(set);
+        args.extend(extra.iter().copied());
+        let run = emsus(&args, DEADLINE);
+        assert_eq!(run.code, Some(0), "{name}: {}", run.stderr);
+        let out = Command::new(&python)
+            .arg(root().join("tests/fmi/car_in_fmpy.py"))
+            .arg(&fmu)
+            .arg(dir.join("timeseries.csv"))
+            .output()
+            .expect("run FMPy");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{name}: {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+        assert_eq!(r["problems"], serde_json::json!([]), "{name}: {r}");
+        assert_eq!(r["compared"], 2000 * 46, "{name}: {r}");
+        assert_eq!(r["mismatches"], serde_json::json!([]), "{name}: {r}");
+    }
+    // A Python controller cannot be baked in: refused by name, no FMU.
+    let python_fmu = t.join("python.fmu");
+    let r = emsus(
+        &[
+            "fmu",
+            "export",
+            "scenarios/examples/python/skyhook.toml",
+            "--with-controller",
+            "--out",
+            path_arg(&python_fmu),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("--with-controller"), "{}", r.stderr);
+    assert!(!python_fmu.exists());
+}
+
+#[test]
 fn an_fmi_version_not_built_is_refused_naming_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let fmu = tmp.path().join("car.fmu");

@@ -29,10 +29,13 @@ def main(fmu, csv, start_values="{}"):
     dt = float(md.defaultExperiment.stepSize)
     stop = float(md.defaultExperiment.stopTime)
     corners = ("fl", "fr", "rl", "rr")
-    signals = np.zeros(len(rows), dtype=[("time", np.float64)] + [(f"current_command_{c}", np.float64) for c in corners])
-    signals["time"] = rows[:, col["t"]]
-    for c in corners:
-        signals[f"current_command_{c}"] = rows[:, col[f"command_{c}"]]
+    # The run's commands drive the car; a car with its controllers baked in has no inputs.
+    signals = None
+    if any(v.causality == "input" for v in md.modelVariables):
+        signals = np.zeros(len(rows), dtype=[("time", np.float64)] + [(f"current_command_{c}", np.float64) for c in corners])
+        signals["time"] = rows[:, col["t"]]
+        for c in corners:
+            signals[f"current_command_{c}"] = rows[:, col[f"command_{c}"]]
     outputs = [name for name in header if name != "t"]
     start = time.perf_counter()
     result = simulate_fmu(

@@ -50,6 +50,8 @@ struct Instance {
     /// Parameters set by the importer, by value reference.
     set: BTreeMap<u32, f64>,
     commands: [f64; 4],
+    /// The scenario's controllers are baked in (`resources/with-controller`): no inputs.
+    with_controller: bool,
     car: Option<Car>,
     dt_s: f64,
     steps: u64,
@@ -212,9 +214,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
             text: String::new(),
             path: PathBuf::new(),
             base: None,
-            vars: emsus_car::variables(),
+            vars: Vec::new(),
             set: BTreeMap::new(),
             commands: [0.0; 4],
+            with_controller: false,
             car: None,
             dt_s: 0.0,
             steps: 0,
@@ -248,6 +251,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
         }
         instance.text = content;
         instance.path = path;
+        instance.with_controller = dir.join("with-controller").is_file();
+        instance.vars = emsus_car::variables(instance.with_controller);
         match instance.scenario() {
             Ok(s) => {
                 instance.dt_s = s.dt_s;
@@ -325,7 +330,7 @@ pub extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> Status {
             }
             _ => None,
         };
-        match Car::new(&s, profile) {
+        match Car::new(&s, profile, i.with_controller) {
             Ok(mut car) => {
                 for (corner, a) in i.commands.iter().enumerate() {
                     car.set_command(corner, *a);

@@ -12,6 +12,7 @@
 use std::fmt::Write as _;
 
 use emsus_actuator::ActuatorTask;
+use emsus_controller::ControllerTask;
 use emsus_plant::PlantTask;
 use emsus_road::Road;
 use emsus_types::columns::{COLUMNS, Read, StepRow};
@@ -144,8 +145,9 @@ fn fmi_unit(unit: &'static str) -> &'static str {
     }
 }
 
-/// Every variable of the model, in value-reference order.
-pub fn variables() -> Vec<Variable> {
+/// Every variable of the model, in value-reference order; with the scenario's controllers
+/// baked in (`with_controller`) it has no inputs.
+pub fn variables(with_controller: bool) -> Vec<Variable> {
     let mut out: Vec<Variable> = Vec::new();
     let mut push = |name: String, causality, unit, description: String, source| {
         let vr = out.len() as u32;
@@ -201,7 +203,7 @@ pub fn variables() -> Vec<Variable> {
             );
         }
     }
-    for corner in Corner::ALL {
+    for corner in Corner::ALL.into_iter().filter(|_| !with_controller) {
         push(
             format!("current_command_{}", corner.suffix()),
             Causality::Input,
@@ -264,9 +266,10 @@ fn xml_escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// The FMI 2.0 `modelDescription.xml` of the car of `s`.
-pub fn model_description(s: &Scenario, guid: &str, version: &str) -> String {
-    let vars = variables();
+/// The FMI 2.0 `modelDescription.xml` of the car of `s` (with its controllers baked in, when
+/// `with_controller`).
+pub fn model_description(s: &Scenario, with_controller: bool, guid: &str, version: &str) -> String {
+    let vars = variables(with_controller);
     let mut x = String::new();
     let _ = writeln!(x, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
     let _ = writeln!(
@@ -277,8 +280,16 @@ pub fn model_description(s: &Scenario, guid: &str, version: &str) -> String {
         xml_escape(&format!("emsus car: {}", s.name)),
         xml_escape(&format!(
             "The 7-DOF car of emsus with four electromagnetic actuators on scenario {} ({} km/h, \
-             road {:?}), stepped at {} s by the four current commands",
-            s.name, s.speed_kmh, s.road.kind, s.dt_s
+             road {:?}), stepped at {} s {}",
+            s.name,
+            s.speed_kmh,
+            s.road.kind,
+            s.dt_s,
+            if with_controller {
+                format!("with its {} controllers", s.controller.label(None))
+            } else {
+                "by the four current commands".to_string()
+            }
         )),
     );
     let _ = writeln!(
@@ -392,12 +403,18 @@ pub struct Car {
     /// The actuator's output over the last step taken (at rest before the first).
     output: ActuatorOutput,
     commands: [f64; 4],
+    /// The scenario's controllers, when baked in: they give the commands.
+    controllers: Option<[ControllerTask; 4]>,
 }
 
 impl Car {
-    /// The car of `s` at rest at static equilibrium at t = 0 (a road from a profile file is read
-    /// here).
-    pub fn new(s: &Scenario, profile: Option<emsus_road::Profile>) -> Result<Self, CarError> {
+    /// The car of `s` at rest at static equilibrium at t = 0, stepped by the commands it is given,
+    /// or by the scenario's own controllers (`with_controller`; built-in kinds only).
+    pub fn new(
+        s: &Scenario,
+        profile: Option<emsus_road::Profile>,
+        with_controller: bool,
+    ) -> Result<Self, CarError> {
         let road = Road::new(
             &s.road,
             &s.vehicle,
@@ -412,6 +429,17 @@ impl Car {
         let mut plant = PlantTask::new(&s.vehicle, steps, s.dt_s, 0);
         let road_k = road_sample(&road, 0, s.dt_s);
         let state = plant.state(&road_k);
+        let controllers = match with_controller {
+            true => {
+                let [fl, fr, rl, rr] = Corner::ALL.map(|c| {
+                    ControllerTask::new(c, None, s, 0)
+                        .map(|t| t.with_road_ahead(|t| road.heights_m(t), s))
+                        .map_err(|e| CarError(format!("the {} controller: {e}", c.name())))
+                });
+                Some([fl?, fr?, rl?, rr?])
+            }
+            false => None,
+        };
         Ok(Self {
             road,
             plant,
@@ -423,6 +451,7 @@ impl Car {
             state,
             output: ActuatorOutput::default(),
             commands: [0.0; 4],
+            controllers,
         })
     }
 
@@ -438,7 +467,10 @@ impl Car {
 
     /// One step, t_k to t_{k+1}: the actuators act on the commands, the plant integrates.
     pub fn step(&mut self) {
-        let commands = self.commands.map(Some);
+        let commands = match self.controllers.as_mut() {
+            Some(controllers) => emsus_controller::step_all(controllers, &self.state),
+            None => self.commands.map(Some),
+        };
         self.output = self.actuator.step(self.k, &commands, &self.state);
         self.plant.integrate(&self.road_k, &self.output);
         self.k += 1;
@@ -485,7 +517,8 @@ mod tests {
 
     #[test]
     fn value_references_are_indices_and_names_distinct() {
-        let vars = variables();
+        let vars = variables(false);
+        assert_eq!(variables(true).len(), vars.len() - 4);
         for (i, v) in vars.iter().enumerate() {
             assert_eq!(v.vr as usize, i);
         }

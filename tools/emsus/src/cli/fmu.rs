@@ -27,6 +27,10 @@ pub struct ExportArgs {
     /// The FMI version: 2 (FMI 3 export is not built yet).
     #[arg(long, default_value_t = 2)]
     pub fmi: u8,
+    /// Bake the scenario's built-in controllers in: the FMU is the whole active car, with no
+    /// inputs.
+    #[arg(long)]
+    pub with_controller: bool,
     /// Override a key before validation, e.g. `--set seed=3`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -55,9 +59,10 @@ fn library() -> anyhow::Result<PathBuf> {
     )
 }
 
-/// A GUID for the FMU from the scenario's fingerprint and emsus's version.
-fn guid(s: &emsus_types::Scenario) -> String {
-    let a = s.fingerprint(None);
+/// A GUID for the FMU from the scenario's fingerprint, whether its controllers are in, and
+/// emsus's version.
+fn guid(s: &emsus_types::Scenario, with_controller: bool) -> String {
+    let a = s.fingerprint(None) ^ u64::from(with_controller);
     let mut b: u64 = 0xcbf2_9ce4_8422_2325;
     for byte in env!("CARGO_PKG_VERSION").bytes().chain(a.to_le_bytes()) {
         b = (b ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
@@ -91,8 +96,10 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     let loaded = emsus_run::input::load(&a.scenario, &a.set, None)?;
     emsus_run::input::check_road(&loaded)?;
     let mut s = loaded.scenario.clone();
-    // The controller is the importer's: the FMU's scenario has none.
-    s.controller = Default::default();
+    if !a.with_controller {
+        // The controller is the importer's: the FMU's scenario has none.
+        s.controller = Default::default();
+    }
     let mut profile = None;
     if let Some(file) = s.road.file.take() {
         let text =
@@ -100,9 +107,26 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
         profile = Some(text);
         s.road.file = Some(PathBuf::from("profile.csv"));
     }
+    if a.with_controller {
+        // Built here once, so that a controller the FMU cannot run is refused now, by name.
+        let road = emsus_run::input::road(&loaded)?;
+        for corner in emsus_types::Corner::ALL {
+            emsus_controller::ControllerTask::new(corner, None, &loaded.scenario, 0)
+                .map(|t| t.with_road_ahead(|t| road.heights_m(t), &loaded.scenario))
+                .map_err(|e| {
+                    InputError(format!(
+                        "error: --with-controller: the {} controller of {}: {e}; an FMU bakes in \
+                         built-in controllers only",
+                        corner.name(),
+                        a.scenario.display()
+                    ))
+                })?;
+        }
+    }
     let toml = toml::to_string(&s).context("cannot write the scenario as TOML")?;
-    let guid = guid(&s);
-    let description = emsus_car::model_description(&s, &guid, env!("CARGO_PKG_VERSION"));
+    let guid = guid(&s, a.with_controller);
+    let description =
+        emsus_car::model_description(&s, a.with_controller, &guid, env!("CARGO_PKG_VERSION"));
     let lib = library()?;
     let binary = std::fs::read(&lib).with_context(|| format!("cannot read {}", lib.display()))?;
     let mut files: Vec<(String, Vec<u8>)> = vec![
@@ -117,13 +141,23 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     if let Some(p) = profile {
         files.push(("resources/profile.csv".into(), p));
     }
+    if a.with_controller {
+        files.push(("resources/with-controller".into(), b"\n".to_vec()));
+    }
     write_zip(&a.out, &files)?;
     println!(
-        "wrote {} (FMI 2.0 co-simulation, linux64; {} steps of {} s; inputs current_command_fl \
-         .. _rr in A)",
+        "wrote {} (FMI 2.0 co-simulation, linux64; {} steps of {} s; {})",
         a.out.display(),
         s.steps(),
-        s.dt_s
+        s.dt_s,
+        if a.with_controller {
+            format!(
+                "its {} controllers baked in, no inputs",
+                s.controller.label(None)
+            )
+        } else {
+            "inputs current_command_fl .. _rr in A".to_string()
+        }
     );
     Ok(())
 }
