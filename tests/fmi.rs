@@ -1,9 +1,10 @@
-//! FMI: the car as an FMU (`emsus fmu export`), checked by FMPy, a tool emsus did not write (the
-//! project's pinned Python environment has it).
+//! FMI: the car as an FMU (`emsus fmu export`), checked by FMPy and pythonfmu, tools emsus did not
+//! write (the project's pinned Python environment has them).
 
 mod support;
 
-use std::path::PathBuf;
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use support::{DEADLINE, emsus, path_arg, root};
@@ -19,6 +20,71 @@ fn python() -> Option<PathBuf> {
     )
 }
 
+/// The 2 s C road of every test here.
+const SCENARIO: &str = "scenarios/c-grade-road.toml";
+const TWO_SECONDS: [&str; 2] = ["--set", "duration_s=2"];
+
+/// `emsus fmu export` of the 2 s C road into `fmu`, with `extra` arguments.
+fn export(fmu: &Path, extra: &[&str]) -> support::Run {
+    let mut args = vec!["fmu", "export", SCENARIO, "--out", path_arg(fmu)];
+    args.extend(TWO_SECONDS);
+    args.extend(extra);
+    let r = emsus(&args, DEADLINE);
+    assert_eq!(r.code, Some(0), "{args:?}: {}", r.stderr);
+    r
+}
+
+/// An in-process run of the 2 s C road into `dir`, with `extra` arguments.
+fn run_in_process(dir: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "run",
+        SCENARIO,
+        "--in-process",
+        "--csv",
+        "--no-record",
+        "--out",
+        path_arg(dir),
+    ];
+    args.extend(TWO_SECONDS);
+    args.extend(extra);
+    let r = emsus(&args, DEADLINE);
+    assert_eq!(r.code, Some(0), "{args:?}: {}", r.stderr);
+}
+
+/// `python tests/fmi/NAME ARGS` in `cwd`: the JSON object it prints.
+fn script(python: &Path, name: &str, args: &[&OsStr], cwd: &Path) -> serde_json::Value {
+    let out = Command::new(python)
+        .arg(root().join("tests/fmi").join(name))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run Python");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{name}: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(stdout.trim()).expect("JSON")
+}
+
+/// FMPy validates `fmu` and, simulated with the commands of the run in `dir` (the FMU's
+/// parameters given `start`, JSON), gives its timeseries.csv bit for bit.
+fn fmpy_gives_the_run(python: &Path, fmu: &Path, dir: &Path, start: &str) {
+    let csv = dir.join("timeseries.csv");
+    let args = [fmu.as_os_str(), csv.as_os_str(), OsStr::new(start)];
+    let r = script(python, "car_in_fmpy.py", &args, dir);
+    let what = dir.display();
+    assert_eq!(r["problems"], serde_json::json!([]), "{what}: {r}");
+    assert_eq!(r["rows"], 2001, "{what}: {r}");
+    assert_eq!(r["compared"], 2000 * 46, "{what}: {r}");
+    assert_eq!(r["mismatches"], serde_json::json!([]), "{what}: {r}");
+    eprintln!(
+        "{what}: FMPy steps the car FMU at {} steps/s",
+        r["steps_per_s"]
+    );
+}
+
 #[test]
 fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeseries_to_the_bit() {
     let Some(python) = python() else {
@@ -27,17 +93,7 @@ fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeser
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();
     let fmu = t.join("car.fmu");
-    let set = ["--set", "duration_s=2"];
-    let mut args = vec![
-        "fmu",
-        "export",
-        "scenarios/c-grade-road.toml",
-        "--out",
-        path_arg(&fmu),
-    ];
-    args.extend(set);
-    let export = emsus(&args, DEADLINE);
-    assert_eq!(export.code, Some(0), "{}", export.stderr);
+    export(&fmu, &[]);
     // Skyhook runs of the same scenario: their commands drive the FMU. The seed and a vehicle
     // parameter set as the FMU's parameters give the runs with them set as overrides.
     for (name, extra, start) in [
@@ -49,125 +105,12 @@ fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeser
             r#"{"vehicle.body_mass_kg": 1500.0}"#,
         ),
     ] {
-        let run_dir = t.join(name);
-        let mut args = vec![
-            "run",
-            "scenarios/c-grade-road.toml",
-            "--in-process",
-            "--controller",
-            "skyhook",
-            "--csv",
-            "--no-record",
-            "--out",
-            path_arg(&run_dir),
-        ];
-        args.extend(set);
+        let dir = t.join(name);
+        let mut args = vec!["--controller", "skyhook"];
         args.extend(extra);
-        let run = emsus(&args, DEADLINE);
-        assert_eq!(run.code, Some(0), "{name}: {}", run.stderr);
-        let out = Command::new(&python)
-            .arg(root().join("tests/fmi/car_in_fmpy.py"))
-            .arg(&fmu)
-            .arg(run_dir.join("timeseries.csv"))
-            .arg(start)
-            .output()
-            .expect("run FMPy");
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "{name}: {stdout}\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let r: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
-        assert_eq!(r["problems"], serde_json::json!([]), "{name}: {r}");
-        assert_eq!(r["rows"], 2001, "{name}: {r}");
-        assert_eq!(r["compared"], 2000 * 46, "{name}: {r}");
-        assert_eq!(r["mismatches"], serde_json::json!([]), "{name}: {r}");
-        eprintln!(
-            "{name}: FMPy steps the car FMU at {} steps/s",
-            r["steps_per_s"]
-        );
+        run_in_process(&dir, &args);
+        fmpy_gives_the_run(&python, &fmu, &dir, start);
     }
-}
-
-#[test]
-fn the_car_fmu_with_a_pythonfmu_skyhook_in_fmpy_gives_the_body_acceleration_of_emsus_s_skyhook() {
-    let Some(python) = python() else {
-        return;
-    };
-    let tmp = tempfile::tempdir().expect("temp dir");
-    let t = tmp.path();
-    let car = t.join("car.fmu");
-    let export = emsus(
-        &[
-            "fmu",
-            "export",
-            "scenarios/c-grade-road.toml",
-            "--set",
-            "duration_s=2",
-            "--out",
-            path_arg(&car),
-        ],
-        DEADLINE,
-    );
-    assert_eq!(export.code, Some(0), "{}", export.stderr);
-    // The controller FMU, built by a third-party tool from a Python class.
-    let built = Command::new(&python)
-        .args(["-m", "pythonfmu", "build", "-f"])
-        .arg(root().join("tests/fmi/skyhook_fmu.py"))
-        .arg("-d")
-        .arg(t)
-        .output()
-        .expect("run pythonfmu");
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
-    let hook = t.join("Skyhook.fmu");
-    assert!(hook.is_file(), "pythonfmu wrote no {}", hook.display());
-    let out = Command::new(&python)
-        .arg(root().join("tests/fmi/cosim_skyhook.py"))
-        .arg(&car)
-        .arg(&hook)
-        .current_dir(t)
-        .output()
-        .expect("run the co-simulation");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
-    assert_eq!(r["rows"], 2001, "{r}");
-    // emsus's own skyhook, in process, on the same road.
-    let dir = t.join("run");
-    let run = emsus(
-        &[
-            "run",
-            "scenarios/c-grade-road.toml",
-            "--in-process",
-            "--controller",
-            "skyhook",
-            "--no-record",
-            "--set",
-            "duration_s=2",
-            "--out",
-            path_arg(&dir),
-        ],
-        DEADLINE,
-    );
-    assert_eq!(run.code, Some(0), "{}", run.stderr);
-    let theirs = r["heave_acc_rms"].as_f64().expect("rms");
-    let ours = support::summary(&dir)["metrics"]["heave_acc_rms"]
-        .as_f64()
-        .expect("rms");
-    assert!(
-        (theirs - ours).abs() <= 1e-9 * ours,
-        "co-simulation {theirs} against emsus {ours}"
-    );
-    eprintln!("FMPy co-simulation: {} steps/s", r["steps_per_s"]);
 }
 
 #[test]
@@ -177,8 +120,6 @@ fn the_whole_active_car_as_an_fmu_with_no_inputs_gives_the_runs_timeseries_to_th
     };
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();
-    let fmu = t.join("active.fmu");
-    let set = ["--set", "duration_s=2"];
     // The C road's fuzzy PID, and the LQR with the rear axle's preview (a cross-corner stream).
     for (name, extra) in [
         ("fuzzy-pid", vec![]),
@@ -192,49 +133,14 @@ fn the_whole_active_car_as_an_fmu_with_no_inputs_gives_the_runs_timeseries_to_th
             ],
         ),
     ] {
-        let mut args = vec![
-            "fmu",
-            "export",
-            "scenarios/c-grade-road.toml",
-            "--with-controller",
-            "--out",
-            path_arg(&fmu),
-        ];
-        args.extend(set);
+        let fmu = t.join(format!("{name}.fmu"));
+        let mut args = vec!["--with-controller"];
         args.extend(extra.iter().copied());
-        let export = emsus(&args, DEADLINE);
-        assert_eq!(export.code, Some(0), "{name}: {}", export.stderr);
-        assert!(export.stdout.contains("no inputs"), "{}", export.stdout);
+        let exported = export(&fmu, &args);
+        assert!(exported.stdout.contains("no inputs"), "{}", exported.stdout);
         let dir = t.join(name);
-        let mut args = vec![
-            "run",
-            "scenarios/c-grade-road.toml",
-            "--in-process",
-            "--csv",
-            "--no-record",
-            "--out",
-            path_arg(&dir),
-        ];
-        args.extend(set);
-        args.extend(extra.iter().copied());
-        let run = emsus(&args, DEADLINE);
-        assert_eq!(run.code, Some(0), "{name}: {}", run.stderr);
-        let out = Command::new(&python)
-            .arg(root().join("tests/fmi/car_in_fmpy.py"))
-            .arg(&fmu)
-            .arg(dir.join("timeseries.csv"))
-            .output()
-            .expect("run FMPy");
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "{name}: {stdout}\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let r: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
-        assert_eq!(r["problems"], serde_json::json!([]), "{name}: {r}");
-        assert_eq!(r["compared"], 2000 * 46, "{name}: {r}");
-        assert_eq!(r["mismatches"], serde_json::json!([]), "{name}: {r}");
+        run_in_process(&dir, &extra);
+        fmpy_gives_the_run(&python, &fmu, &dir, "{}");
     }
     // A Python controller cannot be baked in: refused by name, no FMU.
     let python_fmu = t.join("python.fmu");
@@ -255,6 +161,51 @@ fn the_whole_active_car_as_an_fmu_with_no_inputs_gives_the_runs_timeseries_to_th
 }
 
 #[test]
+fn the_car_fmu_with_a_pythonfmu_skyhook_in_fmpy_gives_the_body_acceleration_of_emsus_s_skyhook() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let car = t.join("car.fmu");
+    export(&car, &[]);
+    // The controller FMU, built by a third-party tool from a Python class.
+    let built = Command::new(&python)
+        .args(["-m", "pythonfmu", "build", "-f"])
+        .arg(root().join("tests/fmi/skyhook_fmu.py"))
+        .arg("-d")
+        .arg(t)
+        .output()
+        .expect("run pythonfmu");
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let hook = t.join("Skyhook.fmu");
+    assert!(hook.is_file(), "pythonfmu wrote no {}", hook.display());
+    let r = script(
+        &python,
+        "cosim_skyhook.py",
+        &[car.as_os_str(), hook.as_os_str()],
+        t,
+    );
+    assert_eq!(r["rows"], 2001, "{r}");
+    // emsus's own skyhook, in process, on the same road.
+    let dir = t.join("run");
+    run_in_process(&dir, &["--controller", "skyhook"]);
+    let theirs = r["heave_acc_rms"].as_f64().expect("rms");
+    let ours = support::summary(&dir)["metrics"]["heave_acc_rms"]
+        .as_f64()
+        .expect("rms");
+    assert!(
+        (theirs - ours).abs() <= 1e-9 * ours,
+        "co-simulation {theirs} against emsus {ours}"
+    );
+    eprintln!("FMPy co-simulation: {} steps/s", r["steps_per_s"]);
+}
+
+#[test]
 fn an_fmi_version_not_built_is_refused_naming_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let fmu = tmp.path().join("car.fmu");
@@ -262,7 +213,7 @@ fn an_fmi_version_not_built_is_refused_naming_it() {
         &[
             "fmu",
             "export",
-            "scenarios/c-grade-road.toml",
+            SCENARIO,
             "--out",
             path_arg(&fmu),
             "--fmi",
