@@ -723,7 +723,10 @@ fn an_interrupted_replay_ends_its_python_child() {
         let child = child.expect("the Python child");
         support::signal(replay.pid, sig);
         let code = replay.wait_exit(DEADLINE);
-        assert_ne!(code, Some(0), "SIG{sig}: an interrupted replay succeeded");
+        // Interrupted (130) by Ctrl-C or SIGTERM, even where SIGINT came in ignored; killed
+        // outright by SIGKILL. Never the replay run to its end (100 s).
+        let expected = if sig == "KILL" { None } else { Some(130) };
+        assert_eq!(code, expected, "SIG{sig}: {}", replay.seen.join("\n"));
         support::wait_until(
             std::time::Duration::from_secs(10),
             &format!("the Python child to end after SIG{sig} of emsus"),

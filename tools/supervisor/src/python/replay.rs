@@ -29,12 +29,32 @@ pub fn replay(
         "corners": corners.iter().map(|&c| corner_doc(s, c, kind)).collect::<Vec<_>>(),
     });
     write_private(&config, &doc)?;
-    let status = python
+    // Ctrl-C and SIGTERM end the replay and its Python (its whole group), exit 130; also where
+    // emsus was started with SIGINT ignored (a background job of a script).
+    let stop = crate::interrupt_flag()?;
+    let mut child = python
         .helper()
         .args(["-m", "emsus.replay"])
         .arg(&config)
-        .status()
+        .spawn()
         .with_context(|| format!("cannot run {}", python.interpreter.display()))?;
+    let status = loop {
+        if let Some(status) = child
+            .try_wait()
+            .context("cannot wait for the Python replay")?
+        {
+            break status;
+        }
+        if stop.load(std::sync::atomic::Ordering::SeqCst) {
+            let group = nix::unistd::Pid::from_raw(i32::try_from(child.id()).unwrap_or(i32::MAX));
+            let _ = nix::sys::signal::killpg(group, nix::sys::signal::Signal::SIGKILL);
+            let _ = child.wait();
+            let _ = std::fs::remove_file(&output);
+            let _ = std::fs::remove_file(&config);
+            return Err(emsus_run::Interrupted.into());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
     if !status.success() {
         anyhow::bail!("the Python replay failed ({status}); its error is above");
     }
