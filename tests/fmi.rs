@@ -206,6 +206,42 @@ fn the_car_fmu_with_a_pythonfmu_skyhook_in_fmpy_gives_the_body_acceleration_of_e
 }
 
 #[test]
+fn the_car_fmu_used_wrongly_fails_each_call_saying_why_and_goes_on_after() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let fmu = tmp.path().join("car.fmu");
+    export(&fmu, &[]);
+    let r = script(&python, "misuse.py", &[fmu.as_os_str()], tmp.path());
+    for (case, says) in [
+        (
+            "a step of 1.5 dt",
+            "a whole number of the scenario's dt_s = 0.001 s",
+        ),
+        (
+            "a step from the wrong time",
+            "not at the communication point 0.005 s",
+        ),
+        (
+            "a parameter after initialisation",
+            "set it before fmi2ExitInitializationMode",
+        ),
+        ("an output set", "heave_acc is an output of the car"),
+        (
+            "an unknown value reference",
+            "no variable has value reference 100000",
+        ),
+        ("past the road's end", "the scenario's road ends at t = 2 s"),
+    ] {
+        assert_eq!(r[case]["status"], "error", "{case}: {r}");
+        let log = r[case]["log"].as_str().expect("log");
+        assert!(log.contains(says), "{case}: {log}");
+    }
+    assert_eq!(r["then a step"]["status"], "ok", "{r}");
+}
+
+#[test]
 fn an_fmi_version_not_built_is_refused_naming_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let fmu = tmp.path().join("car.fmu");

@@ -74,9 +74,15 @@ pub unsafe extern "C" fn fmi2SetReal(
                 (Causality::Parameter, Source::Vehicle { .. }) if i.car.is_none() => {
                     i.set.insert(*r, *x);
                 }
+                (Causality::Parameter, _) => {
+                    let name = v.name.clone();
+                    return i.fail(&format!(
+                        "{name} is a parameter: set it before fmi2ExitInitializationMode"
+                    ));
+                }
                 _ => {
                     let name = v.name.clone();
-                    return i.fail(&format!("{name} cannot be set now"));
+                    return i.fail(&format!("{name} is an output of the car: it cannot be set"));
                 }
             }
         }
