@@ -114,6 +114,48 @@ fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeser
 }
 
 #[test]
+fn a_measured_profile_road_goes_into_the_fmu_and_gives_the_runs_timeseries_to_the_bit() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let scenario = "scenarios/examples/measured-profile.toml";
+    let fmu = t.join("profile.fmu");
+    let r = emsus(
+        &["fmu", "export", scenario, "--out", path_arg(&fmu)],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let dir = t.join("run");
+    let r = emsus(
+        &[
+            "run",
+            scenario,
+            "--in-process",
+            "--controller",
+            "skyhook",
+            "--csv",
+            "--no-record",
+            "--out",
+            path_arg(&dir),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let csv = dir.join("timeseries.csv");
+    let r = script(
+        &python,
+        "car_in_fmpy.py",
+        &[fmu.as_os_str(), csv.as_os_str()],
+        t,
+    );
+    assert_eq!(r["problems"], serde_json::json!([]), "{r}");
+    assert_eq!(r["rows"], 3001, "{r}");
+    assert_eq!(r["mismatches"], serde_json::json!([]), "{r}");
+}
+
+#[test]
 fn the_whole_active_car_as_an_fmu_with_no_inputs_gives_the_runs_timeseries_to_the_bit() {
     let Some(python) = python() else {
         return;
