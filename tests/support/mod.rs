@@ -285,11 +285,7 @@ pub fn shm_files_of(prefix: &str) -> Vec<String> {
     }
     let mut out = Vec::new();
     walk(Path::new("/dev/shm"), prefix, &mut out);
-    let root = std::env::temp_dir().join(format!(
-        "emsus-iceoryx2-{}",
-        nix::unistd::geteuid().as_raw()
-    ));
-    walk(&root, prefix, &mut out);
+    walk(&emsus_bus::iceoryx_root(), prefix, &mut out);
     out
 }
 

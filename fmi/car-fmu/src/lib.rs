@@ -320,7 +320,7 @@ pub extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> Status {
         };
         let profile = match (&s.road.kind, &s.road.file) {
             (emsus_types::scenario::RoadKind::Profile, Some(file)) => {
-                match std::fs::read_to_string(file)
+                match emsus_types::load::read_text_file(file, emsus_types::load::MAX_PROFILE_BYTES)
                     .map_err(|e| e.to_string())
                     .and_then(|t| emsus_road::Profile::parse(&t).map_err(|e| e.to_string()))
                 {

@@ -171,6 +171,9 @@ pub fn load_scenario_as(
 /// a huge file) fails at once instead of filling memory.
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
+/// The largest profile file read (bytes): 10 km at a 5 mm spacing is about 40 MB of CSV.
+pub const MAX_PROFILE_BYTES: u64 = 64 << 20;
+
 /// Reads a text file of at most `limit` bytes. Anything but a regular file (a device such as
 /// `/dev/zero`, a FIFO, a directory) and a larger file are refused with an error that says so;
 /// what the path names is looked at before it is opened, since opening a FIFO to read waits for a

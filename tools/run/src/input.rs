@@ -7,8 +7,7 @@ use emsus_road::{Profile, Road};
 use emsus_types::scenario::RoadKind;
 use emsus_types::{LoadedScenario, ScenarioError, load_scenario_as};
 
-/// The largest profile file read (bytes): 10 km at a 5 mm spacing is about 40 MB of CSV.
-pub const MAX_PROFILE_BYTES: u64 = 64 << 20;
+pub use emsus_types::load::MAX_PROFILE_BYTES;
 
 /// Bad input from the user: the message is complete (file, line, key) and the exit code is 2.
 #[derive(Debug, thiserror::Error)]

@@ -63,10 +63,9 @@ fn library() -> anyhow::Result<PathBuf> {
 /// emsus's version.
 fn guid(s: &emsus_types::Scenario, with_controller: bool) -> String {
     let a = s.fingerprint(None) ^ u64::from(with_controller);
-    let mut b: u64 = 0xcbf2_9ce4_8422_2325;
-    for byte in env!("CARGO_PKG_VERSION").bytes().chain(a.to_le_bytes()) {
-        b = (b ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
-    }
+    let b = emsus_types::scenario::fnv1a(
+        &[env!("CARGO_PKG_VERSION").as_bytes(), &a.to_le_bytes()].concat(),
+    );
     format!(
         "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
         a >> 32,
