@@ -9,8 +9,10 @@ use std::collections::BTreeMap;
 use support::root;
 
 /// Every workspace crate by its folder, with the emsus crates it may depend on.
-const LAYERS: [(&str, &[&str]); 15] = [
+const LAYERS: [(&str, &[&str]); 17] = [
     ("math", &[]),
+    ("fmi/import", &[]),
+    ("fmi/reference-fmus", &[]),
     ("shared/types", &[]),
     ("shared/bus", &["emsus-types"]),
     ("processes/road", &["emsus-types", "emsus-math"]),
