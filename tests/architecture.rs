@@ -17,7 +17,10 @@ const LAYERS: [(&str, &[&str]); 17] = [
     ("shared/bus", &["emsus-types"]),
     ("processes/road", &["emsus-types", "emsus-math"]),
     ("processes/plant", &["emsus-types", "emsus-math"]),
-    ("processes/controller", &["emsus-types", "emsus-math"]),
+    (
+        "processes/controller",
+        &["emsus-types", "emsus-math", "emsus-fmi-import"],
+    ),
     ("processes/actuator", &["emsus-types", "emsus-math"]),
     ("processes/logger", &["emsus-types", "emsus-math"]),
     (

@@ -18,7 +18,7 @@ pub(crate) fn load(path: &Path) -> Result<Library, Error> {
     // SAFETY: loading runs the library's initialisers; an FMU's binary is code the user runs.
     match unsafe { Library::open(Some(path), RTLD_NOW | RTLD_LOCAL) } {
         Ok(lib) => Ok(lib),
-        Err(e) if e.to_string().contains("undefined symbol: Py") => {
+        Err(e) if needs_python(&e.to_string()) => {
             let python = libpython().map_err(|tried| {
                 err(format!(
                     "it needs the Python C API ({e}), and no libpython could be loaded (tried \
@@ -32,6 +32,14 @@ pub(crate) fn load(path: &Path) -> Result<Library, Error> {
         }
         Err(e) => Err(err(format!("cannot be loaded as a shared library: {e}"))),
     }
+}
+
+/// Whether a loader error is a symbol of the Python C API left for the host (`Py...`, `_Py...`).
+fn needs_python(error: &str) -> bool {
+    error
+        .split("undefined symbol: ")
+        .nth(1)
+        .is_some_and(|s| s.trim_start_matches('_').starts_with("Py"))
 }
 
 /// Loads a libpython into the process's global symbols (once), naming the one it loaded, or

@@ -20,6 +20,7 @@
 //! Pure models: no bus, no clock. Time enters as `dt_s`.
 
 pub mod design;
+pub mod fmu;
 pub mod fuzzy;
 pub mod lqr;
 pub mod oracle;
@@ -133,7 +134,7 @@ impl FuzzyPid {
 }
 
 /// One corner's controller.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub enum Controller {
     /// Zero current.
     Passive,
@@ -162,6 +163,8 @@ pub enum Controller {
     Lqr(Box<lqr::Lqr>),
     /// The whole car's LQR on the plant's true state (not realisable).
     Oracle(Box<oracle::Oracle>),
+    /// A co-simulation FMU.
+    Fmu(Box<fmu::FmuController>),
 }
 
 /// Why a controller cannot be built.
@@ -178,6 +181,14 @@ pub enum ControllerError {
         corner: emsus_types::Corner,
         /// Why.
         reason: lqr::RiccatiError,
+    },
+    /// The controller FMU cannot be used.
+    #[error("the {corner} controller FMU: {reason}")]
+    Fmu {
+        /// The corner.
+        corner: emsus_types::Corner,
+        /// Why.
+        reason: String,
     },
     /// A rear corner's preview cannot be had.
     #[error("the {corner} LQR cannot have controller.preview: {reason}")]
@@ -224,6 +235,21 @@ impl Controller {
         Ok(match kind {
             ControllerKind::Python => {
                 return Err(NotBuiltin { corner, kind }.into());
+            }
+            ControllerKind::Fmu => {
+                let fail = |reason| ControllerError::Fmu { corner, reason };
+                let binding = fmu::bind(p, "controller").map_err(|problems| {
+                    fail(
+                        problems
+                            .into_iter()
+                            .map(|(k, m)| format!("{k}: {m}"))
+                            .collect::<Vec<_>>()
+                            .join("; "),
+                    )
+                })?;
+                let c = fmu::FmuController::new(std::sync::Arc::new(binding), &corner.to_string())
+                    .map_err(fail)?;
+                Controller::Fmu(Box::new(c))
             }
             ControllerKind::Passive => Controller::Passive,
             ControllerKind::Pid => Controller::Pid {
@@ -293,6 +319,8 @@ impl Controller {
         let error = -m.body_acc_m_per_s2;
         match self {
             Controller::Oracle(o) => state.map_or(0.0, |s| o.next_current(s)),
+            // One step of the run's step (the task steps it with its gap: see ControllerTask).
+            Controller::Fmu(f) => f.command(m, 1, dt_s),
             Controller::Passive => 0.0,
             Controller::Pid { gains, core } => {
                 core.update_derivative(error, dt_s);

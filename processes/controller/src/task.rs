@@ -10,7 +10,7 @@ use emsus_types::{Corner, Scenario};
 use crate::{Controller, ControllerError, CornerMeasurement, measurement};
 
 /// One corner's controller as a task: `PlantState{k}` in, `CurrentCommand{k}` out.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ControllerTask {
     corner: Corner,
     controller: Controller,
@@ -232,8 +232,12 @@ impl ControllerTask {
             fresh,
             &mut self.measured,
         );
-        // The oracle reads the whole state it received (it is not realisable anyway).
-        let current_a = self.controller.command(&m, Some(state), self.dt_s * gap);
+        // The oracle reads the whole state it received (it is not realisable anyway). An FMU
+        // steps over the gap from where it is, its time counted in steps.
+        let current_a = match &mut self.controller {
+            Controller::Fmu(f) => f.command(&m, gap as u64, self.dt_s),
+            c => c.command(&m, Some(state), self.dt_s * gap),
+        };
         let current_a =
             faults::controller_output(&self.faults, self.corner, step, current_a, self.limit_a);
         self.preview_out(state);
@@ -244,6 +248,15 @@ impl ControllerTask {
             corner: self.corner.index() as u32,
             reserved: 0,
             current_a,
+        }
+    }
+
+    /// Why its controller failed, if it did (an FMU whose call returned Error, Discard or
+    /// Fatal): from then on it commands zero.
+    pub fn failure(&self) -> Option<&str> {
+        match &self.controller {
+            Controller::Fmu(f) => f.failure(),
+            _ => None,
         }
     }
 

@@ -86,6 +86,13 @@ pub fn run(
             task.take_preview(got);
         }
         let command = task.step(&state);
+        // A failed FMU is a failed controller: it sends nothing more, as a crashed one.
+        if let Some(why) = task.failure() {
+            return Err(BusError::Failed(format!(
+                "step {}: the controller failed: {why}",
+                state.step
+            )));
+        }
         if let (Some(outbox), Some(p)) = (&preview_out, task.preview_sample()) {
             outbox.send(p)?;
         }

@@ -76,6 +76,9 @@ pub enum BusError {
     /// The plant's state is not finite: it diverged (the message names the quantity and step).
     #[error("{0}")]
     Diverged(String),
+    /// The role's own model failed (a controller FMU's call returned Error, Discard or Fatal).
+    #[error("{0}")]
+    Failed(String),
     /// The supervisor refused this role: it steps another scenario or is another version.
     #[error(
         "the supervisor refused this role: it steps scenario {ours:016x} with emsus {our_version}, \

@@ -54,13 +54,16 @@ pub fn check_road(loaded: &LoadedScenario) -> Result<(), InputError> {
     }
 }
 
-/// The files a run of `loaded` reads: its scenario, its road profile and its controllers' scripts.
+/// The files a run of `loaded` reads: its scenario, its road profile and its controllers' scripts
+/// and FMUs.
 pub fn files_read(loaded: &LoadedScenario) -> Vec<std::path::PathBuf> {
     let s = &loaded.scenario;
     let mut files = vec![loaded.path.clone()];
     files.extend(s.road.file.clone());
     for c in emsus_types::Corner::ALL {
-        files.extend(s.controller.at(c, None).script);
+        let p = s.controller.at(c, None);
+        files.extend(p.script);
+        files.extend(p.fmu);
     }
     files.sort();
     files.dedup();

@@ -119,6 +119,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             tracing::info!(dir = %dir.display(), "in-process run");
             // As a bus run has it: the resolved scenario, for `emsus replay` of this run.
             supervisor::write_resolved_scenario(s, &dir.join("scenario.toml"))?;
+            emsus_controller::fmu::unpack_into(&dir.join("fmu"));
             let start = Instant::now();
             let sim = Simulation::new(s, road, plan.controller)
                 .map_err(|e| InputError(format!("error: {e}")))?;

@@ -25,6 +25,7 @@ use nix::sys::signal::{Signal, kill};
 use serde::Serialize;
 
 pub mod clean;
+pub mod fmu;
 mod inject;
 pub mod launch;
 mod layout;

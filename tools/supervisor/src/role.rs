@@ -213,6 +213,10 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
             emsus_roles::plant::run(&ctx, task, &schedule, steps)?
         }
         Role::Controller(c) => {
+            // An FMU unpacks into the run directory (the folder of the run's scenario.toml),
+            // one folder per corner: the four processes unpack side by side.
+            let run_dir = a.scenario.parent().unwrap_or(std::path::Path::new("."));
+            emsus_controller::fmu::unpack_into(&run_dir.join("fmu").join(c.to_string()));
             let mut task = emsus_controller::ControllerTask::new(c, kind, s, run_id)?;
             // The oracle reads the road ahead as well: it builds the run's road as the road
             // role does (not realisable anyway).

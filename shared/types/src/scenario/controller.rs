@@ -35,11 +35,14 @@ pub enum ControllerKind {
     Passive,
     /// The user's own controller, a Python script on the bus (`script`, `class`, `params`).
     Python,
+    /// A co-simulation FMU (FMI 2.0 or 3.0) exported by Simulink, a Modelica tool or any other
+    /// (`fmu`, `variables`, `parameters`).
+    Fmu,
 }
 
 impl ControllerKind {
     /// Every kind.
-    pub const ALL: [ControllerKind; 9] = [
+    pub const ALL: [ControllerKind; 10] = [
         ControllerKind::FuzzyPid,
         ControllerKind::Pid,
         ControllerKind::Skyhook,
@@ -49,6 +52,7 @@ impl ControllerKind {
         ControllerKind::Oracle,
         ControllerKind::Passive,
         ControllerKind::Python,
+        ControllerKind::Fmu,
     ];
 
     /// The name used in scenario files and on the command line.
@@ -63,10 +67,12 @@ impl ControllerKind {
             ControllerKind::Oracle => "oracle",
             ControllerKind::Passive => "passive",
             ControllerKind::Python => "python",
+            ControllerKind::Fmu => "fmu",
         }
     }
 
-    /// Whether emsus has it built in (every kind but `python`).
+    /// Whether emsus runs it itself, in process or as a controller role of its own binary (every
+    /// kind but `python`, which runs in a Python process).
     pub fn is_builtin(self) -> bool {
         self != ControllerKind::Python
     }
@@ -181,6 +187,13 @@ pub struct ControllerParams {
     pub class: Option<String>,
     /// python: the table handed to the controller's `reset(params)`.
     pub params: Option<toml::Table>,
+    /// fmu: the controller's FMU file (relative to the scenario file).
+    pub fmu: Option<PathBuf>,
+    /// fmu: which FMU variable is which of emsus's quantities, where the names differ
+    /// (`body_acc_m_per_s2 = "acc"`, `current_a = "y[1]"`).
+    pub variables: Option<std::collections::BTreeMap<String, String>>,
+    /// fmu: start values of the FMU's parameters, by the FMU's names.
+    pub parameters: Option<toml::Table>,
     /// The controller of one corner, in place of this table's at that corner (a whole
     /// controller: kind and parameters).
     #[serde(rename = "FL", skip_serializing_if = "Option::is_none")]
@@ -220,6 +233,9 @@ impl Default for ControllerParams {
             script: None,
             class: None,
             params: None,
+            fmu: None,
+            variables: None,
+            parameters: None,
             fl: None,
             fr: None,
             rl: None,
@@ -253,6 +269,9 @@ impl ControllerParams {
             script: Some(PathBuf::from("x.py")),
             class: Some("X".into()),
             params: Some(toml::Table::new()),
+            fmu: Some(PathBuf::from("x.fmu")),
+            variables: Some(Default::default()),
+            parameters: Some(toml::Table::new()),
             ..Self::default()
         }
     }
@@ -330,7 +349,8 @@ impl ControllerParams {
             | ControllerKind::SkyhookGroundhook
             | ControllerKind::Oracle
             | ControllerKind::Passive
-            | ControllerKind::Python => false,
+            | ControllerKind::Python
+            | ControllerKind::Fmu => false,
         }
     }
 
@@ -395,13 +415,13 @@ impl ControllerParams {
             .join(", ")
     }
 
-    /// Resolves every script path against `base` (the scenario file's folder).
+    /// Resolves every script and FMU path against `base` (the scenario file's folder).
     pub(crate) fn resolve_paths(&mut self, base: &Path) {
-        if let Some(script) = &self.script
-            && script.is_relative()
-        {
-            let joined = base.join(script);
-            self.script = Some(std::fs::canonicalize(&joined).unwrap_or(joined));
+        for path in [&mut self.script, &mut self.fmu].into_iter().flatten() {
+            if path.is_relative() {
+                let joined = base.join(&*path);
+                *path = std::fs::canonicalize(&joined).unwrap_or(joined);
+            }
         }
         for t in self.corner_tables_mut().into_iter().flatten() {
             t.resolve_paths(base);

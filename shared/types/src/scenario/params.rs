@@ -146,7 +146,7 @@ const PID_LIKE: &[ControllerKind] = &[Pid, FuzzyPid];
 const LQR_LIKE: &[ControllerKind] = &[Lqr, LqrPreview, Oracle];
 
 /// Every controller parameter, in the order the docs list them.
-pub const PARAMS: [Param; 20] = [
+pub const PARAMS: [Param; 23] = [
     number!(
         kp,
         PID_LIKE,
@@ -284,6 +284,24 @@ pub const PARAMS: [Param; 20] = [
         Kinds
     ),
     other!(params, &[Python], "`{}` (a table handed to `reset`)", Kinds),
+    other!(
+        fmu,
+        &[Fmu],
+        "required: a path relative to the scenario",
+        Kinds
+    ),
+    other!(
+        variables,
+        &[Fmu],
+        "`{}` (each quantity by its own name)",
+        Kinds
+    ),
+    other!(
+        parameters,
+        &[Fmu],
+        "`{}` (the FMU's own start values)",
+        Kinds
+    ),
 ];
 
 /// The table as Markdown, for the docs (`docs/controllers.md` holds this text; a test checks it).
@@ -380,6 +398,13 @@ impl ControllerParams {
                 &key("preview_source"),
                 "applies only to a preview (kind = \"lqr\" with preview = true, or \"lqr-preview\"); \
                  remove it"
+                    .into(),
+            );
+        }
+        if self.kind == Fmu && self.fmu.is_none() {
+            p.add(
+                &key("fmu"),
+                "is required with kind = \"fmu\": the controller's FMU file, relative to the scenario"
                     .into(),
             );
         }

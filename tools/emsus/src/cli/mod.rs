@@ -203,8 +203,12 @@ pub struct RunArgs {
     pub controller: Option<ControllerKind>,
     /// Run this Python controller at every corner (`controller.kind = "python"` with this
     /// `controller.script`).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "controller_fmu")]
     pub controller_script: Option<PathBuf>,
+    /// Run this controller FMU (FMI 2.0 or 3.0 co-simulation) at every corner
+    /// (`controller.kind = "fmu"` with this `controller.fmu`).
+    #[arg(long, value_name = "FILE")]
+    pub controller_fmu: Option<PathBuf>,
     /// Use this seed instead of the scenario's.
     #[arg(long)]
     pub seed: Option<u64>,

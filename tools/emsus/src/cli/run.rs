@@ -51,7 +51,9 @@ pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
         }
     }
     // The kind comes first: every override is then checked against the kind that runs.
-    let kind = a.controller.filter(|_| a.controller_script.is_none());
+    let kind = a
+        .controller
+        .filter(|_| a.controller_script.is_none() && a.controller_fmu.is_none());
     let mut loaded = input::load_as(&a.scenario, &a.set, a.seed, kind)?;
     let controller = supervisor::python::apply_script(
         &mut loaded,
@@ -59,6 +61,13 @@ pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
         a.controller_script.as_deref(),
         "--controller-script",
     )?;
+    let controller = supervisor::fmu::apply_fmu(
+        &mut loaded,
+        controller,
+        a.controller_fmu.as_deref(),
+        "--controller-fmu",
+    )?;
+    supervisor::fmu::check_fmus(&loaded, controller)?;
     let s = &loaded.scenario;
     let label = s.controller.label(controller);
     if a.in_process
@@ -77,7 +86,9 @@ pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
         // spawned, so that one which cannot be (an LQR's Riccati equation, a preview at a
         // speed that leaves it no step) is an input error, not a lost role.
         for c in emsus_types::Corner::ALL {
-            if s.controller.at(c, controller).kind.is_builtin() {
+            // An FMU is checked above; it is instantiated in its own process only.
+            let k = s.controller.at(c, controller).kind;
+            if k.is_builtin() && k != emsus_types::scenario::ControllerKind::Fmu {
                 emsus_controller::ControllerTask::new(c, controller, s, 0)
                     .map_err(|e| bad(format!("{e}")))?;
             }

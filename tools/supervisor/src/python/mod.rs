@@ -205,7 +205,8 @@ pub fn apply_script(
         | ControllerKind::Lqr
         | ControllerKind::LqrPreview
         | ControllerKind::Oracle
-        | ControllerKind::Passive => (None, None),
+        | ControllerKind::Passive
+        | ControllerKind::Fmu => (None, None),
     };
     loaded.scenario.controller = ControllerParams {
         kind: ControllerKind::Python,

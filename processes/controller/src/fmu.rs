@@ -1,0 +1,481 @@
+//! A controller FMU (`kind = "fmu"`): which FMU variable is which of emsus's quantities, checked
+//! against its model description ([`bind`]), and its instance stepped once per step
+//! ([`FmuController`]): the corner's measurement set as inputs at t_k, `doStep(t_k, dt)`, the
+//! output `current_a` read as the command of step k.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use emsus_fmi_import::{Causality, Dimension, Fmu, Instance, Type, Variable, Version};
+use emsus_types::scenario::ControllerParams;
+
+use crate::CornerMeasurement;
+
+/// The quantities an FMU controller gets at each step: name, unit, what it is (in order: the
+/// fields of [`CornerMeasurement`]; the names of the controller's inputs on the bus).
+pub const MEASUREMENTS: [(&str, &str, &str); 4] = [
+    (
+        "body_acc_m_per_s2",
+        "m/s2",
+        "body vertical acceleration at the corner, up positive",
+    ),
+    (
+        "body_m_per_s",
+        "m/s",
+        "body vertical velocity at the corner, up positive",
+    ),
+    (
+        "deflection_m",
+        "m",
+        "suspension deflection, body corner minus wheel",
+    ),
+    ("deflection_m_per_s", "m/s", "suspension deflection rate"),
+];
+
+/// The quantity an FMU controller gives: name, unit, what it is.
+pub const COMMAND: (&str, &str, &str) = (
+    "current_a",
+    "A",
+    "the actuator's current command, positive pushes the body up",
+);
+
+/// Where an emsus quantity is in the FMU: a variable, and the element of an array (0 for a
+/// scalar).
+#[derive(Debug, Clone, PartialEq)]
+struct Slot {
+    vr: u32,
+    element: usize,
+    len: usize,
+}
+
+/// A parameter's value as the FMU's type takes it.
+#[derive(Debug, Clone, PartialEq)]
+enum Value {
+    Float64(Vec<f64>),
+    Int32(i32),
+    UInt64(u64),
+}
+
+/// A controller FMU checked against the scenario: every variable found, of the right causality
+/// and type, every parameter of the FMU's type.
+#[derive(Debug, Clone)]
+pub struct Binding {
+    /// The FMU.
+    pub fmu: Fmu,
+    /// Each input variable of the FMU: its value reference and start values, and which
+    /// measurement goes into which element.
+    inputs: Vec<(u32, Vec<f64>, Vec<(usize, usize)>)>,
+    output: Slot,
+    structural: Vec<(u32, u64)>,
+    parameters: Vec<(u32, Value)>,
+}
+
+/// A problem of a controller FMU: the scenario key, what is wrong.
+pub type Problem = (String, String);
+
+/// `NAME` or `NAME[i]` (1-based, as Modelica and Simulink count).
+fn element(s: &str) -> Result<(&str, Option<usize>), String> {
+    let Some(open) = s.find('[') else {
+        return Ok((s, None));
+    };
+    let i = s[open..]
+        .strip_prefix('[')
+        .and_then(|r| r.strip_suffix(']'))
+        .and_then(|i| i.parse::<usize>().ok())
+        .filter(|&i| i >= 1)
+        .ok_or_else(|| format!("`{s}` is not NAME or NAME[i] with i from 1"))?;
+    Ok((&s[..open], Some(i - 1)))
+}
+
+/// The number of values of `v`, its dimensions sized by `sizes` (the structural parameters).
+fn size_of(v: &Variable, sizes: &HashMap<u32, u64>) -> usize {
+    v.dimensions
+        .iter()
+        .map(|d| match d {
+            Dimension::Fixed(n) => *n as usize,
+            Dimension::Parameter(vr) => sizes.get(vr).copied().unwrap_or(0) as usize,
+        })
+        .product()
+}
+
+/// Checks the FMU of `p` (at scenario key `at`, `controller` or `controller.FL`) against its
+/// model description, and what the scenario says of its variables and parameters.
+pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
+    let key = |k: &str| format!("{at}.{k}");
+    let path = p.fmu.clone().unwrap_or_default();
+    let fmu = Fmu::open(&path).map_err(|e| vec![(key("fmu"), e.to_string())])?;
+    fmu.binary_entry()
+        .map_err(|e| vec![(key("fmu"), e.to_string())])?;
+    let d = &fmu.description;
+    let shown = path.display();
+    let mut problems = Vec::new();
+    let mut problem = |k: String, m: String| problems.push((k, m));
+    // Parameters first: the structural ones size the arrays.
+    let mut sizes: HashMap<u32, u64> = d
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::StructuralParameter)
+        .map(|v| (v.value_reference, v.start.first().copied().unwrap_or(0.0) as u64))
+        .collect();
+    let (mut structural, mut parameters) = (Vec::new(), Vec::new());
+    let given = p.parameters.clone().unwrap_or_default();
+    let mut ordered: Vec<(&String, &toml::Value)> = given.iter().collect();
+    // Structural parameters before the arrays they size.
+    ordered.sort_by_key(|(name, _)| {
+        d.variable(name)
+            .is_none_or(|v| v.causality != Causality::StructuralParameter)
+    });
+    for (name, value) in ordered {
+        let k = key(&format!("parameters.{name}"));
+        let Some(v) = d.variable(name) else {
+            problem(k, format!("{shown} has no variable `{name}`"));
+            continue;
+        };
+        if !matches!(
+            v.causality,
+            Causality::Parameter | Causality::StructuralParameter
+        ) || !matches!(v.variability.as_str(), "fixed" | "tunable")
+        {
+            problem(
+                k,
+                format!(
+                    "`{name}` in {shown} is a {} ({}), not a fixed or tunable parameter",
+                    v.causality.name(),
+                    v.variability
+                ),
+            );
+            continue;
+        }
+        match parameter(v, value, &sizes) {
+            Ok(Value::UInt64(n)) if v.causality == Causality::StructuralParameter => {
+                sizes.insert(v.value_reference, n);
+                structural.push((v.value_reference, n));
+            }
+            Ok(x) => parameters.push((v.value_reference, x)),
+            Err(m) => problem(k, format!("`{name}` in {shown}: {m}")),
+        }
+    }
+    let variables = p.variables.clone().unwrap_or_default();
+    let known: Vec<&str> = MEASUREMENTS
+        .iter()
+        .map(|m| m.0)
+        .chain([COMMAND.0])
+        .collect();
+    for k in variables.keys().filter(|k| !known.contains(&k.as_str())) {
+        problem(
+            key(&format!("variables.{k}")),
+            format!(
+                "is not one of emsus's controller quantities; expected one of {}",
+                known.join(", ")
+            ),
+        );
+    }
+    // Where each quantity goes: the named variable, of the wanted causality and type.
+    let mut find = |q: &str, causality: Causality| -> Option<(Slot, bool)> {
+        let explicit = variables.get(q);
+        let target = explicit.map_or(q, String::as_str);
+        let k = key(&format!("variables.{q}"));
+        let (name, index) = match element(target) {
+            Ok(x) => x,
+            Err(m) => {
+                problem(k, m);
+                return None;
+            }
+        };
+        let Some(v) = d.variable(name) else {
+            if explicit.is_some() || causality == Causality::Output {
+                let k = if explicit.is_some() { k } else { key("fmu") };
+                problem(
+                    k,
+                    format!(
+                        "{shown} has no variable `{name}` (for {q}; map another with \
+                         [{at}.variables] {q} = \"NAME\")"
+                    ),
+                );
+            }
+            return None;
+        };
+        if v.causality != causality || v.ty != Type::Float64 {
+            problem(
+                k,
+                format!(
+                    "`{name}` in {shown} is a {} {}; {q} needs a{} {} {}",
+                    v.causality.name(),
+                    v.ty.name(d.version),
+                    if causality == Causality::Input { "n" } else { "" },
+                    causality.name(),
+                    Type::Float64.name(d.version)
+                ),
+            );
+            return None;
+        }
+        let len = size_of(v, &sizes).max(if v.dimensions.is_empty() { 1 } else { 0 });
+        let element = index.unwrap_or(0);
+        if (index.is_some() && v.dimensions.is_empty()) || element >= len.max(1) {
+            problem(
+                k,
+                format!("`{name}` in {shown} has {len} element(s); `{target}` is not one"),
+            );
+            return None;
+        }
+        Some((
+            Slot {
+                vr: v.value_reference,
+                element,
+                len,
+            },
+            explicit.is_some(),
+        ))
+    };
+    let fed: Vec<(usize, Slot)> = MEASUREMENTS
+        .iter()
+        .enumerate()
+        .filter_map(|(i, m)| find(m.0, Causality::Input).map(|(s, _)| (i, s)))
+        .collect();
+    let output = find(COMMAND.0, Causality::Output).map(|(s, _)| s);
+    // Every input of the FMU is fed, each element of an array.
+    let mut inputs = Vec::new();
+    for v in d.variables.iter().filter(|v| v.causality == Causality::Input) {
+        let len = size_of(v, &sizes).max(if v.dimensions.is_empty() { 1 } else { 0 });
+        let mine: Vec<(usize, usize)> = fed
+            .iter()
+            .filter(|(_, s)| s.vr == v.value_reference)
+            .map(|(m, s)| (*m, s.element))
+            .collect();
+        let missing: Vec<String> = (0..len)
+            .filter(|e| !mine.iter().any(|(_, got)| got == e))
+            .map(|e| match v.dimensions.is_empty() {
+                true => format!("`{}`", v.name),
+                false => format!("`{}[{}]`", v.name, e + 1),
+            })
+            .collect();
+        if !missing.is_empty() || v.ty != Type::Float64 {
+            problem(
+                key("variables"),
+                format!(
+                    "the input {} of {shown} ({}) is fed by none of emsus's quantities; map one \
+                     of {} to it in [{at}.variables]",
+                    missing.join(", "),
+                    v.ty.name(d.version),
+                    known[..MEASUREMENTS.len()].join(", ")
+                ),
+            );
+        }
+        let mut start = v.start.clone();
+        start.resize(len, 0.0);
+        inputs.push((v.value_reference, start, mine));
+    }
+    match (problems.is_empty(), output) {
+        (true, Some(output)) => Ok(Binding {
+            fmu,
+            inputs,
+            output,
+            structural,
+            parameters,
+        }),
+        _ => Err(problems),
+    }
+}
+
+/// `value` as the type of parameter `v` takes it.
+fn parameter(v: &Variable, value: &toml::Value, sizes: &HashMap<u32, u64>) -> Result<Value, String> {
+    let number = |x: &toml::Value| match x {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    };
+    match v.ty {
+        Type::Float64 => {
+            let mut flat = Vec::new();
+            fn walk(x: &toml::Value, out: &mut Vec<toml::Value>) {
+                match x {
+                    toml::Value::Array(a) => a.iter().for_each(|y| walk(y, out)),
+                    y => out.push(y.clone()),
+                }
+            }
+            walk(value, &mut flat);
+            let xs: Option<Vec<f64>> = flat.iter().map(number).collect();
+            let xs = xs.ok_or("expected a number (or an array of numbers)")?;
+            let want = size_of(v, sizes).max(if v.dimensions.is_empty() { 1 } else { 0 });
+            if xs.len() != want {
+                return Err(format!(
+                    "expected {want} number(s) (row by row), got {}",
+                    xs.len()
+                ));
+            }
+            Ok(Value::Float64(xs))
+        }
+        Type::Int32 => value
+            .as_integer()
+            .and_then(|i| i32::try_from(i).ok())
+            .map(Value::Int32)
+            .ok_or_else(|| "expected an integer (Int32)".into()),
+        Type::UInt64 => value
+            .as_integer()
+            .and_then(|i| u64::try_from(i).ok())
+            .map(Value::UInt64)
+            .ok_or_else(|| "expected a whole number >= 0 (UInt64)".into()),
+        t => Err(format!(
+            "emsus sets parameters of type {}, {} and {}, not {}",
+            Type::Float64.name(Version::Fmi3),
+            Type::Int32.name(Version::Fmi3),
+            Type::UInt64.name(Version::Fmi3),
+            t.name(Version::Fmi3)
+        )),
+    }
+}
+
+/// The folder FMUs are unpacked into in this process (the run's `fmu/`), and those unpacked.
+static UNPACKED: Mutex<Option<(PathBuf, HashMap<PathBuf, PathBuf>)>> = Mutex::new(None);
+
+/// Unpacks the FMUs of this process's runs below `dir` (the run directory's `fmu/`): set before
+/// an FMU controller is made.
+pub fn unpack_into(dir: &Path) {
+    if let Ok(mut u) = UNPACKED.lock() {
+        *u = Some((dir.to_path_buf(), HashMap::new()));
+    }
+}
+
+/// The folder `fmu` is unpacked in (once per process and folder).
+fn unpacked(fmu: &Fmu) -> Result<PathBuf, String> {
+    let mut guard = UNPACKED.lock().map_err(|_| "an FMU unpacking failed".to_string())?;
+    let Some((root, done)) = guard.as_mut() else {
+        return Err("no folder was given to unpack the FMU into".into());
+    };
+    if let Some(dir) = done.get(&fmu.path) {
+        return Ok(dir.clone());
+    }
+    let stem = fmu
+        .path
+        .file_stem()
+        .map_or("fmu".into(), |s| s.to_string_lossy().into_owned());
+    let dir = root.join(format!("{stem}-{}", done.len() + 1));
+    let _ = std::fs::remove_dir_all(&dir);
+    fmu.unpack(&dir).map_err(|e| e.to_string())?;
+    done.insert(fmu.path.clone(), dir.clone());
+    Ok(dir)
+}
+
+/// Live instances per FMU file in this process (for `canBeInstantiatedOnlyOncePerProcess`).
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// A controller FMU's instance at one corner.
+pub struct FmuController {
+    binding: Arc<Binding>,
+    instance: Instance,
+    values: Vec<Vec<f64>>,
+    output: Vec<f64>,
+    /// Steps taken: the next `doStep` starts at `taken * dt`.
+    taken: u64,
+    failed: Option<String>,
+}
+
+impl std::fmt::Debug for FmuController {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "FmuController({})", self.binding.fmu.path.display())
+    }
+}
+
+impl FmuController {
+    /// Instantiates the FMU of `binding` as instance `name` and initialises it at t = 0 with the
+    /// scenario's parameters.
+    pub fn new(binding: Arc<Binding>, name: &str) -> Result<Self, String> {
+        let fmu = &binding.fmu;
+        let once = fmu
+            .description
+            .co_simulation
+            .as_ref()
+            .is_some_and(|c| c.only_once_per_process);
+        if let Ok(mut live) = LIVE.lock() {
+            if once && live.contains(&fmu.path) {
+                return Err(format!(
+                    "{}: it can be instantiated only once per process; run it over the bus (one \
+                     process per corner), not in process",
+                    fmu.path.display()
+                ));
+            }
+            live.push(fmu.path.clone());
+        }
+        let dir = unpacked(fmu)?;
+        let mut instance = Instance::new(fmu, &dir, name).map_err(|e| e.to_string())?;
+        let init = |i: &mut Instance| -> Result<(), emsus_fmi_import::Error> {
+            if !binding.structural.is_empty() {
+                i.enter_configuration_mode()?;
+                for (vr, n) in &binding.structural {
+                    i.set_u64(&[*vr], &[*n])?;
+                }
+                i.exit_configuration_mode()?;
+            }
+            i.enter_initialization_mode(0.0, None)?;
+            for (vr, v) in &binding.parameters {
+                match v {
+                    Value::Float64(xs) => i.set_f64(&[*vr], xs)?,
+                    Value::Int32(n) => i.set_i32(&[*vr], &[*n])?,
+                    Value::UInt64(n) => i.set_u64(&[*vr], &[*n])?,
+                }
+            }
+            i.exit_initialization_mode()
+        };
+        init(&mut instance).map_err(|e| format!("{}: {e}", fmu.path.display()))?;
+        Ok(Self {
+            values: binding.inputs.iter().map(|(_, s, _)| s.clone()).collect(),
+            output: vec![0.0; binding.output.len],
+            binding,
+            instance,
+            taken: 0,
+            failed: None,
+        })
+    }
+
+    /// The command for measurement `m` over the next `steps` steps of `dt_s`: 0 once the FMU
+    /// failed ([`Self::failure`] says why).
+    pub fn command(&mut self, m: &CornerMeasurement, steps: u64, dt_s: f64) -> f64 {
+        if self.failed.is_some() {
+            return 0.0;
+        }
+        let measured = [
+            m.body_acc_m_per_s2,
+            m.body_m_per_s,
+            m.deflection_m,
+            m.deflection_m_per_s,
+        ];
+        let t_s = self.taken as f64 * dt_s;
+        let b = &self.binding;
+        let step = |i: &mut Instance, values: &mut [Vec<f64>], out: &mut [f64]| {
+            for ((vr, _, fed), v) in b.inputs.iter().zip(values.iter_mut()) {
+                for (q, e) in fed {
+                    v[*e] = measured[*q];
+                }
+                i.set_f64(&[*vr], v)?;
+            }
+            i.do_step(t_s, steps as f64 * dt_s)?;
+            i.get_f64(&[b.output.vr], out)
+        };
+        match step(&mut self.instance, &mut self.values, &mut self.output) {
+            Ok(()) => {
+                self.taken += steps;
+                self.output[b.output.element]
+            }
+            Err(e) => {
+                self.failed = Some(format!("{}: {e}", b.fmu.path.display()));
+                0.0
+            }
+        }
+    }
+
+    /// Why the FMU failed, once it has (a call returned Error, Discard or Fatal).
+    pub fn failure(&self) -> Option<&str> {
+        self.failed.as_deref()
+    }
+}
+
+impl Drop for FmuController {
+    fn drop(&mut self) {
+        if let Ok(mut live) = LIVE.lock()
+            && let Some(i) = live.iter().position(|p| *p == self.binding.fmu.path)
+        {
+            live.remove(i);
+        }
+    }
+}
