@@ -21,6 +21,9 @@ class Skyhook(Fmi2Slave):
         self.register_variable(Real("current_a", causality=Fmi2Causality.output))
 
     def do_step(self, current_time, step_size):
+        if current_time == 0.0:
+            # Goes to the importer's logger (emsus: the corner's controller log).
+            self.log(f"skyhook FMU: {self.skyhook_n_s_per_m} N s/m, first step of {step_size} s")
         a = self.skyhook_n_s_per_m / self.force_constant_n_per_a
         u = -a * self.body_m_per_s
         self.current_a = min(max(u, -self.max_current_a), self.max_current_a)

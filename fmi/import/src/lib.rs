@@ -150,7 +150,13 @@ impl Instance {
     /// to `tracing` (target `fmu`) and are kept in [`Self::messages`].
     pub fn new(fmu: &Fmu, dir: &Path, name: &str) -> Result<Self, Error> {
         let entry = fmu.binary_entry()?;
-        let lib = library::load(&dir.join(&entry))?;
+        let lib = library::load(&dir.join(&entry)).map_err(|e| match e {
+            Error::Library { what, .. } => Error::Library {
+                file: fmu.path.display().to_string(),
+                what: format!("its binary `{entry}` {what}"),
+            },
+            e => e,
+        })?;
         let resources = dir.join("resources");
         Ok(match fmu.description.version {
             Version::Fmi2 => Instance::Fmi2(fmi2::Fmi2::new(lib, fmu, &resources, name)?),

@@ -14,6 +14,17 @@ pub enum FmuCommand {
     /// Export the car of a scenario (road, plant, actuators; inputs: the four current commands)
     /// as an FMI 2.0 co-simulation FMU for Linux x86_64.
     Export(ExportArgs),
+    /// Instantiate and initialise the FMU of a controller table once, then free it (the check
+    /// `emsus run` makes of a controller FMU, in a process of its own).
+    #[command(hide = true)]
+    Probe {
+        /// The controller table (TOML).
+        #[arg(long)]
+        controller: PathBuf,
+        /// Where to unpack the FMU.
+        #[arg(long)]
+        unpack: PathBuf,
+    },
 }
 
 /// What to export.
@@ -80,6 +91,9 @@ fn guid(s: &emsus_types::Scenario, with_controller: bool) -> String {
 pub fn run(c: &FmuCommand) -> anyhow::Result<()> {
     match c {
         FmuCommand::Export(a) => export(a),
+        FmuCommand::Probe { controller, unpack } => {
+            emsus_supervisor::fmu::probe(controller, unpack)
+        }
     }
 }
 

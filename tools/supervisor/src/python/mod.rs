@@ -249,7 +249,7 @@ pub(crate) fn params_json(p: &ControllerParams) -> serde_json::Value {
 const CHECK_DEADLINE: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// A private scratch folder for one check.
-fn tempfile_dir() -> anyhow::Result<PathBuf> {
+pub(crate) fn tempfile_dir() -> anyhow::Result<PathBuf> {
     use std::os::unix::fs::DirBuilderExt as _;
     static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
@@ -262,7 +262,7 @@ fn tempfile_dir() -> anyhow::Result<PathBuf> {
 }
 
 /// The output of `child`, or `None` (the child killed) when it runs past `deadline`.
-fn wait_with_deadline(
+pub(crate) fn wait_with_deadline(
     child: std::process::Child,
     deadline: std::time::Duration,
 ) -> anyhow::Result<Option<std::process::Output>> {

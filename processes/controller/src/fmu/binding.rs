@@ -1,57 +1,25 @@
-//! A controller FMU (`kind = "fmu"`): which FMU variable is which of emsus's quantities, checked
-//! against its model description ([`bind`]), and its instance stepped once per step
-//! ([`FmuController`]): the corner's measurement set as inputs at t_k, `doStep(t_k, dt)`, the
-//! output `current_a` read as the command of step k.
+//! Which FMU variable is which of emsus's quantities, and the FMU's parameters, checked against
+//! its model description.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
-use emsus_fmi_import::{Causality, Dimension, Fmu, Instance, Type, Variable, Version};
+use emsus_fmi_import::{Causality, Dimension, Fmu, Type, Variable, Version};
 use emsus_types::scenario::ControllerParams;
 
-use crate::CornerMeasurement;
-
-/// The quantities an FMU controller gets at each step: name, unit, what it is (in order: the
-/// fields of [`CornerMeasurement`]; the names of the controller's inputs on the bus).
-pub const MEASUREMENTS: [(&str, &str, &str); 4] = [
-    (
-        "body_acc_m_per_s2",
-        "m/s2",
-        "body vertical acceleration at the corner, up positive",
-    ),
-    (
-        "body_m_per_s",
-        "m/s",
-        "body vertical velocity at the corner, up positive",
-    ),
-    (
-        "deflection_m",
-        "m",
-        "suspension deflection, body corner minus wheel",
-    ),
-    ("deflection_m_per_s", "m/s", "suspension deflection rate"),
-];
-
-/// The quantity an FMU controller gives: name, unit, what it is.
-pub const COMMAND: (&str, &str, &str) = (
-    "current_a",
-    "A",
-    "the actuator's current command, positive pushes the body up",
-);
+use super::{COMMAND, MEASUREMENTS};
 
 /// Where an emsus quantity is in the FMU: a variable, and the element of an array (0 for a
 /// scalar).
 #[derive(Debug, Clone, PartialEq)]
-struct Slot {
-    vr: u32,
-    element: usize,
-    len: usize,
+pub(super) struct Slot {
+    pub(super) vr: u32,
+    pub(super) element: usize,
+    pub(super) len: usize,
 }
 
 /// A parameter's value as the FMU's type takes it.
 #[derive(Debug, Clone, PartialEq)]
-enum Value {
+pub(super) enum Value {
     Float64(Vec<f64>),
     Int32(i32),
     UInt64(u64),
@@ -65,14 +33,26 @@ pub struct Binding {
     pub fmu: Fmu,
     /// Each input variable of the FMU: its value reference and start values, and which
     /// measurement goes into which element.
-    inputs: Vec<(u32, Vec<f64>, Vec<(usize, usize)>)>,
-    output: Slot,
-    structural: Vec<(u32, u64)>,
-    parameters: Vec<(u32, Value)>,
+    pub(super) inputs: Vec<Input>,
+    pub(super) output: Slot,
+    pub(super) structural: Vec<(u32, u64)>,
+    pub(super) parameters: Vec<(u32, Value)>,
 }
+
+/// An input variable of the FMU: its value reference, its start values, and which measurement
+/// (index in [`MEASUREMENTS`]) goes into which element.
+pub(super) type Input = (u32, Vec<f64>, Vec<(usize, usize)>);
 
 /// A problem of a controller FMU: the scenario key, what is wrong.
 pub type Problem = (String, String);
+
+/// `word` with its indefinite article.
+fn article(word: &str) -> String {
+    match word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        true => format!("an {word}"),
+        false => format!("a {word}"),
+    }
+}
 
 /// `NAME` or `NAME[i]` (1-based, as Modelica and Simulink count).
 fn element(s: &str) -> Result<(&str, Option<usize>), String> {
@@ -116,7 +96,12 @@ pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
         .variables
         .iter()
         .filter(|v| v.causality == Causality::StructuralParameter)
-        .map(|v| (v.value_reference, v.start.first().copied().unwrap_or(0.0) as u64))
+        .map(|v| {
+            (
+                v.value_reference,
+                v.start.first().copied().unwrap_or(0.0) as u64,
+            )
+        })
         .collect();
     let (mut structural, mut parameters) = (Vec::new(), Vec::new());
     let given = p.parameters.clone().unwrap_or_default();
@@ -140,8 +125,8 @@ pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
             problem(
                 k,
                 format!(
-                    "`{name}` in {shown} is a {} ({}), not a fixed or tunable parameter",
-                    v.causality.name(),
+                    "`{name}` in {shown} is {} ({}), not a fixed or tunable parameter",
+                    article(v.causality.name()),
                     v.variability
                 ),
             );
@@ -200,11 +185,10 @@ pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
             problem(
                 k,
                 format!(
-                    "`{name}` in {shown} is a {} {}; {q} needs a{} {} {}",
-                    v.causality.name(),
+                    "`{name}` in {shown} is {} of type {}; {q} needs {} of type {}",
+                    article(v.causality.name()),
                     v.ty.name(d.version),
-                    if causality == Causality::Input { "n" } else { "" },
-                    causality.name(),
+                    article(causality.name()),
                     Type::Float64.name(d.version)
                 ),
             );
@@ -236,7 +220,11 @@ pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
     let output = find(COMMAND.0, Causality::Output).map(|(s, _)| s);
     // Every input of the FMU is fed, each element of an array.
     let mut inputs = Vec::new();
-    for v in d.variables.iter().filter(|v| v.causality == Causality::Input) {
+    for v in d
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Input)
+    {
         let len = size_of(v, &sizes).max(if v.dimensions.is_empty() { 1 } else { 0 });
         let mine: Vec<(usize, usize)> = fed
             .iter()
@@ -279,7 +267,11 @@ pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
 }
 
 /// `value` as the type of parameter `v` takes it.
-fn parameter(v: &Variable, value: &toml::Value, sizes: &HashMap<u32, u64>) -> Result<Value, String> {
+fn parameter(
+    v: &Variable,
+    value: &toml::Value,
+    sizes: &HashMap<u32, u64>,
+) -> Result<Value, String> {
     let number = |x: &toml::Value| match x {
         toml::Value::Float(f) => Some(*f),
         toml::Value::Integer(i) => Some(*i as f64),
@@ -323,159 +315,5 @@ fn parameter(v: &Variable, value: &toml::Value, sizes: &HashMap<u32, u64>) -> Re
             Type::UInt64.name(Version::Fmi3),
             t.name(Version::Fmi3)
         )),
-    }
-}
-
-/// The folder FMUs are unpacked into in this process (the run's `fmu/`), and those unpacked.
-static UNPACKED: Mutex<Option<(PathBuf, HashMap<PathBuf, PathBuf>)>> = Mutex::new(None);
-
-/// Unpacks the FMUs of this process's runs below `dir` (the run directory's `fmu/`): set before
-/// an FMU controller is made.
-pub fn unpack_into(dir: &Path) {
-    if let Ok(mut u) = UNPACKED.lock() {
-        *u = Some((dir.to_path_buf(), HashMap::new()));
-    }
-}
-
-/// The folder `fmu` is unpacked in (once per process and folder).
-fn unpacked(fmu: &Fmu) -> Result<PathBuf, String> {
-    let mut guard = UNPACKED.lock().map_err(|_| "an FMU unpacking failed".to_string())?;
-    let Some((root, done)) = guard.as_mut() else {
-        return Err("no folder was given to unpack the FMU into".into());
-    };
-    if let Some(dir) = done.get(&fmu.path) {
-        return Ok(dir.clone());
-    }
-    let stem = fmu
-        .path
-        .file_stem()
-        .map_or("fmu".into(), |s| s.to_string_lossy().into_owned());
-    let dir = root.join(format!("{stem}-{}", done.len() + 1));
-    let _ = std::fs::remove_dir_all(&dir);
-    fmu.unpack(&dir).map_err(|e| e.to_string())?;
-    done.insert(fmu.path.clone(), dir.clone());
-    Ok(dir)
-}
-
-/// Live instances per FMU file in this process (for `canBeInstantiatedOnlyOncePerProcess`).
-static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
-
-/// A controller FMU's instance at one corner.
-pub struct FmuController {
-    binding: Arc<Binding>,
-    instance: Instance,
-    values: Vec<Vec<f64>>,
-    output: Vec<f64>,
-    /// Steps taken: the next `doStep` starts at `taken * dt`.
-    taken: u64,
-    failed: Option<String>,
-}
-
-impl std::fmt::Debug for FmuController {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "FmuController({})", self.binding.fmu.path.display())
-    }
-}
-
-impl FmuController {
-    /// Instantiates the FMU of `binding` as instance `name` and initialises it at t = 0 with the
-    /// scenario's parameters.
-    pub fn new(binding: Arc<Binding>, name: &str) -> Result<Self, String> {
-        let fmu = &binding.fmu;
-        let once = fmu
-            .description
-            .co_simulation
-            .as_ref()
-            .is_some_and(|c| c.only_once_per_process);
-        if let Ok(mut live) = LIVE.lock() {
-            if once && live.contains(&fmu.path) {
-                return Err(format!(
-                    "{}: it can be instantiated only once per process; run it over the bus (one \
-                     process per corner), not in process",
-                    fmu.path.display()
-                ));
-            }
-            live.push(fmu.path.clone());
-        }
-        let dir = unpacked(fmu)?;
-        let mut instance = Instance::new(fmu, &dir, name).map_err(|e| e.to_string())?;
-        let init = |i: &mut Instance| -> Result<(), emsus_fmi_import::Error> {
-            if !binding.structural.is_empty() {
-                i.enter_configuration_mode()?;
-                for (vr, n) in &binding.structural {
-                    i.set_u64(&[*vr], &[*n])?;
-                }
-                i.exit_configuration_mode()?;
-            }
-            i.enter_initialization_mode(0.0, None)?;
-            for (vr, v) in &binding.parameters {
-                match v {
-                    Value::Float64(xs) => i.set_f64(&[*vr], xs)?,
-                    Value::Int32(n) => i.set_i32(&[*vr], &[*n])?,
-                    Value::UInt64(n) => i.set_u64(&[*vr], &[*n])?,
-                }
-            }
-            i.exit_initialization_mode()
-        };
-        init(&mut instance).map_err(|e| format!("{}: {e}", fmu.path.display()))?;
-        Ok(Self {
-            values: binding.inputs.iter().map(|(_, s, _)| s.clone()).collect(),
-            output: vec![0.0; binding.output.len],
-            binding,
-            instance,
-            taken: 0,
-            failed: None,
-        })
-    }
-
-    /// The command for measurement `m` over the next `steps` steps of `dt_s`: 0 once the FMU
-    /// failed ([`Self::failure`] says why).
-    pub fn command(&mut self, m: &CornerMeasurement, steps: u64, dt_s: f64) -> f64 {
-        if self.failed.is_some() {
-            return 0.0;
-        }
-        let measured = [
-            m.body_acc_m_per_s2,
-            m.body_m_per_s,
-            m.deflection_m,
-            m.deflection_m_per_s,
-        ];
-        let t_s = self.taken as f64 * dt_s;
-        let b = &self.binding;
-        let step = |i: &mut Instance, values: &mut [Vec<f64>], out: &mut [f64]| {
-            for ((vr, _, fed), v) in b.inputs.iter().zip(values.iter_mut()) {
-                for (q, e) in fed {
-                    v[*e] = measured[*q];
-                }
-                i.set_f64(&[*vr], v)?;
-            }
-            i.do_step(t_s, steps as f64 * dt_s)?;
-            i.get_f64(&[b.output.vr], out)
-        };
-        match step(&mut self.instance, &mut self.values, &mut self.output) {
-            Ok(()) => {
-                self.taken += steps;
-                self.output[b.output.element]
-            }
-            Err(e) => {
-                self.failed = Some(format!("{}: {e}", b.fmu.path.display()));
-                0.0
-            }
-        }
-    }
-
-    /// Why the FMU failed, once it has (a call returned Error, Discard or Fatal).
-    pub fn failure(&self) -> Option<&str> {
-        self.failed.as_deref()
-    }
-}
-
-impl Drop for FmuController {
-    fn drop(&mut self) {
-        if let Ok(mut live) = LIVE.lock()
-            && let Some(i) = live.iter().position(|p| *p == self.binding.fmu.path)
-        {
-            live.remove(i);
-        }
     }
 }
