@@ -112,6 +112,22 @@ fn a_pythonfmu_skyhook_at_every_corner_commands_what_the_built_in_skyhook_does_t
     }
     let s = summary(&t.join("bus"));
     assert_eq!(s["controller"], "fmu", "{s}");
+    // The built-in skyhook's recorded measurements fed to the FMU: the same commands.
+    let r = emsus(
+        &[
+            "replay",
+            path_arg(&t.join("builtin")),
+            "--fmu",
+            path_arg(&fmu),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(r.stdout.contains("identical"), "{}", r.stdout);
+    assert!(
+        t.join("builtin/fmu/replay/Skyhook-1/modelDescription.xml")
+            .is_file()
+    );
 }
 
 #[test]
@@ -220,6 +236,30 @@ fn a_controller_fmu_that_fails_its_step_leaves_its_corner_passive_as_a_crashed_c
         log.contains("the controller's sensor is gone") && log.contains("fmi2DoStep returned"),
         "{log}"
     );
+    // In process: the corner commands zero from the step its FMU failed, and the run says so.
+    let dir = t.join("inproc");
+    let r = emsus(
+        &[
+            "run",
+            path_arg(&t.join("failing.toml")),
+            "--in-process",
+            "--csv",
+            "--no-record",
+            "--out",
+            path_arg(&dir),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(1), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("controller:RR at step 1000") && r.stderr.contains("fmi2DoStep"),
+        "{}",
+        r.stderr
+    );
+    let csv = read_csv(&dir.join("timeseries.csv"));
+    assert_eq!(csv.rows, 2001);
+    assert!(csv.columns["command_rr"][..1000].iter().all(|c| *c == 0.5));
+    assert!(csv.columns["command_rr"][1000..].iter().all(|c| *c == 0.0));
 }
 
 /// A copy of the Reference StateSpace FMU (FMI 3) at `to`, each entry passed through `edit`

@@ -55,13 +55,16 @@ impl<'a> Simulation<'a> {
         self.run_reporting(stop, on_row).0
     }
 
-    /// [`Self::run`], and what each rear corner's preview did (`controller.preview`).
+    /// [`Self::run`], what each rear corner's preview did (`controller.preview`), and each
+    /// corner whose controller failed (an FMU's call): the step and why (it commanded zero from
+    /// there, a passive corner).
     pub fn run_reporting(
         mut self,
         stop: &AtomicBool,
         mut on_row: impl FnMut(&StepRow),
-    ) -> (u64, [Option<PreviewCounts>; 4]) {
+    ) -> (u64, [Option<PreviewCounts>; 4], [Option<(u64, String)>; 4]) {
         let mut rows = self.steps + 1;
+        let mut failed: [Option<(u64, String)>; 4] = Default::default();
         for k in 0..=self.steps {
             if stop.load(Ordering::Relaxed) {
                 rows = k;
@@ -70,6 +73,11 @@ impl<'a> Simulation<'a> {
             let road = self.road.step(k);
             let state = self.plant.state(&road);
             let commands = emsus_controller::step_all(&mut self.controllers, &state);
+            for (c, f) in self.controllers.iter().zip(&mut failed) {
+                if let (None, Some(why)) = (&f, c.failure()) {
+                    *f = Some((k, why.to_string()));
+                }
+            }
             let output = self.actuator.step(k, &commands, &state);
             on_row(&StepRow::new(&state, &output, self.steps, self.dt_s));
             self.plant.integrate(&road, &output);
@@ -77,6 +85,7 @@ impl<'a> Simulation<'a> {
         (
             rows,
             self.controllers.each_ref().map(|c| c.preview_counts()),
+            failed,
         )
     }
 }

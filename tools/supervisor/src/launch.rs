@@ -114,7 +114,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         diverged: None,
     };
     let interrupt = supervisor::interrupt_flag()?;
-    let (rows, wall_s, mut bus, preview) = match &plan.runner {
+    let (rows, wall_s, mut bus, preview, failed) = match &plan.runner {
         Runner::InProcess(road) => {
             tracing::info!(dir = %dir.display(), "in-process run");
             // As a bus run has it: the resolved scenario, for `emsus replay` of this run.
@@ -123,19 +123,31 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             let start = Instant::now();
             let sim = Simulation::new(s, road, plan.controller)
                 .map_err(|e| InputError(format!("error: {e}")))?;
-            let (rows, preview) = sim.run_reporting(&interrupt, |row| outputs.row(row));
+            let (rows, preview, failed) = sim.run_reporting(&interrupt, |row| outputs.row(row));
+            // A controller that failed, as a lost role over the bus: its corner passive from there.
+            let failed: Vec<String> = Corner::ALL
+                .iter()
+                .zip(failed)
+                .filter_map(|(c, f)| f.map(|(k, why)| format!("controller:{c} at step {k}: {why}")))
+                .collect();
             // The rows from the one that diverged on are not outputs.
             let rows = outputs
                 .diverged
                 .as_ref()
                 .map_or(rows, |(k, _)| rows.min(*k));
-            (rows, start.elapsed().as_secs_f64(), None, preview)
+            (rows, start.elapsed().as_secs_f64(), None, preview, failed)
         }
         Runner::Bus(opts) => {
             tracing::info!(dir = %dir.display(), wait = opts.wait.name(), "multi-process run");
             let report = supervisor::run(s, &dir, opts, &interrupt, &mut outputs)?;
             let preview = report.preview;
-            (report.rows, report.stepping_s, Some(report), preview)
+            (
+                report.rows,
+                report.stepping_s,
+                Some(report),
+                preview,
+                Vec::new(),
+            )
         }
     };
     let preview = preview.iter().any(Option::is_some).then(|| {
@@ -267,7 +279,8 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             summary.metrics_after_fault.as_ref()
         )
     );
-    let unplanned = lost_without_fault(&summary);
+    let mut unplanned = lost_without_fault(&summary);
+    unplanned.extend(failed);
     if !unplanned.is_empty() {
         println!("lost without a fault of the run (its corner passive from there):");
         for l in &unplanned {

@@ -152,6 +152,8 @@ pub struct BenchArgs<'a> {
     pub controller: Option<ControllerKind>,
     /// `--controller-script`.
     pub controller_script: Option<&'a Path>,
+    /// `--controller-fmu`.
+    pub controller_fmu: Option<&'a Path>,
 }
 
 pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
@@ -173,6 +175,15 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         a.controller_script,
         "--controller-script",
     )?;
+    let kind =
+        emsus_supervisor::fmu::apply_fmu(&mut loaded, kind, a.controller_fmu, "--controller-fmu")?;
+    emsus_supervisor::fmu::check_fmus(&loaded, kind)?;
+    // In process an FMU unpacks into a private folder of the bench's, removed after.
+    let scratch = tempfile::Builder::new()
+        .prefix("emsus-bench-")
+        .tempdir()
+        .map_err(|e| anyhow::anyhow!("cannot make a folder for the bench: {e}"))?;
+    emsus_controller::fmu::unpack_into(&scratch.path().join("fmu"));
     let python = !emsus_supervisor::python::corners(&loaded.scenario, kind).is_empty();
     if python {
         if in_process_only {

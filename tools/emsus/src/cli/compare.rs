@@ -15,6 +15,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let kind = a.controller;
     let label = base.scenario.controller.label(kind);
     input::check_road(&base)?;
+    emsus_supervisor::fmu::check_fmus(&base, kind)?;
     let reads = emsus_run::input::files_read(&base);
     let dir = output::run_dir(
         a.out.as_deref(),
@@ -24,6 +25,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
         &reads,
     )?;
     init_logging(Some(&dir))?;
+    emsus_controller::fmu::unpack_into(&dir.join("fmu"));
     let seeds: Vec<u64> = (0..a.seeds)
         .map(|i| base.scenario.seed.wrapping_add(i))
         .collect();

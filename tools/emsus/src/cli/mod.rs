@@ -82,8 +82,11 @@ pub enum Command {
         #[arg(long)]
         controller: Option<ControllerKind>,
         /// Run this Python controller at every corner.
-        #[arg(long, value_name = "FILE")]
+        #[arg(long, value_name = "FILE", conflicts_with = "controller_fmu")]
         controller_script: Option<PathBuf>,
+        /// Run this controller FMU at every corner.
+        #[arg(long, value_name = "FILE")]
+        controller_fmu: Option<PathBuf>,
     },
     /// Print the undamped natural modes of a scenario's vehicle (default: the paper's car).
     Modes {
@@ -320,6 +323,7 @@ pub fn run(args: Args) -> ExitCode {
             repeats,
             controller,
             controller_script,
+            controller_fmu,
         } => bench::run(&bench::BenchArgs {
             json,
             scenario: scenario.as_deref(),
@@ -327,6 +331,7 @@ pub fn run(args: Args) -> ExitCode {
             in_process_only: in_process,
             controller,
             controller_script: controller_script.as_deref(),
+            controller_fmu: controller_fmu.as_deref(),
         }),
         Command::Modes { scenario } => tools::modes(scenario.as_deref()),
         Command::Magnet(m) => tools::magnet(m),

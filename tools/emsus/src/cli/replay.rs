@@ -1,5 +1,5 @@
 //! `emsus replay RUN_DIR`: the measurements a recorded run's controllers were given, fed step by
-//! step to a controller (the run's own, a built-in kind or a Python script) without the bus; its
+//! step to a controller (the run's own, a built-in kind, a Python script or an FMU) without the bus; its
 //! commands beside the recorded ones. Exit 0 when every compared command is identical, 1 when not.
 
 use std::path::{Path, PathBuf};
@@ -19,11 +19,15 @@ pub struct ReplayArgs {
     #[arg(long, value_parser = corner)]
     pub corner: Vec<Corner>,
     /// Replay this built-in controller instead of the run's own.
-    #[arg(long, conflicts_with = "script")]
+    #[arg(long, conflicts_with_all = ["script", "fmu"])]
     pub controller: Option<ControllerKind>,
     /// Replay this Python controller script instead of the run's own.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "fmu")]
     pub script: Option<PathBuf>,
+    /// Replay this controller FMU (FMI 2.0 or 3.0 co-simulation) instead of the run's own, with
+    /// the run's `controller.variables` and `controller.parameters` when its controller was one.
+    #[arg(long, value_name = "FILE")]
+    pub fmu: Option<PathBuf>,
     /// The class in --script (default: its only class with a `step`, or its `step` function).
     #[arg(long, requires = "script")]
     pub class: Option<String>,
@@ -55,6 +59,12 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
         kind = emsus_supervisor::python::apply_script(&mut loaded, None, Some(script), "--script")?;
         loaded.scenario.controller.class = a.class.clone();
     }
+    if let Some(fmu) = &a.fmu {
+        kind = emsus_supervisor::fmu::apply_fmu(&mut loaded, None, Some(fmu), "--fmu")?;
+    }
+    emsus_supervisor::fmu::check_fmus(&loaded, kind)?;
+    // An FMU unpacks inside the run directory.
+    emsus_controller::fmu::unpack_into(&a.run.join("fmu/replay"));
     let s = &loaded.scenario;
     let corners: Vec<Corner> = if a.corner.is_empty() {
         Corner::ALL.to_vec()

@@ -310,13 +310,16 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
     });
     // Every run is checked before the directory is claimed and the first starts.
     for run in &sweep.runs {
-        let (loaded, _) = sweep.load(run)?;
+        let (loaded, kind) = sweep.load(run)?;
         emsus_run::input::check_road(&loaded)?;
+        emsus_supervisor::fmu::check_fmus(&loaded, kind)?;
     }
     if a.slurm {
         return slurm(a, &sweep, &dir);
     }
     let _held = sweep::claim_dir(&sweep, &dir, a.restart, share == Share::ALL)?;
+    // The runs' controller FMUs unpack once, inside the sweep's directory.
+    emsus_controller::fmu::unpack_into(&dir.join("fmu"));
     let workers = a
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

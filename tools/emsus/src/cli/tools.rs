@@ -110,6 +110,7 @@ pub fn validate(path: &Path, set: &[String]) -> anyhow::Result<()> {
     let loaded = input::load(path, set, None)?;
     input::check_road(&loaded)?;
     emsus_supervisor::python::check_scripts(&loaded, None)?;
+    emsus_supervisor::fmu::check_fmus(&loaded, None)?;
     let s = &loaded.scenario;
     println!(
         "ok: {} ({}: {} steps of {} s, road {}, controller {}, {} fault{})",
