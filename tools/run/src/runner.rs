@@ -14,6 +14,9 @@ use emsus_types::{Corner, Scenario};
 /// The run id stamped into the samples of an in-process run (nothing else reads them).
 const IN_PROCESS_RUN: u64 = 0;
 
+/// A controller's failure: the step and why.
+pub type Failure = (u64, String);
+
 /// The tasks of a run, built from a validated scenario.
 pub struct Simulation<'a> {
     steps: u64,
@@ -62,9 +65,9 @@ impl<'a> Simulation<'a> {
         mut self,
         stop: &AtomicBool,
         mut on_row: impl FnMut(&StepRow),
-    ) -> (u64, [Option<PreviewCounts>; 4], [Option<(u64, String)>; 4]) {
+    ) -> (u64, [Option<PreviewCounts>; 4], [Option<Failure>; 4]) {
         let mut rows = self.steps + 1;
-        let mut failed: [Option<(u64, String)>; 4] = Default::default();
+        let mut failed: [Option<Failure>; 4] = Default::default();
         for k in 0..=self.steps {
             if stop.load(Ordering::Relaxed) {
                 rows = k;
