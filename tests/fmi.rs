@@ -303,3 +303,80 @@ fn an_fmi_version_not_built_is_refused_naming_it() {
     assert!(r.stderr.contains("--fmi 3"), "{}", r.stderr);
     assert!(!fmu.exists());
 }
+
+/// The actuator's quantities after the step from t_k are those of row k (the plant's row k + 1).
+const HELD: [&str; 7] = [
+    "current_",
+    "command_",
+    "force_",
+    "voltage_",
+    "power_",
+    "copper_",
+    "mechanical_",
+];
+
+#[test]
+fn emsus_s_own_fmu_loader_drives_the_car_fmu_to_the_runs_timeseries_to_the_bit() {
+    use emsus_fmi_import::{Fmu, Instance};
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let car = t.join("car.fmu");
+    export(&car, &[]);
+    let dir = t.join("run");
+    run_in_process(&dir, &["--controller", "skyhook"]);
+    let csv = support::read_csv(&dir.join("timeseries.csv"));
+    let fmu = Fmu::open(&car).expect("open the car FMU");
+    fmu.unpack(&t.join("unpacked")).expect("unpack");
+    let mut car = Instance::new(&fmu, &t.join("unpacked"), "car").expect("instantiate");
+    let d = &fmu.description;
+    let vr = |name: &str| {
+        d.variable(name)
+            .unwrap_or_else(|| panic!("the car FMU has no `{name}`"))
+            .value_reference
+    };
+    let corners = ["fl", "fr", "rl", "rr"];
+    let inputs: Vec<u32> = corners
+        .iter()
+        .map(|c| vr(&format!("current_command_{c}")))
+        .collect();
+    let names: Vec<&String> = csv.header.iter().filter(|h| *h != "t").collect();
+    let outputs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+    let dt = d.default_step.expect("a step");
+    car.enter_initialization_mode(0.0, d.default_stop)
+        .expect("initialise");
+    car.exit_initialization_mode().expect("initialise");
+    let (mut got, mut commands) = (vec![0.0; outputs.len()], [0.0; 4]);
+    let mut rows = Vec::with_capacity(csv.rows);
+    let start = std::time::Instant::now();
+    for j in 1..csv.rows {
+        for (c, x) in corners.iter().zip(&mut commands) {
+            *x = csv.columns[&format!("command_{c}")][j - 1];
+        }
+        car.set_f64(&inputs, &commands).expect("set the commands");
+        car.do_step((j - 1) as f64 * dt, dt).expect("step");
+        car.get_f64(&outputs, &mut got).expect("get the outputs");
+        rows.push(got.clone());
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let mut mismatches = Vec::new();
+    for (j, row) in rows.iter().enumerate().map(|(i, r)| (i + 1, r)) {
+        for (name, value) in names.iter().zip(row) {
+            let k = if HELD.iter().any(|h| name.starts_with(h)) {
+                j - 1
+            } else {
+                j
+            };
+            let want = csv.columns[name.as_str()][k];
+            if value.to_bits() != want.to_bits() && mismatches.len() < 10 {
+                mismatches.push(format!("row {j} {name}: FMU {value}, run {want}"));
+            }
+        }
+    }
+    assert_eq!(rows.len(), 2000);
+    assert!(mismatches.is_empty(), "{mismatches:#?}");
+    eprintln!(
+        "emsus's loader steps the car FMU at {:.0} steps/s (commands set, {} outputs read each step)",
+        rows.len() as f64 / wall,
+        outputs.len()
+    );
+}
