@@ -92,10 +92,12 @@ fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeser
     };
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();
-    let fmu = t.join("car.fmu");
-    export(&fmu, &[]);
-    // Skyhook runs of the same scenario: their commands drive the FMU. The seed and a vehicle
-    // parameter set as the FMU's parameters give the runs with them set as overrides.
+    let (fmu2, fmu3) = (t.join("car.fmu"), t.join("car3.fmu"));
+    export(&fmu2, &[]);
+    export(&fmu3, &["--fmi", "3"]);
+    // Skyhook runs of the same scenario: their commands drive the FMU, FMI 2.0 and 3.0. The seed
+    // and a vehicle parameter set as the FMU's parameters give the runs with them set as
+    // overrides.
     for (name, extra, start) in [
         ("as-exported", vec![], "{}"),
         ("seed", vec!["--seed", "5"], r#"{"seed": 5}"#),
@@ -109,7 +111,8 @@ fn the_car_fmu_validates_in_fmpy_and_driven_by_a_runs_commands_gives_its_timeser
         let mut args = vec!["--controller", "skyhook"];
         args.extend(extra);
         run_in_process(&dir, &args);
-        fmpy_gives_the_run(&python, &fmu, &dir, start);
+        fmpy_gives_the_run(&python, &fmu2, &dir, start);
+        fmpy_gives_the_run(&python, &fmu3, &dir, start);
     }
 }
 
@@ -226,25 +229,35 @@ fn the_car_fmu_with_a_pythonfmu_skyhook_in_fmpy_gives_the_body_acceleration_of_e
     );
     let hook = t.join("Skyhook.fmu");
     assert!(hook.is_file(), "pythonfmu wrote no {}", hook.display());
-    let r = script(
-        &python,
-        "cosim_skyhook.py",
-        &[car.as_os_str(), hook.as_os_str()],
-        t,
-    );
-    assert_eq!(r["rows"], 2001, "{r}");
     // emsus's own skyhook, in process, on the same road.
     let dir = t.join("run");
     run_in_process(&dir, &["--controller", "skyhook"]);
-    let theirs = r["heave_acc_rms"].as_f64().expect("rms");
     let ours = support::summary(&dir)["metrics"]["heave_acc_rms"]
         .as_f64()
         .expect("rms");
-    assert!(
-        (theirs - ours).abs() <= 1e-9 * ours,
-        "co-simulation {theirs} against emsus {ours}"
-    );
-    eprintln!("FMPy co-simulation: {} steps/s", r["steps_per_s"]);
+    // The car as FMI 2.0 (FMU2Slave) and as FMI 3.0 (FMU3Slave).
+    let car3 = t.join("car3.fmu");
+    export(&car3, &["--fmi", "3"]);
+    for car in [&car, &car3] {
+        let r = script(
+            &python,
+            "cosim_skyhook.py",
+            &[car.as_os_str(), hook.as_os_str()],
+            t,
+        );
+        assert_eq!(r["rows"], 2001, "{r}");
+        let theirs = r["heave_acc_rms"].as_f64().expect("rms");
+        assert!(
+            (theirs - ours).abs() <= 1e-9 * ours,
+            "{}: co-simulation {theirs} against emsus {ours}",
+            car.display()
+        );
+        eprintln!(
+            "FMPy co-simulation with {}: {} steps/s",
+            car.display(),
+            r["steps_per_s"]
+        );
+    }
 }
 
 #[test]
@@ -284,7 +297,7 @@ fn the_car_fmu_used_wrongly_fails_each_call_saying_why_and_goes_on_after() {
 }
 
 #[test]
-fn an_fmi_version_not_built_is_refused_naming_it() {
+fn an_fmi_version_emsus_does_not_export_is_refused_naming_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let fmu = tmp.path().join("car.fmu");
     let r = emsus(
@@ -295,12 +308,12 @@ fn an_fmi_version_not_built_is_refused_naming_it() {
             "--out",
             path_arg(&fmu),
             "--fmi",
-            "3",
+            "1",
         ],
         DEADLINE,
     );
     assert_eq!(r.code, Some(2), "{}", r.stderr);
-    assert!(r.stderr.contains("--fmi 3"), "{}", r.stderr);
+    assert!(r.stderr.contains("--fmi 1"), "{}", r.stderr);
     assert!(!fmu.exists());
 }
 
@@ -317,7 +330,6 @@ const HELD: [&str; 7] = [
 
 #[test]
 fn emsus_s_own_fmu_loader_drives_the_car_fmu_to_the_runs_timeseries_to_the_bit() {
-    use emsus_fmi_import::{Fmu, Instance};
     let tmp = tempfile::tempdir().expect("temp dir");
     let t = tmp.path();
     let car = t.join("car.fmu");
@@ -325,9 +337,24 @@ fn emsus_s_own_fmu_loader_drives_the_car_fmu_to_the_runs_timeseries_to_the_bit()
     let dir = t.join("run");
     run_in_process(&dir, &["--controller", "skyhook"]);
     let csv = support::read_csv(&dir.join("timeseries.csv"));
-    let fmu = Fmu::open(&car).expect("open the car FMU");
-    fmu.unpack(&t.join("unpacked")).expect("unpack");
-    let mut car = Instance::new(&fmu, &t.join("unpacked"), "car").expect("instantiate");
+    let car3 = t.join("car3.fmu");
+    export(&car3, &["--fmi", "3"]);
+    for path in [&car, &car3] {
+        drive(
+            path,
+            &csv,
+            &t.join(format!("unpacked-{}", path.display().to_string().len())),
+        );
+    }
+}
+
+/// Drives the car FMU at `path` (unpacked into `dir`) through emsus's loader with the commands
+/// of the run of `csv`; its outputs must be the run's to the bit.
+fn drive(path: &Path, csv: &support::Csv, dir: &Path) {
+    use emsus_fmi_import::{Fmu, Instance};
+    let fmu = Fmu::open(path).expect("open the car FMU");
+    fmu.unpack(dir).expect("unpack");
+    let mut car = Instance::new(&fmu, dir, "car").expect("instantiate");
     let d = &fmu.description;
     let vr = |name: &str| {
         d.variable(name)
@@ -375,7 +402,10 @@ fn emsus_s_own_fmu_loader_drives_the_car_fmu_to_the_runs_timeseries_to_the_bit()
     assert_eq!(rows.len(), 2000);
     assert!(mismatches.is_empty(), "{mismatches:#?}");
     eprintln!(
-        "emsus's loader steps the car FMU at {:.0} steps/s (commands set, {} outputs read each step)",
+        "emsus's loader steps {} (FMI {}) at {:.0} steps/s (commands set, {} outputs read each \
+         step)",
+        path.display(),
+        d.version,
         rows.len() as f64 / wall,
         outputs.len()
     );

@@ -1,6 +1,7 @@
 """The car FMU and a skyhook controller FMU built by pythonfmu (neither emsus nor FMPy wrote
-it), stepped together from Python through FMPy's own FMU2Slave, values passed between them every
-step; emsus is not running. As a Simulink or Modelica user would set it up.
+it), stepped together from Python through FMPy's own FMU2Slave (FMU3Slave for an FMI 3.0 car),
+values passed between them every step; emsus is not running. As a Simulink or Modelica user would
+set it up.
 
     python cosim_skyhook.py CAR.fmu SKYHOOK.fmu
 
@@ -15,23 +16,48 @@ import time
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+
+
+class Fmi3:
+    """An FMU3Slave with FMU2Slave's names for the calls used here."""
+
+    def __init__(self, fmu):
+        self.fmu = fmu
+
+    def getReal(self, vrs):
+        return self.fmu.getFloat64(vrs)
+
+    def setReal(self, vrs, values):
+        self.fmu.setFloat64(vrs, values)
+
+    def doStep(self, **kwargs):
+        self.fmu.doStep(**kwargs)
+
+    def terminate(self):
+        self.fmu.terminate()
+
+    def freeInstance(self):
+        self.fmu.freeInstance()
 
 
 def load(path, name):
     md = read_model_description(path)
     unzipdir = extract(path)
-    fmu = FMU2Slave(
+    kind = FMU3Slave if md.fmiVersion.startswith("3") else FMU2Slave
+    fmu = kind(
         guid=md.guid,
         unzipDirectory=unzipdir,
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName=name,
     )
     fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
+    if kind is FMU2Slave:
+        fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     refs = {v.name: v.valueReference for v in md.modelVariables}
-    return md, unzipdir, fmu, refs
+    return md, unzipdir, (fmu if kind is FMU2Slave else Fmi3(fmu)), refs
 
 
 def main(car_path, skyhook_path):

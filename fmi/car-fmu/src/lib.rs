@@ -1,4 +1,4 @@
-//! The car FMU's shared library: the FMI 2.0 co-simulation C API over [`emsus_car::Car`].
+//! The car FMU's shared library: the FMI 2.0 and 3.0 co-simulation C APIs over [`emsus_car::Car`].
 //!
 //! The FMU holds the scenario it was exported from (`resources/scenario.toml`); its parameters
 //! (the seed and the vehicle's) are applied to it as `--set` overrides would be, when the
@@ -8,11 +8,13 @@
 #![allow(unsafe_code)]
 
 use std::collections::BTreeMap;
-use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
-use std::path::PathBuf;
+use std::ffi::{CStr, CString, c_char, c_int, c_void};
+use std::path::{Path, PathBuf};
 
 use emsus_car::{Car, Source, Variable};
 
+mod fmi2;
+mod fmi3;
 pub mod values;
 
 type Status = c_int;
@@ -22,13 +24,23 @@ const ERROR: Status = 3;
 const FATAL: Status = 4;
 
 /// `fmi2CallbackLogger`: variadic, called here with the format `%s` and one string.
-type Logger =
+type Logger2 =
     unsafe extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, ...);
+
+/// `fmi3LogMessageCallback`.
+type Logger3 = unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char);
+
+/// The importer's logger, of either version.
+#[derive(Clone, Copy)]
+enum Logger {
+    Fmi2(Logger2),
+    Fmi3(Logger3),
+}
 
 /// `fmi2CallbackFunctions`.
 #[repr(C)]
 pub struct Callbacks {
-    logger: Option<Logger>,
+    logger: Option<Logger2>,
     allocate_memory: *const c_void,
     free_memory: *const c_void,
     step_finished: *const c_void,
@@ -58,6 +70,138 @@ struct Instance {
 }
 
 impl Instance {
+    /// An instance with nothing read yet.
+    fn blank(name: &str, logger: Option<Logger>, environment: *mut c_void, logging: bool) -> Self {
+        Self {
+            name: CString::new(name).unwrap_or_default(),
+            logger,
+            environment,
+            logging,
+            text: String::new(),
+            path: PathBuf::new(),
+            base: None,
+            vars: Vec::new(),
+            set: BTreeMap::new(),
+            commands: [0.0; 4],
+            with_controller: false,
+            car: None,
+            dt_s: 0.0,
+            steps: 0,
+        }
+    }
+
+    /// Reads the scenario from the FMU's resources folder `dir` when `token` is the FMU's own
+    /// (its guid, its instantiation token): the instance for the importer, else null (said why).
+    fn create(mut self, dir: &Path, token: &str) -> *mut c_void {
+        let refuse = |instance: &Instance, m: String| {
+            instance.log(ERROR, "logStatusError", &m);
+            std::ptr::null_mut()
+        };
+        let path = dir.join("scenario.toml");
+        let content = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) => return refuse(&self, format!("cannot read {}: {e}", path.display())),
+        };
+        let wanted = std::fs::read_to_string(dir.join("guid")).unwrap_or_default();
+        if wanted.trim() != token {
+            return refuse(
+                &self,
+                format!(
+                    "this FMU's instantiation token (guid) is {}, the importer asked for {token}",
+                    wanted.trim()
+                ),
+            );
+        }
+        self.text = content;
+        self.path = path;
+        self.with_controller = dir.join("with-controller").is_file();
+        self.vars = emsus_car::variables(self.with_controller);
+        match self.scenario() {
+            Ok(s) => {
+                self.dt_s = s.dt_s;
+                self.steps = s.steps();
+                self.base = Some(s);
+            }
+            Err(e) => return refuse(&self, e),
+        }
+        Box::into_raw(Box::new(self)).cast::<c_void>()
+    }
+
+    /// Leaving initialisation mode: the car of the scenario with the parameters set.
+    fn initialise(&mut self) -> Status {
+        let s = match self.scenario() {
+            Ok(s) => s,
+            Err(e) => return self.fail(&e),
+        };
+        let profile = match (&s.road.kind, &s.road.file) {
+            (emsus_types::scenario::RoadKind::Profile, Some(file)) => {
+                match emsus_types::load::read_text_file(file, emsus_types::load::MAX_PROFILE_BYTES)
+                    .map_err(|e| e.to_string())
+                    .and_then(|t| emsus_road::Profile::parse(&t).map_err(|e| e.to_string()))
+                {
+                    Ok(p) => Some(p),
+                    Err(e) => return self.fail(&format!("{}: {e}", file.display())),
+                }
+            }
+            _ => None,
+        };
+        match Car::new(&s, profile, self.with_controller) {
+            Ok(mut car) => {
+                for (corner, a) in self.commands.iter().enumerate() {
+                    car.set_command(corner, *a);
+                }
+                self.car = Some(car);
+                OK
+            }
+            Err(e) => self.fail(&e.to_string()),
+        }
+    }
+
+    /// Back to the state after instantiation.
+    fn reset(&mut self) {
+        self.car = None;
+        self.set.clear();
+        self.commands = [0.0; 4];
+    }
+
+    /// A communication step from `current` of `h`: a whole number of the scenario's steps.
+    fn step(&mut self, current: f64, h: f64) -> Status {
+        let (dt, steps) = (self.dt_s, self.steps);
+        let Some(car) = self.car.as_mut() else {
+            return self.fail("a step before initialisation");
+        };
+        let k = car.step_index();
+        let n = (h / dt).round();
+        if n < 1.0 || (n * dt - h).abs() > 1e-9 * h.abs().max(dt) {
+            return self.fail(&format!(
+                "the step must be a whole number of the scenario's dt_s = {dt} s, not {h} s"
+            ));
+        }
+        if (current - k as f64 * dt).abs() > 1e-9 * current.abs().max(dt) {
+            return self.fail(&format!(
+                "the car is at t = {} s, not at the communication point {current} s",
+                k as f64 * dt
+            ));
+        }
+        if k + n as u64 > steps {
+            return self.fail(&format!(
+                "the scenario's road ends at t = {} s ({steps} steps)",
+                steps as f64 * dt
+            ));
+        }
+        for _ in 0..n as u64 {
+            car.step();
+        }
+        OK
+    }
+
+    /// The car's time (s).
+    fn time(&self) -> f64 {
+        self.car
+            .as_ref()
+            .map_or(0.0, |c| c.step_index() as f64 * self.dt_s)
+    }
+
     fn log(&self, status: Status, category: &str, message: &str) {
         if !self.logging && status < WARNING {
             return;
@@ -69,16 +213,27 @@ impl Instance {
         ) else {
             return;
         };
-        // SAFETY: the importer's logger, called as FMI 2.0 defines it; `%s` takes the message.
-        unsafe {
-            logger(
-                self.environment,
-                self.name.as_ptr(),
-                status,
-                category.as_ptr(),
-                c"%s".as_ptr(),
-                message.as_ptr(),
-            );
+        match logger {
+            // SAFETY: the importer's logger, called as FMI 2.0 defines it; `%s` takes the message.
+            Logger::Fmi2(log) => unsafe {
+                log(
+                    self.environment,
+                    self.name.as_ptr(),
+                    status,
+                    category.as_ptr(),
+                    c"%s".as_ptr(),
+                    message.as_ptr(),
+                );
+            },
+            // SAFETY: the importer's logger, called as FMI 3.0 defines it.
+            Logger::Fmi3(log) => unsafe {
+                log(
+                    self.environment,
+                    status,
+                    category.as_ptr(),
+                    message.as_ptr(),
+                );
+            },
         }
     }
 
@@ -180,253 +335,3 @@ fn text(p: *const c_char) -> String {
     // SAFETY: a NUL-terminated string from the importer.
     unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
 }
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
-    c"default".as_ptr()
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2GetVersion() -> *const c_char {
-    c"2.0".as_ptr()
-}
-
-/// # Safety
-/// FMI 2.0's `fmi2Instantiate`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Instantiate(
-    name: *const c_char,
-    kind: c_int,
-    guid: *const c_char,
-    resources: *const c_char,
-    callbacks: *const Callbacks,
-    _visible: c_int,
-    logging: c_int,
-) -> *mut c_void {
-    std::panic::catch_unwind(|| {
-        // SAFETY: the importer's callbacks, valid for the instance's life.
-        let cb = unsafe { callbacks.as_ref() };
-        let mut instance = Instance {
-            name: CString::new(text(name)).unwrap_or_default(),
-            logger: cb.and_then(|c| c.logger),
-            environment: cb.map_or(std::ptr::null_mut(), |c| c.environment),
-            logging: logging != 0,
-            text: String::new(),
-            path: PathBuf::new(),
-            base: None,
-            vars: Vec::new(),
-            set: BTreeMap::new(),
-            commands: [0.0; 4],
-            with_controller: false,
-            car: None,
-            dt_s: 0.0,
-            steps: 0,
-        };
-        let refuse = |instance: &Instance, m: String| {
-            instance.log(ERROR, "logStatusError", &m);
-            std::ptr::null_mut()
-        };
-        if kind != 1 {
-            return refuse(
-                &instance,
-                "the emsus car is a co-simulation FMU only".into(),
-            );
-        }
-        let dir = uri_path(&text(resources));
-        let path = dir.join("scenario.toml");
-        let content = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) => return refuse(&instance, format!("cannot read {}: {e}", path.display())),
-        };
-        let wanted = std::fs::read_to_string(dir.join("guid")).unwrap_or_default();
-        if wanted.trim() != text(guid) {
-            return refuse(
-                &instance,
-                format!(
-                    "this FMU's guid is {}, the importer asked for {}",
-                    wanted.trim(),
-                    text(guid)
-                ),
-            );
-        }
-        instance.text = content;
-        instance.path = path;
-        instance.with_controller = dir.join("with-controller").is_file();
-        instance.vars = emsus_car::variables(instance.with_controller);
-        match instance.scenario() {
-            Ok(s) => {
-                instance.dt_s = s.dt_s;
-                instance.steps = s.steps();
-                instance.base = Some(s);
-            }
-            Err(e) => return refuse(&instance, e),
-        }
-        Box::into_raw(Box::new(instance)).cast::<c_void>()
-    })
-    .unwrap_or(std::ptr::null_mut())
-}
-
-/// # Safety
-/// FMI 2.0's `fmi2FreeInstance`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeInstance(c: *mut c_void) {
-    if !c.is_null() {
-        // SAFETY: made by `fmi2Instantiate`, freed once.
-        drop(unsafe { Box::from_raw(c.cast::<Instance>()) });
-    }
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2SetDebugLogging(
-    c: *mut c_void,
-    on: c_int,
-    _n: usize,
-    _categories: *const *const c_char,
-) -> Status {
-    with(c, |i| {
-        i.logging = on != 0;
-        OK
-    })
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2SetupExperiment(
-    c: *mut c_void,
-    _tolerance_defined: c_int,
-    _tolerance: f64,
-    start: f64,
-    _stop_defined: c_int,
-    _stop: f64,
-) -> Status {
-    with(c, |i| {
-        if start != 0.0 {
-            return i.fail("the car starts at t = 0 (the scenario's road starts there)");
-        }
-        OK
-    })
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2EnterInitializationMode(c: *mut c_void) -> Status {
-    with(c, |_| OK)
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> Status {
-    with(c, |i| {
-        let s = match i.scenario() {
-            Ok(s) => s,
-            Err(e) => return i.fail(&e),
-        };
-        let profile = match (&s.road.kind, &s.road.file) {
-            (emsus_types::scenario::RoadKind::Profile, Some(file)) => {
-                match emsus_types::load::read_text_file(file, emsus_types::load::MAX_PROFILE_BYTES)
-                    .map_err(|e| e.to_string())
-                    .and_then(|t| emsus_road::Profile::parse(&t).map_err(|e| e.to_string()))
-                {
-                    Ok(p) => Some(p),
-                    Err(e) => return i.fail(&format!("{}: {e}", file.display())),
-                }
-            }
-            _ => None,
-        };
-        match Car::new(&s, profile, i.with_controller) {
-            Ok(mut car) => {
-                for (corner, a) in i.commands.iter().enumerate() {
-                    car.set_command(corner, *a);
-                }
-                i.car = Some(car);
-                OK
-            }
-            Err(e) => i.fail(&e.to_string()),
-        }
-    })
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2Terminate(c: *mut c_void) -> Status {
-    with(c, |_| OK)
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
-    with(c, |i| {
-        i.car = None;
-        i.set.clear();
-        i.commands = [0.0; 4];
-        OK
-    })
-}
-
-/// # Safety
-/// FMI 2.0's `fmi2DoStep`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DoStep(
-    c: *mut c_void,
-    current: f64,
-    h: f64,
-    _no_prior_state: c_int,
-) -> Status {
-    with(c, |i| {
-        let (dt, steps) = (i.dt_s, i.steps);
-        let Some(car) = i.car.as_mut() else {
-            return i.fail("fmi2DoStep before initialisation");
-        };
-        let k = car.step_index();
-        let n = (h / dt).round();
-        if n < 1.0 || (n * dt - h).abs() > 1e-9 * h.abs().max(dt) {
-            return i.fail(&format!(
-                "the step must be a whole number of the scenario's dt_s = {dt} s, not {h} s"
-            ));
-        }
-        if (current - k as f64 * dt).abs() > 1e-9 * current.abs().max(dt) {
-            return i.fail(&format!(
-                "the car is at t = {} s, not at the communication point {current} s",
-                k as f64 * dt
-            ));
-        }
-        if k + n as u64 > steps {
-            return i.fail(&format!(
-                "the scenario's road ends at t = {} s ({steps} steps)",
-                steps as f64 * dt
-            ));
-        }
-        for _ in 0..n as u64 {
-            car.step();
-        }
-        OK
-    })
-}
-
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2CancelStep(c: *mut c_void) -> Status {
-    with(c, |i| i.fail("fmi2CancelStep: the car steps synchronously"))
-}
-
-macro_rules! unsupported {
-    ($($name:ident($($arg:ty),*)),* $(,)?) => {
-        $(
-            #[unsafe(no_mangle)]
-            pub extern "C" fn $name(c: *mut c_void, $(_: $arg),*) -> Status {
-                with(c, |i| i.fail(concat!(stringify!($name), " is not supported by the emsus car")))
-            }
-        )*
-    };
-}
-
-unsupported!(
-    fmi2GetFMUstate(*mut *mut c_void),
-    fmi2SetFMUstate(*mut c_void),
-    fmi2FreeFMUstate(*mut *mut c_void),
-    fmi2SerializedFMUstateSize(*mut c_void, *mut usize),
-    fmi2SerializeFMUstate(*mut c_void, *mut u8, usize),
-    fmi2DeSerializeFMUstate(*const u8, usize, *mut *mut c_void),
-    fmi2GetDirectionalDerivative(*const c_uint, usize, *const c_uint, usize, *const f64, *mut f64),
-    fmi2SetRealInputDerivatives(*const c_uint, usize, *const c_int, *const f64),
-    fmi2GetRealOutputDerivatives(*const c_uint, usize, *const c_int, *mut f64),
-    fmi2GetStatus(c_int, *mut c_int),
-    fmi2GetRealStatus(c_int, *mut f64),
-    fmi2GetIntegerStatus(c_int, *mut c_int),
-    fmi2GetBooleanStatus(c_int, *mut c_int),
-    fmi2GetStringStatus(c_int, *mut *const c_char),
-);

@@ -1,12 +1,103 @@
-//! The FMI 2.0 getters and setters of the car FMU: outputs from the car, the four commands,
-//! the seed and the vehicle's parameters before initialisation.
+//! The car FMU's values: outputs from the car, the four commands, the seed and the vehicle's
+//! parameters before initialisation; the FMI 2.0 getters and setters over them (FMI 3.0's are in
+//! `fmi3`).
 #![allow(unsafe_code)]
 
 use std::ffi::{c_char, c_int, c_uint, c_void};
 
 use emsus_car::{Causality, Source};
 
-use super::{OK, Status, slice, with};
+use super::{Instance, OK, Status, slice, with};
+
+/// The Float64 (Real) values of `refs` into `out` (as long); the FMI 3 `time` too.
+pub(crate) fn get_f64(i: &mut Instance, refs: &[u32], out: &mut [f64]) -> Status {
+    for (r, o) in refs.iter().zip(out.iter_mut()) {
+        if *r as usize == i.vars.len() {
+            *o = i.time();
+            continue;
+        }
+        let Some(v) = i.vars.get(*r as usize) else {
+            return i.fail(&format!("no variable has value reference {r}"));
+        };
+        *o = match (v.causality, v.source) {
+            (Causality::Parameter, src) => i
+                .set
+                .get(r)
+                .copied()
+                .or_else(|| {
+                    i.base
+                        .as_ref()
+                        .and_then(|b| emsus_car::parameter_value(b, src))
+                })
+                .unwrap_or(f64::NAN),
+            (Causality::Input, Source::Command { corner }) => i.commands[corner],
+            (_, src) => match &i.car {
+                Some(car) => car.output(src),
+                None => 0.0,
+            },
+        };
+    }
+    OK
+}
+
+/// Sets the Float64 (Real) values of `refs`: the commands any time, a vehicle parameter before
+/// initialisation ends (`exit`: the function that ends it, for the message).
+pub(crate) fn set_f64(i: &mut Instance, refs: &[u32], values: &[f64], exit: &str) -> Status {
+    for (r, x) in refs.iter().zip(values) {
+        let Some(v) = i.vars.get(*r as usize) else {
+            return i.fail(&format!(
+                "no variable has value reference {r} (of type Float64)"
+            ));
+        };
+        match (v.causality, v.source) {
+            (Causality::Input, Source::Command { corner }) => {
+                i.commands[corner] = *x;
+                if let Some(car) = i.car.as_mut() {
+                    car.set_command(corner, *x);
+                }
+            }
+            (Causality::Parameter, Source::Vehicle { .. }) if i.car.is_none() => {
+                i.set.insert(*r, *x);
+            }
+            (Causality::Parameter, _) => {
+                let name = v.name.clone();
+                return i.fail(&format!("{name} is a parameter: set it before {exit}"));
+            }
+            _ => {
+                let name = v.name.clone();
+                return i.fail(&format!("{name} is an output of the car: it cannot be set"));
+            }
+        }
+    }
+    OK
+}
+
+/// The seed, for each of `refs` (each must be the seed).
+pub(crate) fn get_seed(i: &mut Instance, refs: &[u32], out: &mut [u64]) -> Status {
+    for (r, o) in refs.iter().zip(out.iter_mut()) {
+        match i.vars.get(*r as usize).map(|v| v.source) {
+            Some(Source::Seed) => {
+                let base = i.base.as_ref().map_or(0.0, |b| b.seed as f64);
+                *o = i.set.get(r).copied().unwrap_or(base) as u64;
+            }
+            _ => return i.fail(&format!("value reference {r} is not the seed")),
+        }
+    }
+    OK
+}
+
+/// Sets the seed before initialisation ends.
+pub(crate) fn set_seed(i: &mut Instance, refs: &[u32], values: &[u64]) -> Status {
+    for (r, x) in refs.iter().zip(values) {
+        match i.vars.get(*r as usize).map(|v| v.source) {
+            Some(Source::Seed) if i.car.is_none() => {
+                i.set.insert(*r, *x as f64);
+            }
+            _ => return i.fail(&format!("value reference {r} cannot be set now")),
+        }
+    }
+    OK
+}
 
 /// # Safety
 /// FMI 2.0's `fmi2GetReal`: `vr` and `value` hold `n` elements.
@@ -20,31 +111,11 @@ pub unsafe extern "C" fn fmi2GetReal(
     with(c, |i| {
         // SAFETY: FMI's contract on the arrays.
         let refs = unsafe { slice(vr, n) };
-        for (j, r) in refs.iter().enumerate() {
-            let Some(v) = i.vars.get(*r as usize) else {
-                return i.fail(&format!("no variable has value reference {r}"));
-            };
-            let x = match (v.causality, v.source) {
-                (Causality::Parameter, src) => i
-                    .set
-                    .get(r)
-                    .copied()
-                    .or_else(|| {
-                        i.base
-                            .as_ref()
-                            .and_then(|b| emsus_car::parameter_value(b, src))
-                    })
-                    .unwrap_or(f64::NAN),
-                (Causality::Input, Source::Command { corner }) => i.commands[corner],
-                (_, src) => match &i.car {
-                    Some(car) => car.output(src),
-                    None => 0.0,
-                },
-            };
-            // SAFETY: `value` holds `n` elements.
-            unsafe { *value.add(j) = x };
-        }
-        OK
+        let mut out = vec![0.0; refs.len()];
+        let status = get_f64(i, refs, &mut out);
+        // SAFETY: `value` holds `n` elements.
+        unsafe { std::ptr::copy_nonoverlapping(out.as_ptr(), value, out.len()) };
+        status
     })
 }
 
@@ -60,33 +131,7 @@ pub unsafe extern "C" fn fmi2SetReal(
     with(c, |i| {
         // SAFETY: FMI's contract on the arrays.
         let (refs, values) = unsafe { (slice(vr, n), slice(value, n)) };
-        for (r, x) in refs.iter().zip(values) {
-            let Some(v) = i.vars.get(*r as usize) else {
-                return i.fail(&format!("no variable has value reference {r}"));
-            };
-            match (v.causality, v.source) {
-                (Causality::Input, Source::Command { corner }) => {
-                    i.commands[corner] = *x;
-                    if let Some(car) = i.car.as_mut() {
-                        car.set_command(corner, *x);
-                    }
-                }
-                (Causality::Parameter, Source::Vehicle { .. }) if i.car.is_none() => {
-                    i.set.insert(*r, *x);
-                }
-                (Causality::Parameter, _) => {
-                    let name = v.name.clone();
-                    return i.fail(&format!(
-                        "{name} is a parameter: set it before fmi2ExitInitializationMode"
-                    ));
-                }
-                _ => {
-                    let name = v.name.clone();
-                    return i.fail(&format!("{name} is an output of the car: it cannot be set"));
-                }
-            }
-        }
-        OK
+        set_f64(i, refs, values, "fmi2ExitInitializationMode")
     })
 }
 
@@ -102,18 +147,13 @@ pub unsafe extern "C" fn fmi2GetInteger(
     with(c, |i| {
         // SAFETY: FMI's contract on the arrays.
         let refs = unsafe { slice(vr, n) };
-        for (j, r) in refs.iter().enumerate() {
-            match i.vars.get(*r as usize).map(|v| v.source) {
-                Some(Source::Seed) => {
-                    let base = i.base.as_ref().map_or(0.0, |b| b.seed as f64);
-                    let seed = i.set.get(r).copied().unwrap_or(base);
-                    // SAFETY: `value` holds `n` elements.
-                    unsafe { *value.add(j) = seed as c_int };
-                }
-                _ => return i.fail(&format!("value reference {r} is not an Integer")),
-            }
+        let mut out = vec![0u64; refs.len()];
+        let status = get_seed(i, refs, &mut out);
+        for (j, x) in out.iter().enumerate() {
+            // SAFETY: `value` holds `n` elements.
+            unsafe { *value.add(j) = *x as c_int };
         }
-        OK
+        status
     })
 }
 
@@ -129,18 +169,11 @@ pub unsafe extern "C" fn fmi2SetInteger(
     with(c, |i| {
         // SAFETY: FMI's contract on the arrays.
         let (refs, values) = unsafe { (slice(vr, n), slice(value, n)) };
-        for (r, x) in refs.iter().zip(values) {
-            match i.vars.get(*r as usize).map(|v| v.source) {
-                Some(Source::Seed) if i.car.is_none() => {
-                    if *x < 0 {
-                        return i.fail(&format!("seed must be at least 0, not {x}"));
-                    }
-                    i.set.insert(*r, f64::from(*x));
-                }
-                _ => return i.fail(&format!("value reference {r} cannot be set now")),
-            }
+        if let Some(x) = values.iter().find(|x| **x < 0) {
+            return i.fail(&format!("seed must be at least 0, not {x}"));
         }
-        OK
+        let values: Vec<u64> = values.iter().map(|x| *x as u64).collect();
+        set_seed(i, refs, &values)
     })
 }
 

@@ -9,8 +9,6 @@
 //! are those of t_{k+1}, the actuator's (current, force, power, ...) those of the step just taken
 //! (row k of `timeseries.csv`): the outputs never depend on the inputs of the same instant.
 
-use std::fmt::Write as _;
-
 use emsus_actuator::ActuatorTask;
 use emsus_controller::ControllerTask;
 use emsus_plant::PlantTask;
@@ -21,6 +19,9 @@ use emsus_types::{Corner, Scenario};
 
 /// The model identifier: the name of the FMU's shared library.
 pub const MODEL_IDENTIFIER: &str = "emsus_car";
+
+mod description;
+pub use description::{model_description, model_description3, time_reference};
 
 /// What a variable is to the importer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -257,124 +258,6 @@ pub fn parameter_value(s: &Scenario, source: Source) -> Option<f64> {
         Source::Vehicle { param, corner } => Some((VEHICLE[param].get)(&s.vehicle, corner)),
         _ => None,
     }
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-/// The FMI 2.0 `modelDescription.xml` of the car of `s` (with its controllers baked in, when
-/// `with_controller`).
-pub fn model_description(s: &Scenario, with_controller: bool, guid: &str, version: &str) -> String {
-    let vars = variables(with_controller);
-    let mut x = String::new();
-    let _ = writeln!(x, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
-    let _ = writeln!(
-        x,
-        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{}\" guid=\"{guid}\" \
-         description=\"{}\" generationTool=\"emsus {version}\" \
-         variableNamingConvention=\"structured\" numberOfEventIndicators=\"0\">",
-        xml_escape(&format!("emsus car: {}", s.name)),
-        xml_escape(&format!(
-            "The 7-DOF car of emsus with four electromagnetic actuators on scenario {} ({} km/h, \
-             road {:?}), stepped at {} s {}",
-            s.name,
-            s.speed_kmh,
-            s.road.kind,
-            s.dt_s,
-            if with_controller {
-                format!("with its {} controllers", s.controller.label(None))
-            } else {
-                "by the four current commands".to_string()
-            }
-        )),
-    );
-    let _ = writeln!(
-        x,
-        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" \
-         canHandleVariableCommunicationStepSize=\"false\" \
-         canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
-         canGetAndSetFMUstate=\"false\" canSerializeFMUstate=\"false\"/>"
-    );
-    let mut units: Vec<&str> = vars
-        .iter()
-        .map(|v| v.unit)
-        .filter(|u| !u.is_empty())
-        .collect();
-    units.sort_unstable();
-    units.dedup();
-    let _ = writeln!(x, "  <UnitDefinitions>");
-    for u in units {
-        let _ = writeln!(x, "    <Unit name=\"{}\"/>", xml_escape(u));
-    }
-    let _ = writeln!(x, "  </UnitDefinitions>");
-    let _ = writeln!(
-        x,
-        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        s.steps() as f64 * s.dt_s,
-        s.dt_s
-    );
-    let _ = writeln!(x, "  <ModelVariables>");
-    for v in &vars {
-        let (causality, variability, initial) = match v.causality {
-            Causality::Output => ("output", "continuous", ""),
-            Causality::Input => ("input", "continuous", ""),
-            Causality::Parameter => ("parameter", "fixed", " initial=\"exact\""),
-        };
-        let unit = if v.unit.is_empty() {
-            String::new()
-        } else {
-            format!(" unit=\"{}\"", xml_escape(v.unit))
-        };
-        let _ = writeln!(
-            x,
-            "    <ScalarVariable name=\"{}\" valueReference=\"{}\" causality=\"{causality}\" \
-             variability=\"{variability}\"{initial} description=\"{}\">",
-            xml_escape(&v.name),
-            v.vr,
-            xml_escape(&v.description)
-        );
-        let element = match (v.causality, v.source) {
-            (_, Source::Seed) => format!("<Integer start=\"{}\"/>", s.seed),
-            (Causality::Input, _) => format!("<Real{unit} start=\"0\"/>"),
-            (Causality::Parameter, src) => format!(
-                "<Real{unit} start=\"{:?}\"/>",
-                parameter_value(s, src).unwrap_or(0.0)
-            ),
-            _ => format!("<Real{unit}/>"),
-        };
-        let _ = writeln!(x, "      {element}\n    </ScalarVariable>");
-    }
-    let _ = writeln!(x, "  </ModelVariables>\n  <ModelStructure>\n    <Outputs>");
-    let outputs: Vec<&Variable> = vars
-        .iter()
-        .filter(|v| v.causality == Causality::Output)
-        .collect();
-    // Indices are 1-based positions in ModelVariables; no output depends on an input of the
-    // same instant.
-    for v in &outputs {
-        let _ = writeln!(
-            x,
-            "      <Unknown index=\"{}\" dependencies=\"\"/>",
-            v.vr + 1
-        );
-    }
-    let _ = writeln!(x, "    </Outputs>\n    <InitialUnknowns>");
-    for v in &outputs {
-        let _ = writeln!(
-            x,
-            "      <Unknown index=\"{}\" dependencies=\"\"/>",
-            v.vr + 1
-        );
-    }
-    let _ = writeln!(
-        x,
-        "    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>"
-    );
-    x
 }
 
 /// Why the car cannot be built or stepped.

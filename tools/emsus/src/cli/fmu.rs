@@ -1,5 +1,5 @@
 //! `emsus fmu export SCENARIO --out car.fmu`: the car of a scenario (its road, the plant and the
-//! four actuators) as an FMI 2.0 co-simulation FMU for Linux x86_64, whose binary is emsus's own
+//! four actuators) as an FMI 2.0 or 3.0 co-simulation FMU for Linux x86_64, whose binary is emsus's own
 //! model code (the `emsus-car-fmu` library built beside the emsus binary).
 
 use std::io::Write as _;
@@ -12,7 +12,7 @@ use emsus_run::input::InputError;
 #[derive(Debug, clap::Subcommand)]
 pub enum FmuCommand {
     /// Export the car of a scenario (road, plant, actuators; inputs: the four current commands)
-    /// as an FMI 2.0 co-simulation FMU for Linux x86_64.
+    /// as an FMI 2.0 or 3.0 co-simulation FMU for Linux x86_64.
     Export(ExportArgs),
     /// Instantiate and initialise the FMU of a controller table once, then free it (the check
     /// `emsus run` makes of a controller FMU, in a process of its own).
@@ -35,7 +35,7 @@ pub struct ExportArgs {
     /// The FMU to write (`.fmu`).
     #[arg(long)]
     pub out: PathBuf,
-    /// The FMI version: 2 (FMI 3 export is not built yet).
+    /// The FMI version: 2 or 3.
     #[arg(long, default_value_t = 2)]
     pub fmi: u8,
     /// Bake the scenario's built-in controllers in: the FMU is the whole active car, with no
@@ -98,10 +98,10 @@ pub fn run(c: &FmuCommand) -> anyhow::Result<()> {
 }
 
 fn export(a: &ExportArgs) -> anyhow::Result<()> {
-    if a.fmi != 2 {
+    if a.fmi != 2 && a.fmi != 3 {
         return Err(InputError(format!(
-            "error: --fmi {}: this emsus exports FMI 2.0 co-simulation FMUs (--fmi 2); FMI 3 \
-             export is not built yet",
+            "error: --fmi {}: emsus exports FMI 2.0 (--fmi 2) and FMI 3.0 (--fmi 3) co-simulation \
+             FMUs",
             a.fmi
         ))
         .into());
@@ -138,14 +138,23 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     }
     let toml = toml::to_string(&s).context("cannot write the scenario as TOML")?;
     let guid = guid(&s, a.with_controller);
-    let description =
-        emsus_car::model_description(&s, a.with_controller, &guid, env!("CARGO_PKG_VERSION"));
+    let version = env!("CARGO_PKG_VERSION");
+    let (description, platform) = match a.fmi {
+        3 => (
+            emsus_car::model_description3(&s, a.with_controller, &guid, version),
+            "x86_64-linux",
+        ),
+        _ => (
+            emsus_car::model_description(&s, a.with_controller, &guid, version),
+            "linux64",
+        ),
+    };
     let lib = library()?;
     let binary = std::fs::read(&lib).with_context(|| format!("cannot read {}", lib.display()))?;
     let mut files: Vec<(String, Vec<u8>)> = vec![
         ("modelDescription.xml".into(), description.into_bytes()),
         (
-            format!("binaries/linux64/{}.so", emsus_car::MODEL_IDENTIFIER),
+            format!("binaries/{platform}/{}.so", emsus_car::MODEL_IDENTIFIER),
             binary,
         ),
         ("resources/scenario.toml".into(), toml.into_bytes()),
@@ -159,8 +168,9 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     }
     write_zip(&a.out, &files)?;
     println!(
-        "wrote {} (FMI 2.0 co-simulation, linux64; {} steps of {} s; {})",
+        "wrote {} (FMI {}.0 co-simulation, {platform}; {} steps of {} s; {})",
         a.out.display(),
+        a.fmi,
         s.steps(),
         s.dt_s,
         if a.with_controller {
