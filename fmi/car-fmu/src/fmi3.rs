@@ -5,7 +5,7 @@
 
 use std::ffi::{c_char, c_int, c_void};
 
-use super::{ERROR, Instance, Logger, Logger3, OK, Status, slice, text, with};
+use super::{ERROR, Instance, Logger, Logger3, OK, Status, slice, slice_mut, text, with};
 use crate::values::{get_f64, get_seed, set_f64, set_seed};
 
 #[unsafe(no_mangle)]
@@ -191,11 +191,9 @@ pub unsafe extern "C" fn fmi3GetFloat64(
         }
         // SAFETY: FMI's contract on the arrays.
         let refs = unsafe { slice(vr, n) };
-        let mut out = vec![0.0; n];
-        let status = get_f64(i, refs, &mut out);
         // SAFETY: `value` holds `n_values` elements.
-        unsafe { std::ptr::copy_nonoverlapping(out.as_ptr(), value, n) };
-        status
+        let out = unsafe { slice_mut(value, n) };
+        get_f64(i, refs, out)
     })
 }
 

@@ -300,6 +300,17 @@ unsafe fn slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
     }
 }
 
+/// A mutable slice from the importer's pointer and count (empty when the count is zero).
+///
+/// SAFETY: `p` points at `n` writable values when `n > 0`.
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> &'a mut [T] {
+    if n == 0 || p.is_null() {
+        &mut []
+    } else {
+        unsafe { std::slice::from_raw_parts_mut(p, n) }
+    }
+}
+
 /// The folder of a `file:` URI.
 fn uri_path(uri: &str) -> PathBuf {
     let rest = uri

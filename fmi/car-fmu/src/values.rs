@@ -7,7 +7,7 @@ use std::ffi::{c_char, c_int, c_uint, c_void};
 
 use emsus_car::{Causality, Source};
 
-use super::{Instance, OK, Status, slice, with};
+use super::{Instance, OK, Status, slice, slice_mut, with};
 
 /// The Float64 (Real) values of `refs` into `out` (as long); the FMI 3 `time` too.
 pub(crate) fn get_f64(i: &mut Instance, refs: &[u32], out: &mut [f64]) -> Status {
@@ -111,11 +111,9 @@ pub unsafe extern "C" fn fmi2GetReal(
     with(c, |i| {
         // SAFETY: FMI's contract on the arrays.
         let refs = unsafe { slice(vr, n) };
-        let mut out = vec![0.0; refs.len()];
-        let status = get_f64(i, refs, &mut out);
         // SAFETY: `value` holds `n` elements.
-        unsafe { std::ptr::copy_nonoverlapping(out.as_ptr(), value, out.len()) };
-        status
+        let out = unsafe { slice_mut(value, n) };
+        get_f64(i, refs, out)
     })
 }
 
