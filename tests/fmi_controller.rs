@@ -112,6 +112,33 @@ fn a_pythonfmu_skyhook_at_every_corner_commands_what_the_built_in_skyhook_does_t
     }
     let s = summary(&t.join("bus"));
     assert_eq!(s["controller"], "fmu", "{s}");
+    // The scenario's faults at an FMU corner as at a built-in one: a NaN output, dropped states.
+    let faults = "\n[[fault]]\nat_s = 0.5\nuntil_s = 0.7\ntarget = \"controller:FL\"\nkind = \"nan\"\n\n\
+                  [[fault]]\nat_s = 1.0\nuntil_s = 1.5\ntarget = \"stream:plant-state\"\n\
+                  kind = \"drop\"\nfraction = 0.3\n";
+    let s = scenario(
+        t,
+        "fmu-faults",
+        &format!("[controller]\nkind = \"fmu\"\nfmu = \"Skyhook.fmu\"\n{faults}"),
+    );
+    let plain = scenario(
+        t,
+        "plain-faults",
+        &format!("[controller]\nkind = \"skyhook\"\n{faults}"),
+    );
+    run(&s, &t.join("bus-faults"), &[]);
+    run(&plain, &t.join("builtin-faults"), &[]);
+    let want = bytes(&t.join("builtin-faults/timeseries.csv"));
+    assert!(
+        bytes(&t.join("bus-faults/timeseries.csv")) == want,
+        "with faults"
+    );
+    let csv = read_csv(&t.join("bus-faults/timeseries.csv"));
+    assert!(
+        csv.columns["command_fl"][500..700]
+            .iter()
+            .all(|c| c.is_nan())
+    );
     // The built-in skyhook's recorded measurements fed to the FMU: the same commands.
     let r = emsus(
         &[
