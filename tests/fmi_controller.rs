@@ -561,3 +561,101 @@ fn each_quantity_must_find_a_variable_of_the_right_causality_and_type() {
         r.stderr
     );
 }
+
+#[test]
+fn tune_searches_a_controller_fmu_s_parameter_as_it_does_the_built_in_one_s() {
+    let Some(python) = python() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let t = tmp.path();
+    let built = pythonfmu(&python, "skyhook_fmu.py", "Skyhook", &t.join("built"));
+    // pythonfmu writes no bounds; an exporter such as Simulink's does: the tune's box.
+    let fmu = t.join("Skyhook.fmu");
+    {
+        let mut zip =
+            zip::ZipArchive::new(std::fs::File::open(&built).expect("open")).expect("zip");
+        let mut out = zip::ZipWriter::new(std::fs::File::create(&fmu).expect("create"));
+        for i in 0..zip.len() {
+            let mut e = zip.by_index(i).expect("entry");
+            let name = e.name().to_string();
+            let mut data = Vec::new();
+            std::io::Read::read_to_end(&mut e, &mut data).expect("read");
+            if name == "modelDescription.xml" {
+                let text = String::from_utf8(data).expect("text");
+                let at = text
+                    .find("name=\"skyhook_n_s_per_m\"")
+                    .expect("the parameter");
+                let real = at + text[at..].find("<Real ").expect("its Real");
+                data = format!(
+                    "{}<Real min=\"0\" max=\"10000\" {}",
+                    &text[..real],
+                    &text[real + 6..]
+                )
+                .into_bytes();
+            }
+            out.start_file(name, zip::write::SimpleFileOptions::default())
+                .expect("zip");
+            out.write_all(&data).expect("zip");
+        }
+        out.finish().expect("zip");
+    }
+    let with_fmu = scenario(
+        t,
+        "fmu",
+        "[controller]\nkind = \"fmu\"\nfmu = \"Skyhook.fmu\"\n",
+    );
+    let builtin = scenario(t, "builtin", "[controller]\nkind = \"skyhook\"\n");
+    let tune = |s: &Path, kind: &str, key: &str, out: &str| {
+        let dir = t.join(out);
+        let r = emsus(
+            &[
+                "tune",
+                path_arg(s),
+                "--controller",
+                kind,
+                "--params",
+                key,
+                "--seeds",
+                "1..=2",
+                "--test-seeds",
+                "3..=3",
+                "--iterations",
+                "3",
+                "--out",
+                path_arg(&dir),
+            ],
+            DEADLINE,
+        );
+        assert_eq!(r.code, Some(0), "{}", r.stderr);
+        // Every evaluation's values and scores, without the header that names the key.
+        let history = support::read_text(&dir.join("history.csv"));
+        history
+            .lines()
+            .skip(1)
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    let theirs = tune(&with_fmu, "fmu", "parameters.skyhook_n_s_per_m", "tune-fmu");
+    let ours = tune(&builtin, "skyhook", "skyhook_n_s_per_m", "tune-builtin");
+    assert!(theirs.len() >= 4, "{theirs:?}");
+    assert_eq!(theirs, ours);
+    let tuned = support::read_text(&t.join("tune-fmu/tuned.toml"));
+    assert!(tuned.contains("[controller.parameters]"), "{tuned}");
+    // A parameter without bounds cannot be searched, and says why.
+    let r = emsus(
+        &[
+            "tune",
+            path_arg(&with_fmu),
+            "--controller",
+            "fmu",
+            "--params",
+            "parameters.max_current_a",
+            "--out",
+            path_arg(&t.join("nope")),
+        ],
+        DEADLINE,
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("has no min and max"), "{}", r.stderr);
+}

@@ -116,6 +116,10 @@ pub struct Variable {
     pub start: Vec<f64>,
     /// Its unit, if it has one.
     pub unit: Option<String>,
+    /// Its `min` and `max`, where given (numbers).
+    pub min: Option<f64>,
+    /// See `min`.
+    pub max: Option<f64>,
     /// FMI 3 arrays: each dimension, a fixed size or the value reference of the structural
     /// parameter that sets it.
     pub dimensions: Vec<Dimension>,
@@ -375,6 +379,8 @@ fn variable(
         ty,
         start,
         unit: typed.attribute("unit").map(str::to_string),
+        min: typed.attribute("min").and_then(|x| x.parse().ok()),
+        max: typed.attribute("max").and_then(|x| x.parse().ok()),
         dimensions,
     })
 }

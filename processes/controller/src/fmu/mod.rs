@@ -11,6 +11,8 @@ use std::sync::{Arc, Mutex};
 
 use emsus_fmi_import::{Fmu, Instance};
 
+use emsus_types::scenario::ControllerParams;
+
 use crate::CornerMeasurement;
 
 use binding::Value;
@@ -43,6 +45,39 @@ pub const COMMAND: (&str, &str, &str) = (
     "A",
     "the actuator's current command, positive pushes the body up",
 );
+
+/// A scalar Float64 parameter `name` of the FMU of `p` that `emsus tune` can search: its `min`
+/// and `max` in the model description, and its value (the scenario's, else its start), or why it
+/// cannot be searched.
+pub fn tunable(p: &ControllerParams, name: &str) -> Result<(f64, f64, f64), String> {
+    let path = p.fmu.clone().unwrap_or_default();
+    let fmu = Fmu::open(&path).map_err(|e| e.to_string())?;
+    let shown = path.display();
+    let v = fmu
+        .description
+        .variable(name)
+        .ok_or_else(|| format!("{shown} has no variable `{name}`"))?;
+    if v.causality != emsus_fmi_import::Causality::Parameter
+        || v.ty != emsus_fmi_import::Type::Float64
+        || !v.dimensions.is_empty()
+    {
+        return Err(format!(
+            "`{name}` in {shown} is not a scalar Float64 (Real) parameter"
+        ));
+    }
+    let (Some(lo), Some(hi)) = (v.min, v.max) else {
+        return Err(format!(
+            "`{name}` in {shown} has no min and max: tune searches within them"
+        ));
+    };
+    let given = p
+        .parameters
+        .as_ref()
+        .and_then(|t| t.get(name))
+        .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)));
+    let start = given.or_else(|| v.start.first().copied()).unwrap_or(lo);
+    Ok((lo, hi, start))
+}
 
 /// The folder FMUs are unpacked into in this process (the run's `fmu/`), and those unpacked.
 static UNPACKED: Mutex<Option<(PathBuf, HashMap<PathBuf, PathBuf>)>> = Mutex::new(None);

@@ -17,12 +17,15 @@ use emsus_run::metrics::Metrics;
 use emsus_run::simulate::simulate_metrics;
 use emsus_types::scenario::{ControllerKind, ControllerParams, PARAMS, Param};
 
+mod knob;
 mod outputs;
+
+use knob::Knob;
 
 use outputs::write_outputs;
 
 /// Sets the parameters `params` of `c` to `x`.
-fn set(c: &mut ControllerParams, params: &[&Param], x: &[f64]) {
+fn set(c: &mut ControllerParams, params: &[Knob], x: &[f64]) {
     for (t, v) in params.iter().zip(x) {
         t.set(c, *v);
     }
@@ -188,44 +191,18 @@ where
 pub fn run(a: &Tune) -> anyhow::Result<()> {
     let base = input::load_as(&a.scenario, &a.set, None, Some(a.controller))?;
     input::check_road(&base)?;
-    let params: Vec<&Param> = a
-        .params
-        .iter()
-        .map(|p| {
-            tunable().find(|t| t.key == p).ok_or_else(|| {
-                let names: Vec<&str> = tunable().map(|t| t.key).collect();
-                InputError(format!(
-                    "error: --params: `{p}` is not a tunable controller key; expected some of {}",
-                    names.join(", ")
-                ))
-            })
-        })
-        .collect::<Result<_, _>>()?;
     let bad = |m: String| anyhow::Error::from(InputError(format!("error: {m}")));
     // Every key must apply to the kind tuned (else the tuned scenario would not validate), and
     // appear once.
-    for (i, p) in params.iter().enumerate() {
-        if !p.applies_to(a.controller) {
-            let fits: Vec<&str> = tunable()
-                .filter(|t| t.applies_to(a.controller))
-                .map(|t| t.key)
-                .collect();
-            return Err(bad(format!(
-                "--params: `{}` does not apply to --controller {}; its tunable keys are {}",
-                p.key,
-                a.controller.name(),
-                if fits.is_empty() {
-                    "none".to_string()
-                } else {
-                    fits.join(", ")
-                }
-            )));
-        }
-        if params[..i].iter().any(|q| q.key == p.key) {
-            return Err(bad(format!("--params: `{}` is given twice", p.key)));
-        }
+    let own = base
+        .scenario
+        .controller
+        .at(emsus_types::Corner::FrontLeft, Some(a.controller));
+    let params = knob::knobs(&a.params, a.controller, &own).map_err(bad)?;
+    if a.controller == ControllerKind::Fmu {
+        emsus_supervisor::fmu::check_fmus(&base, Some(a.controller))?;
     }
-    let bounds: Vec<(f64, f64)> = params.iter().filter_map(|t| t.tune).collect();
+    let bounds: Vec<(f64, f64)> = params.iter().map(Knob::bounds).collect();
     if !(a.margin.is_finite() && a.margin >= 0.0) {
         return Err(InputError(format!(
             "error: --margin must be a finite number >= 0, got {}",
@@ -251,15 +228,13 @@ pub fn run(a: &Tune) -> anyhow::Result<()> {
     )?;
     let kind = Some(a.controller);
     let stop = emsus_supervisor::interrupt_flag()?;
+    // An FMU unpacks once, inside the tune's directory.
+    emsus_controller::fmu::unpack_into(&dir.join("fmu"));
     // The start: the scenario's own values (its defaults where it has none), in the box.
-    let own = base
-        .scenario
-        .controller
-        .at(emsus_types::Corner::FrontLeft, kind);
     let start: Vec<f64> = params
         .iter()
         .zip(&bounds)
-        .map(|(t, (lo, hi))| t.number(&own).unwrap_or(*lo).clamp(*lo, *hi))
+        .map(|(t, (lo, hi))| t.value(&own).unwrap_or(*lo).clamp(*lo, *hi))
         .collect();
     let train_set = Seeds::new(&base, &train, &stop)?;
     let history: Mutex<Vec<(Vec<f64>, Score)>> = Mutex::new(Vec::new());
@@ -363,7 +338,7 @@ impl Seeds {
 
     fn score(
         &self,
-        params: &[&Param],
+        params: &[Knob],
         x: &[f64],
         kind: Option<ControllerKind>,
         margin: f64,

@@ -7,7 +7,7 @@ use super::*;
 pub(super) fn write_outputs(
     dir: &Path,
     a: &Tune,
-    params: &[&Param],
+    params: &[Knob],
     base: &emsus_types::LoadedScenario,
     best: &[f64],
     history: &[(Vec<f64>, Score)],
