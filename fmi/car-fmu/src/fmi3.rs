@@ -175,6 +175,48 @@ pub unsafe extern "C" fn fmi3DoStep(
     })
 }
 
+/// An FMI 3 getter over scalars: `n` value references, as many values, read by `get`.
+///
+/// SAFETY: `vr` holds `n` references and `value` `n_values` elements (FMI's contract).
+unsafe fn get_scalars<T>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *mut T,
+    n_values: usize,
+    get: fn(&mut Instance, &[u32], &mut [T]) -> Status,
+) -> Status {
+    with(c, |i| {
+        if n_values != n {
+            return i.fail(&format!("{n_values} values for {n} scalar variables"));
+        }
+        // SAFETY: the caller's contract.
+        let (refs, out) = unsafe { (slice(vr, n), slice_mut(value, n)) };
+        get(i, refs, out)
+    })
+}
+
+/// An FMI 3 setter over scalars: `n` value references, as many values, written by `set`.
+///
+/// SAFETY: `vr` holds `n` references and `value` `n_values` elements (FMI's contract).
+unsafe fn set_scalars<T>(
+    c: *mut c_void,
+    vr: *const u32,
+    n: usize,
+    value: *const T,
+    n_values: usize,
+    set: fn(&mut Instance, &[u32], &[T]) -> Status,
+) -> Status {
+    with(c, |i| {
+        if n_values != n {
+            return i.fail(&format!("{n_values} values for {n} scalar variables"));
+        }
+        // SAFETY: the caller's contract.
+        let (refs, values) = unsafe { (slice(vr, n), slice(value, n)) };
+        set(i, refs, values)
+    })
+}
+
 /// # Safety
 /// FMI 3.0's `fmi3GetFloat64`: one value per variable (the car has no arrays).
 #[unsafe(no_mangle)]
@@ -185,16 +227,8 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     value: *mut f64,
     n_values: usize,
 ) -> Status {
-    with(c, |i| {
-        if n_values != n {
-            return i.fail(&format!("{n_values} values for {n} scalar variables"));
-        }
-        // SAFETY: FMI's contract on the arrays.
-        let refs = unsafe { slice(vr, n) };
-        // SAFETY: `value` holds `n_values` elements.
-        let out = unsafe { slice_mut(value, n) };
-        get_f64(i, refs, out)
-    })
+    // SAFETY: FMI's contract on the arrays.
+    unsafe { get_scalars(c, vr, n, value, n_values, get_f64) }
 }
 
 /// # Safety
@@ -207,14 +241,12 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     value: *const f64,
     n_values: usize,
 ) -> Status {
-    with(c, |i| {
-        if n_values != n {
-            return i.fail(&format!("{n_values} values for {n} scalar variables"));
-        }
-        // SAFETY: FMI's contract on the arrays.
-        let (refs, values) = unsafe { (slice(vr, n), slice(value, n)) };
-        set_f64(i, refs, values, "fmi3ExitInitializationMode")
-    })
+    // SAFETY: FMI's contract on the arrays.
+    unsafe {
+        set_scalars(c, vr, n, value, n_values, |i, r, v| {
+            set_f64(i, r, v, "fmi3ExitInitializationMode")
+        })
+    }
 }
 
 /// # Safety
@@ -227,18 +259,8 @@ pub unsafe extern "C" fn fmi3GetUInt64(
     value: *mut u64,
     n_values: usize,
 ) -> Status {
-    with(c, |i| {
-        if n_values != n {
-            return i.fail(&format!("{n_values} values for {n} scalar variables"));
-        }
-        // SAFETY: FMI's contract on the arrays.
-        let refs = unsafe { slice(vr, n) };
-        let mut out = vec![0u64; n];
-        let status = get_seed(i, refs, &mut out);
-        // SAFETY: `value` holds `n_values` elements.
-        unsafe { std::ptr::copy_nonoverlapping(out.as_ptr(), value, n) };
-        status
-    })
+    // SAFETY: FMI's contract on the arrays.
+    unsafe { get_scalars(c, vr, n, value, n_values, get_seed) }
 }
 
 /// # Safety
@@ -251,14 +273,8 @@ pub unsafe extern "C" fn fmi3SetUInt64(
     value: *const u64,
     n_values: usize,
 ) -> Status {
-    with(c, |i| {
-        if n_values != n {
-            return i.fail(&format!("{n_values} values for {n} scalar variables"));
-        }
-        // SAFETY: FMI's contract on the arrays.
-        let (refs, values) = unsafe { (slice(vr, n), slice(value, n)) };
-        set_seed(i, refs, values)
-    })
+    // SAFETY: FMI's contract on the arrays.
+    unsafe { set_scalars(c, vr, n, value, n_values, set_seed) }
 }
 
 /// Getters and setters of a type the car has no variable of: nothing to do for no variable, an

@@ -6,7 +6,7 @@ use std::path::Path;
 use libloading::os::unix::Library;
 
 use crate::log::{Messages, sink};
-use crate::{Error, Fmu, Status};
+use crate::{Error, Fmu};
 
 type Component = *mut c_void;
 type Vr = u32;
@@ -148,13 +148,7 @@ impl Fmi2 {
             )
         };
         if me.component.is_null() {
-            return Err(Error::Unsupported {
-                file: file.display().to_string(),
-                what: format!(
-                    "fmi2Instantiate returned no instance{}",
-                    crate::last_message(&me.messages.last_error())
-                ),
-            });
+            return Err(me.messages.no_instance(file, "fmi2Instantiate"));
         }
         Ok(me)
     }
@@ -164,14 +158,7 @@ impl Fmi2 {
     }
 
     fn check(&self, call: &'static str, code: c_int) -> Result<(), Error> {
-        match Status::of(code) {
-            Status::Ok | Status::Warning => Ok(()),
-            status => Err(Error::Status {
-                call,
-                status,
-                message: self.messages.last_error(),
-            }),
-        }
+        self.messages.check(call, code)
     }
 
     pub(crate) fn enter_initialization_mode(

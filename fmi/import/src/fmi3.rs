@@ -137,13 +137,7 @@ impl Fmi3 {
             )
         };
         if me.instance.is_null() {
-            return Err(Error::Unsupported {
-                file: file.display().to_string(),
-                what: format!(
-                    "fmi3InstantiateCoSimulation returned no instance{}",
-                    crate::last_message(&me.messages.last_error())
-                ),
-            });
+            return Err(me.messages.no_instance(file, "fmi3InstantiateCoSimulation"));
         }
         Ok(me)
     }
@@ -153,14 +147,7 @@ impl Fmi3 {
     }
 
     fn check(&self, call: &'static str, code: c_int) -> Result<(), Error> {
-        match Status::of(code) {
-            Status::Ok | Status::Warning => Ok(()),
-            status => Err(Error::Status {
-                call,
-                status,
-                message: self.messages.last_error(),
-            }),
-        }
+        self.messages.check(call, code)
     }
 
     pub(crate) fn enter_configuration_mode(&mut self) -> Result<(), Error> {

@@ -31,6 +31,30 @@ impl Messages {
         self.count.lock().map_or(0, |c| *c)
     }
 
+    /// `Ok` for a call that returned OK or Warning, else the error naming the call, its status
+    /// and the last error this instance logged.
+    pub(crate) fn check(&self, call: &'static str, code: c_int) -> Result<(), crate::Error> {
+        match crate::Status::of(code) {
+            crate::Status::Ok | crate::Status::Warning => Ok(()),
+            status => Err(crate::Error::Status {
+                call,
+                status,
+                message: self.last_error(),
+            }),
+        }
+    }
+
+    /// The error of an instantiation of the FMU `file` by `call` that returned no instance.
+    pub(crate) fn no_instance(&self, file: &std::path::Path, call: &str) -> crate::Error {
+        crate::Error::Unsupported {
+            file: file.display().to_string(),
+            what: format!(
+                "{call} returned no instance{}",
+                crate::last_message(&self.last_error())
+            ),
+        }
+    }
+
     fn take(&self, status: c_int, category: &str, message: &str) {
         if let Ok(mut c) = self.count.lock() {
             *c += 1;

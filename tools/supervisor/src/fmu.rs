@@ -10,7 +10,6 @@ use std::os::unix::process::{CommandExt as _, ExitStatusExt as _};
 
 use emsus_types::LoadedScenario;
 use emsus_types::scenario::{ControllerKind, ControllerParams};
-use emsus_types::{Corner, Scenario};
 
 use emsus_run::input::InputError;
 
@@ -57,22 +56,6 @@ pub fn apply_fmu(
     Ok(None)
 }
 
-/// The FMU controllers of a scenario: each corner whose controller is an FMU, with the scenario
-/// key that names its table.
-fn corners(s: &Scenario, kind: Option<ControllerKind>) -> Vec<(Corner, ControllerParams, String)> {
-    Corner::ALL
-        .into_iter()
-        .filter_map(|c| {
-            let p = s.controller.at(c, kind);
-            let key = match (kind, s.controller.corner_table(c)) {
-                (None, Some(_)) => format!("controller.{c}"),
-                _ => "controller".to_string(),
-            };
-            (p.kind == ControllerKind::Fmu).then_some((c, p, key))
-        })
-        .collect()
-}
-
 /// Checks every FMU controller of a run before it starts: the file is an FMU with a binary for
 /// this machine, each quantity's variable exists with the right causality and type, every input
 /// is fed, each parameter is one of the FMU's of a type emsus sets (every problem listed); then
@@ -82,7 +65,7 @@ fn corners(s: &Scenario, kind: Option<ControllerKind>) -> Vec<(Corner, Controlle
 pub fn check_fmus(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> anyhow::Result<()> {
     let mut lines: Vec<String> = Vec::new();
     let mut seen: Vec<String> = Vec::new();
-    for (_, p, key) in corners(&loaded.scenario, kind) {
+    for (_, p, key) in crate::python::corners_of_kind(&loaded.scenario, kind, ControllerKind::Fmu) {
         if seen.contains(&key) {
             continue;
         }

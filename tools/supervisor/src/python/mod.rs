@@ -224,6 +224,16 @@ pub fn corners(
     s: &Scenario,
     kind: Option<ControllerKind>,
 ) -> Vec<(Corner, ControllerParams, String)> {
+    corners_of_kind(s, kind, ControllerKind::Python)
+}
+
+/// The corners of a scenario whose controller is of kind `of` (with `kind` at every corner if
+/// given), each with its controller and the scenario key that names its table.
+pub fn corners_of_kind(
+    s: &Scenario,
+    kind: Option<ControllerKind>,
+    of: ControllerKind,
+) -> Vec<(Corner, ControllerParams, String)> {
     Corner::ALL
         .into_iter()
         .filter_map(|c| {
@@ -232,7 +242,7 @@ pub fn corners(
                 (None, Some(_)) => format!("controller.{c}"),
                 _ => "controller".to_string(),
             };
-            (p.kind == ControllerKind::Python).then_some((c, p, key))
+            (p.kind == of).then_some((c, p, key))
         })
         .collect()
 }
