@@ -659,3 +659,27 @@ fn tune_searches_a_controller_fmu_s_parameter_as_it_does_the_built_in_one_s() {
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     assert!(r.stderr.contains("has no min and max"), "{}", r.stderr);
 }
+
+#[test]
+fn the_quantities_docs_fmi_md_lists_are_those_emsus_layout_prints() {
+    let r = emsus(&["layout", "--json"], DEADLINE);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
+    let q = &doc["protocol"]["controller_quantities"];
+    let page = support::read_text(&root().join("docs/fmi.md"));
+    let mut rows = q["inputs"]
+        .as_array()
+        .expect("inputs")
+        .iter()
+        .map(|v| (v, "input"))
+        .collect::<Vec<_>>();
+    rows.push((&q["output"], "output"));
+    for (v, causality) in rows {
+        let row = format!(
+            "| `{}` | {causality} | {} |",
+            v["name"].as_str().expect("name"),
+            v["unit"].as_str().expect("unit")
+        );
+        assert!(page.contains(&row), "docs/fmi.md lacks the row {row}");
+    }
+}

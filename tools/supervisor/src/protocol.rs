@@ -40,6 +40,16 @@ pub fn protocol() -> Value {
     json!({
         "version": emsus_types::version::CODE,
         "corners": Corner::ALL.map(|c| c.name()),
+        // What a controller gets and gives, by the names a controller FMU's variables have.
+        "controller_quantities": {
+            "inputs": emsus_controller::fmu::MEASUREMENTS
+                .map(|(name, unit, what)| json!({"name": name, "unit": unit, "what": what})),
+            "output": {
+                "name": emsus_controller::fmu::COMMAND.0,
+                "unit": emsus_controller::fmu::COMMAND.1,
+                "what": emsus_controller::fmu::COMMAND.2,
+            },
+        },
         "services": services,
         "progress_prefix": PROGRESS_PREFIX,
         "expendable_port": EXPENDABLE,

@@ -102,6 +102,15 @@ pub fn layout(json: bool) -> anyhow::Result<()> {
             );
         }
     }
+    let inputs: Vec<String> = emsus_controller::fmu::MEASUREMENTS
+        .iter()
+        .map(|(name, unit, _)| format!("{name} ({unit})"))
+        .collect();
+    let (output, unit, _) = emsus_controller::fmu::COMMAND;
+    println!(
+        "a controller's quantities (a controller FMU's variables): {} -> {output} ({unit})",
+        inputs.join(", ")
+    );
     println!("the rest of the protocol (codes, waits, the drop hash, the replay format): --json");
     Ok(())
 }
