@@ -9,7 +9,8 @@ use std::collections::BTreeMap;
 use support::root;
 
 /// Every workspace crate by its folder, with the emsus crates it may depend on.
-const LAYERS: [(&str, &[&str]); 17] = [
+const LAYERS: [(&str, &[&str]); 18] = [
+    ("tools/python/core", &["emsus-types", "emsus-run"]),
     ("math", &[]),
     ("fmi/import", &[]),
     ("fmi/reference-fmus", &[]),

@@ -1,0 +1,127 @@
+//! `emsus._core`: the in-process runner for Python. A run of a scenario hands back its metrics
+//! (the numbers of `summary.json`) and every row of `timeseries.csv` as 64-bit floats, the same
+//! bits; the Python package wraps them (`emsus.run`). The GIL is released while the car runs.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+use emsus_run::input;
+use emsus_run::metrics::MetricsAccumulator;
+use emsus_run::runner::Simulation;
+use emsus_types::columns::COLUMNS;
+use emsus_types::scenario::ControllerKind;
+
+pyo3::create_exception!(
+    _core,
+    ScenarioError,
+    PyValueError,
+    "A scenario that cannot be run: every problem, one a line, with its file, line and key."
+);
+
+/// Why a run from Python did not happen.
+enum Failure {
+    /// Bad input: the command line's messages.
+    Scenario(String),
+    /// Anything else.
+    Other(String),
+}
+
+impl From<Failure> for PyErr {
+    fn from(f: Failure) -> Self {
+        match f {
+            Failure::Scenario(m) => ScenarioError::new_err(m),
+            Failure::Other(m) => PyValueError::new_err(m),
+        }
+    }
+}
+
+/// The names of the columns of `timeseries.csv`, `t` first.
+#[pyfunction]
+fn columns() -> Vec<String> {
+    emsus_types::columns::csv_header()
+        .split(',')
+        .map(str::to_string)
+        .collect()
+}
+
+/// Runs `scenario` in process with the `--controller`, `--seed` and `--set` of the command line:
+/// `(metrics as JSON, rows, the rows' values as little-endian f64 bytes, row by row)`.
+#[pyfunction]
+#[pyo3(signature = (scenario, controller=None, seed=None, set=Vec::new()))]
+fn run(
+    py: Python<'_>,
+    scenario: PathBuf,
+    controller: Option<String>,
+    seed: Option<u64>,
+    set: Vec<String>,
+) -> PyResult<(String, usize, Py<PyBytes>)> {
+    let kind = controller
+        .map(|k| k.parse::<ControllerKind>())
+        .transpose()
+        .map_err(|e| ScenarioError::new_err(format!("error: controller: {e}")))?;
+    let (metrics, rows, values) = py.detach(|| simulate(&scenario, kind, seed, &set))?;
+    // Written straight into the Python bytes object, eight bytes a value.
+    let bytes = PyBytes::new_with(py, values.len() * 8, |buf| {
+        for (chunk, v) in buf.chunks_exact_mut(8).zip(&values) {
+            chunk.copy_from_slice(&v.to_le_bytes());
+        }
+        Ok(())
+    })?;
+    Ok((metrics, rows, bytes.unbind()))
+}
+
+fn simulate(
+    scenario: &std::path::Path,
+    kind: Option<ControllerKind>,
+    seed: Option<u64>,
+    set: &[String],
+) -> Result<(String, usize, Vec<f64>), Failure> {
+    let bad = |e: input::InputError| Failure::Scenario(e.to_string());
+    let loaded = input::load_as(scenario, set, seed, kind).map_err(bad)?;
+    input::check_road(&loaded).map_err(bad)?;
+    let s = &loaded.scenario;
+    if let Some(c) = emsus_types::Corner::ALL.into_iter().find(|&c| {
+        !matches!(
+            s.controller.at(c, kind).kind,
+            k if k.is_builtin() && k != ControllerKind::Fmu
+        )
+    }) {
+        return Err(Failure::Scenario(format!(
+            "error: the {c} controller is of kind `{}`, which emsus.run does not run yet (built-in \
+             kinds only); run it with `emsus run`",
+            s.controller.at(c, kind).kind.name()
+        )));
+    }
+    let road = input::road(&loaded).map_err(bad)?;
+    let sim =
+        Simulation::new(s, &road, kind).map_err(|e| Failure::Scenario(format!("error: {e}")))?;
+    let width: usize = 1 + COLUMNS.iter().map(|c| c.width()).sum::<usize>();
+    let mut values = Vec::with_capacity(width * (s.steps() as usize + 1));
+    let mut acc = MetricsAccumulator::new(s.dt_s);
+    let stop = AtomicBool::new(false);
+    let rows = sim.run(&stop, |row| {
+        acc.add(row);
+        values.push(row.t_s);
+        for c in &COLUMNS {
+            for i in 0..c.width() {
+                values.push(c.value(row, i));
+            }
+        }
+    });
+    let metrics =
+        serde_json::to_string(&acc.finish()).map_err(|e| Failure::Other(e.to_string()))?;
+    Ok((metrics, rows as usize, values))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(columns, m)?)?;
+    Ok(())
+}
