@@ -10,7 +10,10 @@ use support::root;
 
 /// Every workspace crate by its folder, with the emsus crates it may depend on.
 const LAYERS: [(&str, &[&str]); 18] = [
-    ("tools/python/core", &["emsus-types", "emsus-run"]),
+    (
+        "tools/python/core",
+        &["emsus-types", "emsus-run", "emsus-car"],
+    ),
     ("math", &[]),
     ("fmi/import", &[]),
     ("fmi/reference-fmus", &[]),

@@ -343,6 +343,11 @@ impl Car {
         self.commands[corner] = current_a;
     }
 
+    /// The steps of the scenario: the road ends there.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
     /// The step the state is of.
     pub fn step_index(&self) -> u64 {
         self.k

@@ -75,6 +75,20 @@ pub fn road(loaded: &LoadedScenario) -> Result<Road, InputError> {
     road_with_progress(loaded, &mut |_| {})
 }
 
+/// The measured road profile of a scenario whose road is one (`road.file`), read and parsed.
+pub fn profile(loaded: &LoadedScenario) -> Result<Option<Profile>, InputError> {
+    let s = &loaded.scenario;
+    let fail = |msg: String| InputError(format!("error: {}", loaded.diagnostic("road.file", msg)));
+    Ok(match (&s.road.kind, &s.road.file) {
+        (RoadKind::Profile, Some(file)) => {
+            let text = emsus_types::load::read_text_file(file, MAX_PROFILE_BYTES)
+                .map_err(|e| fail(format!("cannot read profile {}: {e}", file.display())))?;
+            Some(Profile::parse(&text).map_err(|e| fail(format!("{}: {e}", file.display())))?)
+        }
+        _ => None,
+    })
+}
+
 /// [`road`], telling `progress` the fraction done while a random road is synthesised.
 pub fn road_with_progress(
     loaded: &LoadedScenario,
@@ -82,14 +96,7 @@ pub fn road_with_progress(
 ) -> Result<Road, InputError> {
     let s = &loaded.scenario;
     let fail = |msg: String| InputError(format!("error: {}", loaded.diagnostic("road.file", msg)));
-    let profile = match (&s.road.kind, &s.road.file) {
-        (RoadKind::Profile, Some(file)) => {
-            let text = emsus_types::load::read_text_file(file, MAX_PROFILE_BYTES)
-                .map_err(|e| fail(format!("cannot read profile {}: {e}", file.display())))?;
-            Some(Profile::parse(&text).map_err(|e| fail(format!("{}: {e}", file.display())))?)
-        }
-        _ => None,
-    };
+    let profile = profile(loaded)?;
     Road::new(
         &s.road,
         &s.vehicle,

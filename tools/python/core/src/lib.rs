@@ -2,6 +2,8 @@
 //! (the numbers of `summary.json`) and every row of `timeseries.csv` as 64-bit floats, the same
 //! bits; the Python package wraps them (`emsus.run`). The GIL is released while the car runs.
 
+mod car;
+
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
@@ -123,5 +125,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(columns, m)?)?;
+    m.add_class::<car::Car>()?;
     Ok(())
 }

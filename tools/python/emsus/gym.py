@@ -1,0 +1,82 @@
+"""A Gymnasium environment of the full car: `emsus.gym.SuspensionEnv`, registered as
+`emsus/FullCar-v0`.
+
+Observation: the measurements each corner controller gets on the bus, for the four corners (FL,
+FR, RL, RR; each body acceleration m/s2, body velocity m/s, deflection m, deflection rate m/s):
+16 numbers. Action: the four current commands (A), a Box of the actuator's limits, held for
+`control_period_steps` steps of the scenario. An episode is the scenario's duration on the road of
+the seed `reset(seed=...)` is given (else one drawn from the environment's generator); the
+scenario's faults apply (a failed actuator ignores its current).
+
+Reward, per step averaged over the control period:
+    -(w_heave a_heave^2 + w_pitch a_pitch^2 + w_roll a_roll^2)
+    - w_tyre mean_c max(0, (F_c / F_c,passive)^2 - 1) - w_deflection mean_c max(0, (d_c / d_c,passive)^2 - 1)
+with F_c, d_c a corner's dynamic tyre load and deflection and the passive car's RMS of them on
+the same road as scale. Default weights: 1, 1, 1, 1, 1 (`reward_weights` sets them by name).
+"""
+
+import numpy as np
+import gymnasium
+from gymnasium import spaces
+
+from . import _core
+
+DEFAULT_WEIGHTS = {"heave": 1.0, "pitch": 1.0, "roll": 1.0, "tyre": 1.0, "deflection": 1.0}
+TERMS = ("heave", "pitch", "roll", "tyre", "deflection")
+
+
+class SuspensionEnv(gymnasium.Env):
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario="scenarios/c-grade-road.toml", control_period_steps=1, reward_weights=None, set=None):
+        if int(control_period_steps) < 1:
+            raise ValueError(f"control_period_steps must be at least 1, got {control_period_steps}")
+        unknown = sorted(set_ for set_ in (reward_weights or {}) if set_ not in DEFAULT_WEIGHTS)
+        if unknown:
+            raise ValueError(f"unknown reward weights {unknown}; expected some of {list(DEFAULT_WEIGHTS)}")
+        self.weights = dict(DEFAULT_WEIGHTS, **(reward_weights or {}))
+        overrides = [f"{k}={v}" for k, v in (set or {}).items()]
+        try:
+            self._car = _core.Car(str(scenario), overrides)
+        except _core.ScenarioError as e:
+            from .api import ScenarioError
+
+            raise ScenarioError(str(e)) from None
+        self.period = int(control_period_steps)
+        limit = self._car.max_current_a
+        self.action_space = spaces.Box(-limit, limit, shape=(4,), dtype=np.float64)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(16,), dtype=np.float64)
+        self._weights = np.array([self.weights[t] for t in TERMS])
+        self._done = True
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None and (int(seed) != seed or seed < 0):
+            raise ValueError(f"the seed must be a whole number at least 0, got {seed}")
+        super().reset(seed=seed)
+        road = int(seed) if seed is not None else int(self.np_random.integers(0, 2**31))
+        obs = np.array(self._car.reset(road), dtype=np.float64)
+        self._done = False
+        return obs, {"road_seed": road}
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("the episode has ended (or not begun): call reset() first")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,):
+            raise ValueError(f"the action must be four currents (A), shape (4,), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"the action must be finite, got {a}")
+        obs, terms, done = self._car.step([float(x) for x in a], self.period)
+        terms = np.array(terms)
+        reward = -float(self._weights @ terms)
+        self._done = done
+        info = {t: float(v) for t, v in zip(TERMS, terms)}
+        # The time limit of the scenario's duration: truncated, not terminated.
+        return np.array(obs, dtype=np.float64), reward, False, bool(done), info
+
+    def values(self):
+        """Every column of timeseries.csv (less `t`) as the car has it now."""
+        return np.array(self._car.values())
+
+
+gymnasium.register(id="emsus/FullCar-v0", entry_point="emsus.gym:SuspensionEnv")
