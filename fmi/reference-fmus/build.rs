@@ -5,18 +5,12 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-const MODELS: [(&str, &[u8]); 6] = [
-    ("BouncingBall", &[2, 3]),
-    ("Dahlquist", &[2, 3]),
-    ("Feedthrough", &[2, 3]),
-    ("Stair", &[2, 3]),
-    ("StateSpace", &[3]),
-    ("VanDerPol", &[2, 3]),
-];
+const MODELS: [(&str, &[u8]); 6] = include!("models.in");
 
 fn main() {
     let vendor = Path::new("vendor/Reference-FMUs");
     println!("cargo:rerun-if-changed=vendor");
+    println!("cargo:rerun-if-changed=models.in");
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let fmus = out.join("fmus");
     std::fs::create_dir_all(&fmus).expect("make OUT_DIR/fmus");

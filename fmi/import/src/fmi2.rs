@@ -70,14 +70,10 @@ pub struct Fmi2 {
 // to move between threads as long as its calls do not overlap.
 unsafe impl Send for Fmi2 {}
 
+/// The function `name` of the library, of type `T` (its FMI 2.0 signature).
 fn symbol<T: Copy>(lib: &Library, name: &str, file: &Path) -> Result<T, Error> {
-    // SAFETY: the type is the FMI 2.0 signature of `name`.
-    unsafe { lib.get::<T>(name.as_bytes()) }
-        .map(|s| *s)
-        .map_err(|e| Error::Library {
-            file: file.display().to_string(),
-            what: format!("it has no function {name} ({e}): not an FMI 2.0 co-simulation binary"),
-        })
+    // SAFETY: every caller names `T` as FMI 2.0's signature of `name`.
+    unsafe { crate::library::symbol(lib, name, file, "2.0") }
 }
 
 fn c_string(s: &str, what: &str, file: &Path) -> Result<CString, Error> {

@@ -67,14 +67,10 @@ pub struct Fmi3 {
 // SAFETY: as FMI 2's: one thread at a time (`&mut self`).
 unsafe impl Send for Fmi3 {}
 
+/// The function `name` of the library, of type `T` (its FMI 3.0 signature).
 fn symbol<T: Copy>(lib: &Library, name: &str, file: &Path) -> Result<T, Error> {
-    // SAFETY: the type is the FMI 3.0 signature of `name`.
-    unsafe { lib.get::<T>(name.as_bytes()) }
-        .map(|s| *s)
-        .map_err(|e| Error::Library {
-            file: file.display().to_string(),
-            what: format!("it has no function {name} ({e}): not an FMI 3.0 co-simulation binary"),
-        })
+    // SAFETY: every caller names `T` as FMI 3.0's signature of `name`.
+    unsafe { crate::library::symbol(lib, name, file, "3.0") }
 }
 
 impl Fmi3 {

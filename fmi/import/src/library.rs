@@ -61,3 +61,24 @@ fn libpython() -> Result<String, String> {
         })
         .clone()
 }
+
+/// The function `name` of `lib` (the library of FMU `file`), of type `T`; an error saying the
+/// binary is not an FMI `version` co-simulation one when it has none.
+///
+/// SAFETY: `T` is the function's signature.
+pub(crate) unsafe fn symbol<T: Copy>(
+    lib: &Library,
+    name: &str,
+    file: &Path,
+    version: &str,
+) -> Result<T, Error> {
+    // SAFETY: the caller's contract.
+    unsafe { lib.get::<T>(name.as_bytes()) }
+        .map(|s| *s)
+        .map_err(|e| Error::Library {
+            file: file.display().to_string(),
+            what: format!(
+                "it has no function {name} ({e}): not an FMI {version} co-simulation binary"
+            ),
+        })
+}

@@ -4,14 +4,7 @@
 use std::path::PathBuf;
 
 /// Each model and the FMI versions it is built for (StateSpace has arrays: FMI 3 only).
-pub const MODELS: [(&str, &[u8]); 6] = [
-    ("BouncingBall", &[2, 3]),
-    ("Dahlquist", &[2, 3]),
-    ("Feedthrough", &[2, 3]),
-    ("Stair", &[2, 3]),
-    ("StateSpace", &[3]),
-    ("VanDerPol", &[2, 3]),
-];
+pub const MODELS: [(&str, &[u8]); 6] = include!("../models.in");
 
 /// The FMU of `model` for FMI `version` (2 or 3), built with this crate.
 pub fn fmu(model: &str, version: u8) -> PathBuf {
