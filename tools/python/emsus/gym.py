@@ -46,7 +46,7 @@ class SuspensionEnv(gymnasium.Env):
         limit = self._car.max_current_a
         self.action_space = spaces.Box(-limit, limit, shape=(4,), dtype=np.float64)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(16,), dtype=np.float64)
-        self._weights = np.array([self.weights[t] for t in TERMS])
+        self._car.set_weights([float(self.weights[t]) for t in TERMS])
         self._done = True
 
     def reset(self, *, seed=None, options=None):
@@ -64,15 +64,11 @@ class SuspensionEnv(gymnasium.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (4,):
             raise ValueError(f"the action must be four currents (A), shape (4,), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"the action must be finite, got {a}")
-        obs, terms, done = self._car.step([float(x) for x in a], self.period)
-        terms = np.array(terms)
-        reward = -float(self._weights @ terms)
+        # The core refuses a NaN or infinite current.
+        obs, reward, terms, done = self._car.step(a.tolist(), self.period)
         self._done = done
-        info = {t: float(v) for t, v in zip(TERMS, terms)}
         # The time limit of the scenario's duration: truncated, not terminated.
-        return np.array(obs, dtype=np.float64), reward, False, bool(done), info
+        return np.array(obs), reward, False, done, dict(zip(TERMS, terms))
 
     def values(self):
         """Every column of timeseries.csv (less `t`) as the car has it now."""

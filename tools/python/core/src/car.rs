@@ -51,6 +51,8 @@ pub struct Car {
     reads: Reads,
     /// The passive car's tyre load and deflection RMS per corner on this episode's road.
     passive: [[f64; 4]; 2],
+    /// The reward's weights of its five terms.
+    weights: [f64; 5],
 }
 
 fn build(loaded: &LoadedScenario, seed: u64) -> PyResult<emsus_car::Car> {
@@ -75,7 +77,13 @@ impl Car {
             car: None,
             reads: Reads::new(),
             passive: [[1.0; 4]; 2],
+            weights: [1.0; 5],
         })
+    }
+
+    /// Sets the reward's weights: heave, pitch, roll, tyre load, deflection.
+    fn set_weights(&mut self, weights: [f64; 5]) {
+        self.weights = weights;
     }
 
     /// The actuator's current limit (A).
@@ -129,9 +137,10 @@ impl Car {
     }
 
     /// Holds `action` (four currents, A) for `steps` steps: the observation after, the reward
-    /// terms (mean squared heave, pitch and roll acceleration, mean squared excess of tyre load
-    /// and deflection over the passive car's RMS), and whether the episode has ended.
-    fn step(&mut self, action: [f64; 4], steps: u64) -> PyResult<(Vec<f64>, [f64; 5], bool)> {
+    /// (minus the weighted terms), the terms (mean squared heave, pitch and roll acceleration,
+    /// mean squared excess of tyre load and deflection over the passive car's RMS), and whether
+    /// the episode has ended.
+    fn step(&mut self, action: [f64; 4], steps: u64) -> PyResult<(Vec<f64>, f64, [f64; 5], bool)> {
         let (reads, passive) = (self.reads, self.passive);
         let Some(car) = self.car.as_mut() else {
             return Err(PyRuntimeError::new_err("step before reset"));
@@ -170,7 +179,12 @@ impl Car {
         }
         let terms = terms.map(|t| t / f64::max(n, 1.0));
         let done = car.step_index() >= car.steps();
-        Ok((self.observation(), terms, done))
+        let reward = -terms
+            .iter()
+            .zip(&self.weights)
+            .map(|(t, w)| t * w)
+            .sum::<f64>();
+        Ok((self.observation(), reward, terms, done))
     }
 
     /// Every column of `timeseries.csv` (less `t`) as the car has it now: the plant's of the
