@@ -76,3 +76,64 @@ class SuspensionEnv(gymnasium.Env):
 
 
 gymnasium.register(id="emsus/FullCar-v0", entry_point="emsus.gym:SuspensionEnv")
+
+
+class SuspensionVectorEnv(gymnasium.vector.VectorEnv):
+    """`n` cars of one scenario stepped inside Rust in one call (no Python per car, the GIL
+    released, on `threads` threads), with Gymnasium's next-step autoreset: the step after a car's
+    episode ended resets it (its action ignored, reward 0)."""
+
+    metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, n, scenario="scenarios/c-grade-road.toml", control_period_steps=1, reward_weights=None, set=None, threads=1):
+        single = SuspensionEnv(scenario, control_period_steps, reward_weights, set)
+        self.num_envs = int(n)
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(single.observation_space, self.num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(single.action_space, self.num_envs)
+        self.period = single.period
+        self._cars = _core.Cars(str(scenario), self.num_envs, [f"{k}={v}" for k, v in (set or {}).items()], int(threads))
+        self._cars.set_weights([float(single.weights[t]) for t in TERMS])
+        self._ended = np.zeros(self.num_envs, dtype=bool)
+        self._obs = np.zeros((self.num_envs, 16))
+
+    def reset(self, *, seed=None, options=None):
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+        super().reset(seed=seed if isinstance(seed, int) else None)
+        for i, s in enumerate(seeds):
+            road = int(s) if s is not None else int(self.np_random.integers(0, 2**31))
+            if road < 0:
+                raise ValueError(f"the seed must be at least 0, got {s}")
+            self._obs[i] = self._cars.reset_one(i, road)
+        self._ended[:] = False
+        return self._obs.copy(), {}
+
+    def step(self, actions):
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 4):
+            raise ValueError(f"the actions must have shape ({self.num_envs}, 4), got {a.shape}")
+        # Next-step autoreset: the cars that ended at the last step start again now.
+        again = np.flatnonzero(self._ended)
+        for i in again:
+            self._obs[i] = self._cars.reset_one(int(i), int(self.np_random.integers(0, 2**31)))
+        data, rewards, done = self._cars.step(a.reshape(-1).tolist(), self.period)
+        obs = np.frombuffer(data, dtype="<f8").reshape(self.num_envs, 16).copy()
+        rewards = np.array(rewards)
+        done = np.array(done)
+        obs[again] = self._obs[again]
+        rewards[again] = 0.0
+        done[again] = False
+        self._obs = obs
+        self._ended = done
+        return obs.copy(), rewards, np.zeros(self.num_envs, dtype=bool), done.copy(), {}
+
+
+def make_vec(n, threads=1, **kwargs):
+    """A vector of `n` cars (`SuspensionVectorEnv`), stepped in Rust on `threads` threads."""
+    return SuspensionVectorEnv(n, threads=threads, **kwargs)

@@ -84,3 +84,30 @@ def test_the_commands_of_a_fuzzy_pid_run_give_its_timeseries_to_the_bit(tmp_path
             want = rows[k if name.startswith(HELD) else k + 1, j + 1]
             mismatches += got[j].tobytes() != np.float64(want).tobytes()
     assert mismatches == 0
+
+
+def test_the_vector_env_steps_as_gymnasium_s_own_vector_of_single_envs():
+    # Gymnasium's SyncVectorEnv of the single environment is the reference for the batching and
+    # the next-step autoreset; the cars' episodes of 0.05 s end and restart within the test.
+    short = {"duration_s": 0.05}
+    ours = emsus.gym.make_vec(3, threads=2, scenario=SCENARIO, control_period_steps=10, set=short)
+    theirs = gymnasium.vector.SyncVectorEnv(
+        [lambda: emsus.gym.SuspensionEnv(SCENARIO, control_period_steps=10, set=short)] * 3
+    )
+    a, _ = ours.reset(seed=[4, 5, 6])
+    b, _ = theirs.reset(seed=[4, 5, 6])
+    assert a.tobytes() == b.tobytes()
+    rng = np.random.default_rng(1)
+    ended = 0
+    for step in range(5):
+        actions = rng.uniform(-1.8, 1.8, (3, 4))
+        oa, ra, ta, ua, _ = ours.step(actions)
+        ob, rb, tb, ub, _ = theirs.step(actions)
+        assert np.array_equal(ua, ub) and np.array_equal(ta, tb), step
+        assert np.array_equal(ra, rb), step
+        if step < 5 and not ua.any():
+            assert oa.tobytes() == ob.tobytes(), step
+        ended += int(ua.sum())
+    assert ended == 3
+    with pytest.raises(ValueError, match="shape"):
+        ours.step(np.zeros((2, 4)))

@@ -3,6 +3,7 @@
 //! bits; the Python package wraps them (`emsus.run`). The GIL is released while the car runs.
 
 mod car;
+mod episode;
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -126,5 +127,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(columns, m)?)?;
     m.add_class::<car::Car>()?;
+    m.add_class::<car::Cars>()?;
     Ok(())
 }
