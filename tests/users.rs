@@ -37,7 +37,11 @@ impl Machine {
         std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o1777)).expect("mode");
         std::fs::set_permissions(&shared, std::fs::Permissions::from_mode(0o755)).expect("mode");
         let bin = shared.join("emsus");
-        std::fs::copy(env!("CARGO_BIN_EXE_emsus"), &bin).expect("copy of the binary");
+        {
+            // No child is forked while the copy is open for writing (see support::EXEC).
+            let _alone = support::EXEC.write().unwrap_or_else(|e| e.into_inner());
+            std::fs::copy(env!("CARGO_BIN_EXE_emsus"), &bin).expect("copy of the binary");
+        }
         let scenario = support::flat_scenario(&shared, "flat.toml", 0.5);
         Self {
             _dir: dir,

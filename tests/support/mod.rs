@@ -77,8 +77,19 @@ pub fn run_command(mut command: Command, deadline: Duration) -> Run {
     wait_for(command, &[], deadline)
 }
 
+/// Held (shared) while a child is spawned, and (alone) while a test writes a program it will run:
+/// a child forked between the write's open and close would hold the file open for writing until
+/// it execs, and running the program then fails with "Text file busy".
+pub static EXEC: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// `command.spawn()` under [`EXEC`].
+pub fn spawn_child(command: &mut Command) -> std::io::Result<std::process::Child> {
+    let _held = EXEC.read().unwrap_or_else(|e| e.into_inner());
+    command.spawn()
+}
+
 fn wait_for(mut command: Command, args: &[&str], deadline: Duration) -> Run {
-    let child = command.spawn().expect("start emsus");
+    let child = spawn_child(&mut command).expect("start emsus");
     let pid = child.id();
     let (tx, rx) = mpsc::channel::<std::io::Result<Output>>();
     std::thread::spawn(move || {
@@ -186,7 +197,7 @@ pub struct Spawned {
 /// Starts `emsus ARGS` in the workspace root with stdout and stderr read line by line.
 pub fn spawn(args: &[&str]) -> Spawned {
     use std::io::BufRead as _;
-    let mut child = command(args).spawn().expect("start emsus");
+    let mut child = spawn_child(&mut command(args)).expect("start emsus");
     let (tx, lines) = mpsc::channel();
     for stream in [
         Box::new(child.stdout.take().expect("stdout")) as Box<dyn std::io::Read + Send>,
