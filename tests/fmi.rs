@@ -215,20 +215,7 @@ fn the_car_fmu_with_a_pythonfmu_skyhook_in_fmpy_gives_the_body_acceleration_of_e
     let car = t.join("car.fmu");
     export(&car, &[]);
     // The controller FMU, built by a third-party tool from a Python class.
-    let built = Command::new(&python)
-        .args(["-m", "pythonfmu", "build", "-f"])
-        .arg(root().join("tests/fmi/skyhook_fmu.py"))
-        .arg("-d")
-        .arg(t)
-        .output()
-        .expect("run pythonfmu");
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
-    let hook = t.join("Skyhook.fmu");
-    assert!(hook.is_file(), "pythonfmu wrote no {}", hook.display());
+    let hook = support::pythonfmu(&python, "skyhook_fmu.py", "Skyhook", t);
     // emsus's own skyhook, in process, on the same road.
     let dir = t.join("run");
     run_in_process(&dir, &["--controller", "skyhook"]);

@@ -6,9 +6,8 @@ mod support;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-use support::{DEADLINE, emsus, path_arg, read_csv, root, summary};
+use support::{DEADLINE, emsus, path_arg, pythonfmu, read_csv, root, summary};
 
 /// The Python with pythonfmu, or `None` (skip) when it cannot be had and CI does not require it.
 fn python() -> Option<PathBuf> {
@@ -19,25 +18,6 @@ fn python() -> Option<PathBuf> {
         "EMSUS_REQUIRE_PYTHON",
         "Python with pythonfmu==0.7.0",
     )
-}
-
-/// `pythonfmu build` of `tests/fmi/SCRIPT` into `dir`: the FMU it wrote (`CLASS.fmu`).
-fn pythonfmu(python: &Path, script: &str, class: &str, dir: &Path) -> PathBuf {
-    let built = Command::new(python)
-        .args(["-m", "pythonfmu", "build", "-f"])
-        .arg(root().join("tests/fmi").join(script))
-        .arg("-d")
-        .arg(dir)
-        .output()
-        .expect("run pythonfmu");
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
-    let fmu = dir.join(format!("{class}.fmu"));
-    assert!(fmu.is_file(), "pythonfmu wrote no {}", fmu.display());
-    fmu
 }
 
 /// A 2 s C-road scenario in `dir` named `name.toml` with `controller` as its controller tables.

@@ -462,3 +462,22 @@ pub fn refused(args: &[&str], needle: &str, deadline: Duration) {
         r.stderr
     );
 }
+
+/// `pythonfmu build` of `tests/fmi/SCRIPT` into `dir`: the FMU it wrote (`CLASS.fmu`).
+pub fn pythonfmu(python: &Path, script: &str, class: &str, dir: &Path) -> PathBuf {
+    let built = Command::new(python)
+        .args(["-m", "pythonfmu", "build", "-f"])
+        .arg(root().join("tests/fmi").join(script))
+        .arg("-d")
+        .arg(dir)
+        .output()
+        .expect("run pythonfmu");
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let fmu = dir.join(format!("{class}.fmu"));
+    assert!(fmu.is_file(), "pythonfmu wrote no {}", fmu.display());
+    fmu
+}

@@ -326,15 +326,24 @@ pub fn csv_header() -> String {
     cols.join(",")
 }
 
+/// The values of a row in the order of `timeseries.csv`'s columns, `t` first.
+pub fn row_values<'r>(row: &'r StepRow<'r>) -> impl Iterator<Item = f64> + 'r {
+    std::iter::once(row.t_s).chain(
+        COLUMNS
+            .iter()
+            .flat_map(move |c| (0..c.width()).map(move |i| c.value(row, i))),
+    )
+}
+
 /// One CSV line for a row, with its newline (shortest round-trip formatting, so the file is
 /// exact and stable).
 pub fn csv_line(row: &StepRow, line: &mut String) {
     line.clear();
-    let _ = write!(line, "{}", row.t_s);
-    for c in &COLUMNS {
-        for i in 0..c.width() {
-            let _ = write!(line, ",{}", c.value(row, i));
-        }
+    for (i, v) in row_values(row).enumerate() {
+        let _ = match i {
+            0 => write!(line, "{v}"),
+            _ => write!(line, ",{v}"),
+        };
     }
     line.push('\n');
 }

@@ -95,7 +95,7 @@ const PROBE_DEADLINE: Duration = Duration::from_secs(30);
 /// Runs `emsus fmu probe` on controller table `p` in a child process: `None` when the FMU
 /// instantiates and initialises, else what went wrong.
 fn probe_in_child(p: &ControllerParams) -> anyhow::Result<Option<String>> {
-    let dir = crate::python::tempfile_dir()?;
+    let dir = crate::child::scratch_dir()?;
     let table = dir.join("controller.toml");
     let text = toml::to_string(p).context("cannot write the controller table")?;
     std::fs::write(&table, text).with_context(|| format!("cannot write {}", table.display()))?;
@@ -111,7 +111,7 @@ fn probe_in_child(p: &ControllerParams) -> anyhow::Result<Option<String>> {
         .process_group(0)
         .spawn()
         .context("cannot run emsus fmu probe")?;
-    let out = crate::python::wait_with_deadline(child, PROBE_DEADLINE);
+    let out = crate::child::wait_with_deadline(child, PROBE_DEADLINE);
     let _ = std::fs::remove_dir_all(&dir);
     let shown = p.fmu.as_deref().unwrap_or(Path::new("")).display();
     Ok(match out? {

@@ -24,6 +24,7 @@ use emsus_types::{Role, Scenario};
 use nix::sys::signal::{Signal, kill};
 use serde::Serialize;
 
+mod child;
 pub mod clean;
 pub mod fmu;
 mod inject;

@@ -68,7 +68,8 @@ fn element(s: &str) -> Result<(&str, Option<usize>), String> {
     Ok((&s[..open], Some(i - 1)))
 }
 
-/// The number of values of `v`, its dimensions sized by `sizes` (the structural parameters).
+/// The number of values of `v`, its dimensions sized by `sizes` (the structural parameters): 1
+/// for a scalar (the product of no dimensions).
 fn size_of(v: &Variable, sizes: &HashMap<u32, u64>) -> usize {
     v.dimensions
         .iter()
@@ -194,9 +195,9 @@ pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
             );
             return None;
         }
-        let len = size_of(v, &sizes).max(if v.dimensions.is_empty() { 1 } else { 0 });
+        let len = size_of(v, &sizes);
         let element = index.unwrap_or(0);
-        if (index.is_some() && v.dimensions.is_empty()) || element >= len.max(1) {
+        if (index.is_some() && v.dimensions.is_empty()) || element >= len {
             problem(
                 k,
                 format!("`{name}` in {shown} has {len} element(s); `{target}` is not one"),
@@ -225,7 +226,7 @@ pub fn bind(p: &ControllerParams, at: &str) -> Result<Binding, Vec<Problem>> {
         .iter()
         .filter(|v| v.causality == Causality::Input)
     {
-        let len = size_of(v, &sizes).max(if v.dimensions.is_empty() { 1 } else { 0 });
+        let len = size_of(v, &sizes);
         let mine: Vec<(usize, usize)> = fed
             .iter()
             .filter(|(_, s)| s.vr == v.value_reference)
@@ -289,7 +290,7 @@ fn parameter(
             walk(value, &mut flat);
             let xs: Option<Vec<f64>> = flat.iter().map(number).collect();
             let xs = xs.ok_or("expected a number (or an array of numbers)")?;
-            let want = size_of(v, sizes).max(if v.dimensions.is_empty() { 1 } else { 0 });
+            let want = size_of(v, sizes);
             if xs.len() != want {
                 return Err(format!(
                     "expected {want} number(s) (row by row), got {}",

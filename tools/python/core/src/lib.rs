@@ -108,12 +108,7 @@ fn simulate(
     let stop = AtomicBool::new(false);
     let rows = sim.run(&stop, |row| {
         acc.add(row);
-        values.push(row.t_s);
-        for c in &COLUMNS {
-            for i in 0..c.width() {
-                values.push(c.value(row, i));
-            }
-        }
+        values.extend(emsus_types::columns::row_values(row));
     });
     let metrics =
         serde_json::to_string(&acc.finish()).map_err(|e| Failure::Other(e.to_string()))?;

@@ -258,47 +258,6 @@ pub(crate) fn params_json(p: &ControllerParams) -> serde_json::Value {
 /// How long the check of a script (its import and `reset`) may take.
 const CHECK_DEADLINE: std::time::Duration = std::time::Duration::from_secs(10);
 
-/// A private scratch folder for one check.
-pub(crate) fn tempfile_dir() -> anyhow::Result<PathBuf> {
-    use std::os::unix::fs::DirBuilderExt as _;
-    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-    let dir = std::env::temp_dir().join(format!("emsus-check-{}-{n}", std::process::id()));
-    std::fs::DirBuilder::new()
-        .mode(0o700)
-        .create(&dir)
-        .with_context(|| format!("cannot create {}", dir.display()))?;
-    Ok(dir)
-}
-
-/// The output of `child`, or `None` (the child killed) when it runs past `deadline`.
-pub(crate) fn wait_with_deadline(
-    child: std::process::Child,
-    deadline: std::time::Duration,
-) -> anyhow::Result<Option<std::process::Output>> {
-    let pid = child.id();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(child.wait_with_output());
-    });
-    let pid = nix::unistd::Pid::from_raw(i32::try_from(pid).unwrap_or(i32::MAX));
-    // The child leads a process group of its own (`Python::helper`): whatever it left there ends
-    // with it.
-    let end_group = || nix::sys::signal::killpg(pid, nix::sys::signal::Signal::SIGKILL);
-    match rx.recv_timeout(deadline) {
-        Ok(out) => {
-            let _ = end_group();
-            Ok(Some(out.context("cannot wait for the Python check")?))
-        }
-        Err(_) => {
-            let _ = end_group();
-            // Reaped by the thread once it is gone.
-            let _ = rx.recv_timeout(std::time::Duration::from_secs(5));
-            Ok(None)
-        }
-    }
-}
-
 /// Checks every Python controller of a run before it starts: the script exists, imports, has
 /// its class (or `step`), and `reset` takes its params. A problem is bad input (exit 2) with
 /// Python's own message.
@@ -317,7 +276,7 @@ pub fn check_scripts(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> a
             continue;
         }
         // The params go in a file: a large table does not fit on a command line.
-        let dir = tempfile_dir()?;
+        let dir = crate::child::scratch_dir()?;
         let params_file = dir.join("params.json");
         write_private(&params_file, &params_json(&p))?;
         let child = python
@@ -331,7 +290,7 @@ pub fn check_scripts(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> a
             .stderr(std::process::Stdio::piped())
             .spawn()
             .with_context(|| format!("cannot run {}", python.interpreter.display()))?;
-        let out = wait_with_deadline(child, CHECK_DEADLINE);
+        let out = crate::child::wait_with_deadline(child, CHECK_DEADLINE);
         let _ = std::fs::remove_dir_all(&dir);
         let Some(out) = out? else {
             return Err(InputError(format!(
