@@ -252,13 +252,12 @@ fn run_waiting_for_fl(dir: &Path) -> (support::Spawned, Vec<String>) {
     (run, args)
 }
 
-/// Runs a role's command line (program first) in the workspace root.
-fn start_role(args: &[String]) -> std::process::Output {
-    std::process::Command::new(&args[0])
-        .args(&args[1..])
-        .current_dir(support::root())
-        .output()
-        .expect("start role")
+/// Runs a role's command line (program first) in the workspace root, killed past the deadline (a
+/// role that hangs fails the test instead of holding the suite).
+fn start_role(args: &[String]) -> support::Run {
+    let mut command = std::process::Command::new(&args[0]);
+    command.args(&args[1..]).current_dir(support::root());
+    support::run_command(command, DEADLINE)
 }
 
 #[test]
@@ -267,11 +266,7 @@ fn an_external_role_started_by_hand_joins_the_run() {
     let dir = tmp.path().join("run");
     let (mut run, command) = run_waiting_for_fl(&dir);
     let role = start_role(&command);
-    assert!(
-        role.status.success(),
-        "{}",
-        String::from_utf8_lossy(&role.stderr)
-    );
+    assert_eq!(role.code, Some(0), "{}", role.stderr);
     assert_eq!(run.wait_exit(DEADLINE), Some(0), "{}", run.seen.join("\n"));
     assert_eq!(read_csv(&dir.join("timeseries.csv")).rows, 1001);
 }
@@ -289,8 +284,8 @@ fn an_external_role_started_with_another_scenario_is_refused_naming_both() {
         + 1;
     args[at] = "scenarios/c-grade-road.toml".into();
     let role = start_role(&args);
-    let role_err = String::from_utf8_lossy(&role.stderr);
-    assert!(!role.status.success(), "{role_err}");
+    let role_err = &role.stderr;
+    assert_ne!(role.code, Some(0), "{role_err}");
     assert!(
         role_err.contains("the supervisor refused this role"),
         "{role_err}"
