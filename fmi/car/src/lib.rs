@@ -9,6 +9,8 @@
 //! are those of t_{k+1}, the actuator's (current, force, power, ...) those of the step just taken
 //! (row k of `timeseries.csv`): the outputs never depend on the inputs of the same instant.
 
+use std::sync::Arc;
+
 use emsus_actuator::ActuatorTask;
 use emsus_controller::ControllerTask;
 use emsus_plant::PlantTask;
@@ -274,7 +276,8 @@ impl std::error::Error for CarError {}
 
 /// The car of a scenario, stepped by current commands.
 pub struct Car {
-    road: Road,
+    /// Shared by the cars on one road (a long one is megabytes).
+    road: Arc<Road>,
     plant: PlantTask,
     actuator: ActuatorTask,
     steps: u64,
@@ -298,7 +301,13 @@ impl Car {
         profile: Option<emsus_road::Profile>,
         with_controller: bool,
     ) -> Result<Self, CarError> {
-        let road = Road::new(
+        Self::on_road(s, Arc::new(Self::road(s, profile)?), with_controller)
+    }
+
+    /// The road of `s` (its seed's), as [`Car::new`] builds it: built once, it makes several cars
+    /// on the same road with [`Car::on_road`].
+    pub fn road(s: &Scenario, profile: Option<emsus_road::Profile>) -> Result<Road, CarError> {
+        Road::new(
             &s.road,
             &s.vehicle,
             s.speed_m_per_s(),
@@ -307,7 +316,11 @@ impl Car {
             profile,
             &mut |_| {},
         )
-        .map_err(|e| CarError(e.to_string()))?;
+        .map_err(|e| CarError(e.to_string()))
+    }
+
+    /// The car of `s` on `road` (of [`Car::road`] for `s`), as [`Car::new`].
+    pub fn on_road(s: &Scenario, road: Arc<Road>, with_controller: bool) -> Result<Self, CarError> {
         let steps = s.steps();
         let mut plant = PlantTask::new(&s.vehicle, steps, s.dt_s, 0);
         let road_k = road_sample(&road, 0, s.dt_s);

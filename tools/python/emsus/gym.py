@@ -96,7 +96,6 @@ class SuspensionVectorEnv(gymnasium.vector.VectorEnv):
         self._cars = _core.Cars(str(scenario), self.num_envs, [f"{k}={v}" for k, v in (set or {}).items()], int(threads))
         self._cars.set_weights([float(single.weights[t]) for t in TERMS])
         self._ended = np.zeros(self.num_envs, dtype=bool)
-        self._obs = np.zeros((self.num_envs, 16))
 
     def reset(self, *, seed=None, options=None):
         if seed is None:
@@ -106,33 +105,37 @@ class SuspensionVectorEnv(gymnasium.vector.VectorEnv):
         else:
             seeds = list(seed)
         super().reset(seed=seed if isinstance(seed, int) else None)
-        for i, s in enumerate(seeds):
-            road = int(s) if s is not None else int(self.np_random.integers(0, 2**31))
-            if road < 0:
-                raise ValueError(f"the seed must be at least 0, got {s}")
-            self._obs[i] = self._cars.reset_one(i, road)
+        roads = [int(s) if s is not None else int(self.np_random.integers(0, 2**31)) for s in seeds]
+        if len(roads) != self.num_envs or any(r < 0 for r in roads):
+            raise ValueError(f"the seeds must be {self.num_envs} whole numbers at least 0, got {seed}")
+        obs = self._reset(range(self.num_envs), roads)
         self._ended[:] = False
-        return self._obs.copy(), {}
+        return obs, {}
+
+    def _reset(self, cars, roads):
+        """Resets `cars` on the roads of `roads`: their first observations."""
+        data = self._cars.reset(list(cars), roads)
+        return np.frombuffer(data, dtype="<f8").reshape(len(roads), 16).copy()
 
     def step(self, actions):
-        a = np.asarray(actions, dtype=np.float64)
+        a = np.asarray(actions, dtype="<f8")
         if a.shape != (self.num_envs, 4):
             raise ValueError(f"the actions must have shape ({self.num_envs}, 4), got {a.shape}")
         # Next-step autoreset: the cars that ended at the last step start again now.
-        again = np.flatnonzero(self._ended)
-        for i in again:
-            self._obs[i] = self._cars.reset_one(int(i), int(self.np_random.integers(0, 2**31)))
-        data, rewards, done = self._cars.step(a.reshape(-1).tolist(), self.period)
-        obs = np.frombuffer(data, dtype="<f8").reshape(self.num_envs, 16).copy()
-        rewards = np.array(rewards)
-        done = np.array(done)
-        obs[again] = self._obs[again]
-        rewards[again] = 0.0
-        done[again] = False
-        self._obs = obs
+        again = np.flatnonzero(self._ended) if self._ended.any() else None
+        if again is not None:
+            fresh = self._reset(again.tolist(), [int(self.np_random.integers(0, 2**31)) for _ in again])
+        # One row a car: the observation's 16 values, the reward, whether it ended.
+        rows = np.frombuffer(self._cars.step(a.tobytes(), self.period), dtype="<f8").reshape(self.num_envs, 18)
+        obs = rows[:, :16].copy()
+        rewards = rows[:, 16].copy()
+        done = rows[:, 17] != 0.0
+        if again is not None:
+            obs[again] = fresh
+            rewards[again] = 0.0
+            done[again] = False
         self._ended = done
-        return obs.copy(), rewards, np.zeros(self.num_envs, dtype=bool), done.copy(), {}
-
+        return obs, rewards, np.zeros(self.num_envs, dtype=bool), done.copy(), {}
 
 def make_vec(n, threads=1, **kwargs):
     """A vector of `n` cars (`SuspensionVectorEnv`), stepped in Rust on `threads` threads."""

@@ -29,8 +29,8 @@ def test_gymnasium_s_own_checker_passes():
 
 
 def test_the_same_seed_and_actions_give_the_same_observations_to_the_bit():
-    def episode():
-        env = emsus.gym.SuspensionEnv(SCENARIO, control_period_steps=5, set=SHORT)
+    def episode(env=None):
+        env = env or emsus.gym.SuspensionEnv(SCENARIO, control_period_steps=5, set=SHORT)
         obs, _ = env.reset(seed=7)
         out, rng = [obs], np.random.default_rng(0)
         done = False
@@ -43,6 +43,10 @@ def test_the_same_seed_and_actions_give_the_same_observations_to_the_bit():
     a, b = episode(), episode()
     assert a.shape == (101, 16)
     assert a.tobytes() == b.tobytes()
+    # A second episode on a seed met before starts from the road the environment kept.
+    env = emsus.gym.SuspensionEnv(SCENARIO, control_period_steps=5, set=SHORT)
+    episode(env)
+    assert episode(env).tobytes() == a.tobytes()
 
 
 def test_bad_calls_raise_clear_exceptions():

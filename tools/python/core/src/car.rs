@@ -6,7 +6,6 @@ use std::path::PathBuf;
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
 
 use emsus_car::Source;
 use emsus_run::input;
@@ -14,7 +13,7 @@ use emsus_types::LoadedScenario;
 use emsus_types::columns::COLUMNS;
 
 use crate::ScenarioError;
-use crate::episode::{Episode, Reads, Refused};
+use crate::episode::{Episode, Prepared, Reads, Refused, Roads};
 
 impl From<Refused> for PyErr {
     fn from(r: Refused) -> Self {
@@ -27,7 +26,7 @@ impl From<Refused> for PyErr {
 }
 
 /// The scenario of `path` with `--set` overrides `set`, validated.
-fn load(path: &std::path::Path, set: &[String]) -> PyResult<LoadedScenario> {
+pub(crate) fn load(path: &std::path::Path, set: &[String]) -> PyResult<LoadedScenario> {
     let loaded = input::load(path, set, None).map_err(|e| ScenarioError::new_err(e.to_string()))?;
     input::check_road(&loaded).map_err(|e| ScenarioError::new_err(e.to_string()))?;
     Ok(loaded)
@@ -38,6 +37,7 @@ fn load(path: &std::path::Path, set: &[String]) -> PyResult<LoadedScenario> {
 pub struct Car {
     loaded: LoadedScenario,
     episode: Option<Episode>,
+    roads: Roads,
     reads: Reads,
     /// The reward's weights of its five terms.
     weights: [f64; 5],
@@ -52,6 +52,7 @@ impl Car {
         Ok(Self {
             loaded: load(&scenario, &set)?,
             episode: None,
+            roads: Roads::default(),
             reads: Reads::new(),
             weights: [1.0; 5],
         })
@@ -77,7 +78,16 @@ impl Car {
     /// A new episode on the road of `seed`: the car at rest; its first observation.
     fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<Vec<f64>> {
         let (loaded, reads) = (&self.loaded, self.reads);
-        let episode = py.detach(|| Episode::new(loaded, reads, seed))?;
+        let kept = self.roads.kept(seed);
+        let (p, episode) = py.detach(|| {
+            let p = match kept {
+                Some(p) => p,
+                None => std::sync::Arc::new(Prepared::new(loaded, reads, seed)?),
+            };
+            let e = Episode::new(&p)?;
+            Ok::<_, Refused>((p, e))
+        })?;
+        self.roads.keep(seed, p);
         let obs = episode.observation().to_vec();
         self.episode = Some(episode);
         Ok(obs)
@@ -109,125 +119,5 @@ impl Car {
                 (0..c.width()).map(move |corner| car.output(Source::Column { column, corner }))
             })
             .collect())
-    }
-}
-
-/// `n` cars of one scenario, each its own episode, stepped together in Rust.
-#[pyclass(module = "emsus._core", unsendable)]
-pub struct Cars {
-    loaded: LoadedScenario,
-    episodes: Vec<Option<Episode>>,
-    reads: Reads,
-    weights: [f64; 5],
-    /// How many threads step them.
-    threads: usize,
-}
-
-#[pymethods]
-impl Cars {
-    /// `n` cars of `scenario` with `--set` overrides `set`, stepped on `threads` threads.
-    #[new]
-    #[pyo3(signature = (scenario, n, set=Vec::new(), threads=1))]
-    fn new(scenario: PathBuf, n: usize, set: Vec<String>, threads: usize) -> PyResult<Self> {
-        if n == 0 {
-            return Err(PyValueError::new_err(
-                "a vector of cars needs at least one car",
-            ));
-        }
-        Ok(Self {
-            loaded: load(&scenario, &set)?,
-            episodes: (0..n).map(|_| None).collect(),
-            reads: Reads::new(),
-            weights: [1.0; 5],
-            threads: threads.clamp(1, n),
-        })
-    }
-
-    /// Sets the reward's weights: heave, pitch, roll, tyre load, deflection.
-    fn set_weights(&mut self, weights: [f64; 5]) {
-        self.weights = weights;
-    }
-
-    /// The actuator's current limit (A).
-    #[getter]
-    fn max_current_a(&self) -> f64 {
-        self.loaded.scenario.actuator.max_current_a
-    }
-
-    /// Resets car `i` on the road of `seed`: its first observation.
-    fn reset_one(&mut self, py: Python<'_>, i: usize, seed: u64) -> PyResult<Vec<f64>> {
-        let (loaded, reads) = (&self.loaded, self.reads);
-        let slot = self
-            .episodes
-            .get_mut(i)
-            .ok_or_else(|| PyValueError::new_err(format!("no car {i}")))?;
-        let episode = py.detach(|| Episode::new(loaded, reads, seed))?;
-        let obs = episode.observation().to_vec();
-        *slot = Some(episode);
-        Ok(obs)
-    }
-
-    /// Steps every car by its action (`actions`: n rows of four currents, row by row) for `steps`
-    /// steps, the GIL released: (observations as n x 16 little-endian f64 bytes, rewards, the
-    /// cars whose episode ended). A car whose episode has ended is not stepped (its row repeats).
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        actions: Vec<f64>,
-        steps: u64,
-    ) -> PyResult<(Bound<'py, PyBytes>, Vec<f64>, Vec<bool>)> {
-        let n = self.episodes.len();
-        if actions.len() != 4 * n {
-            return Err(PyValueError::new_err(format!(
-                "the actions must be {n} rows of four currents, got {} values",
-                actions.len()
-            )));
-        }
-        let (reads, weights, threads) = (self.reads, self.weights, self.threads);
-        let episodes = &mut self.episodes;
-        let results = py.detach(|| {
-            let chunk = n.div_ceil(threads);
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = episodes
-                    .chunks_mut(chunk)
-                    .zip(actions.chunks(4 * chunk))
-                    .map(|(cars, acts)| {
-                        scope.spawn(move || {
-                            cars.iter_mut()
-                                .zip(acts.chunks(4))
-                                .map(|(e, a)| match e {
-                                    None => Err(Refused::State("step before reset".into())),
-                                    Some(e) if e.ended() => {
-                                        Ok((e.observation(), 0.0, [0.0; 5], true))
-                                    }
-                                    Some(e) => {
-                                        e.step(reads, &weights, [a[0], a[1], a[2], a[3]], steps)
-                                    }
-                                })
-                                .collect::<Vec<_>>()
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .flat_map(|h| h.join().unwrap_or_default())
-                    .collect::<Vec<_>>()
-            })
-        });
-        let mut obs = Vec::with_capacity(16 * n);
-        let (mut rewards, mut done) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for r in results {
-            let (o, reward, _, d) = r?;
-            obs.extend_from_slice(&o);
-            rewards.push(reward);
-            done.push(d);
-        }
-        let bytes = PyBytes::new_with(py, obs.len() * 8, |buf| {
-            for (chunk, v) in buf.chunks_exact_mut(8).zip(&obs) {
-                chunk.copy_from_slice(&v.to_le_bytes());
-            }
-            Ok(())
-        })?;
-        Ok((bytes, rewards, done))
     }
 }

@@ -53,18 +53,40 @@ pub(crate) struct Episode {
     passive: [[f64; 4]; 2],
 }
 
-fn build(loaded: &LoadedScenario, seed: u64) -> Result<emsus_car::Car, Refused> {
+/// The scenario of `loaded` on the road of `seed`, and that road.
+fn road(
+    loaded: &LoadedScenario,
+    seed: u64,
+) -> Result<(LoadedScenario, std::sync::Arc<emsus_road::Road>), Refused> {
     let mut l = loaded.clone();
     l.scenario.seed = seed;
     let profile = emsus_run::input::profile(&l).map_err(|e| Refused::Scenario(e.to_string()))?;
-    emsus_car::Car::new(&l.scenario, profile, false)
+    let road = emsus_car::Car::road(&l.scenario, profile)
+        .map_err(|e| Refused::Scenario(format!("error: {e}")))?;
+    Ok((l, std::sync::Arc::new(road)))
+}
+
+fn car(
+    l: &LoadedScenario,
+    road: std::sync::Arc<emsus_road::Road>,
+) -> Result<emsus_car::Car, Refused> {
+    emsus_car::Car::on_road(&l.scenario, road, false)
         .map_err(|e| Refused::Scenario(format!("error: {e}")))
 }
 
-impl Episode {
-    /// The episode on the road of `seed`, the car at rest.
+/// What every episode on the road of one seed starts from: the scenario with that seed, its road,
+/// and the passive car's tyre load and deflection RMS on it. Built once a seed (most of a reset's
+/// cost is the road's synthesis), kept by [`Roads`].
+pub(crate) struct Prepared {
+    loaded: LoadedScenario,
+    road: std::sync::Arc<emsus_road::Road>,
+    passive: [[f64; 4]; 2],
+}
+
+impl Prepared {
     pub(crate) fn new(loaded: &LoadedScenario, reads: Reads, seed: u64) -> Result<Self, Refused> {
-        let mut passive = build(loaded, seed)?;
+        let (loaded, road) = road(loaded, seed)?;
+        let mut passive = car(&loaded, road.clone())?;
         let (mut sums, mut n) = ([[0.0f64; 4]; 2], 0.0f64);
         for _ in 0..passive.steps() {
             passive.step();
@@ -76,10 +98,50 @@ impl Episode {
             }
             n += 1.0;
         }
-        let rms = sums.map(|q| q.map(|s| (s / n.max(1.0)).sqrt().max(1e-12)));
+        let passive = sums.map(|q| q.map(|s| (s / n.max(1.0)).sqrt().max(1e-12)));
         Ok(Self {
-            car: build(loaded, seed)?,
-            passive: rms,
+            loaded,
+            road,
+            passive,
+        })
+    }
+}
+
+/// The roads of the seeds met last, at most [`Roads::KEEP`], so that episodes on seeds seen
+/// before (training on a fixed set) start without synthesising their road again.
+#[derive(Default)]
+pub(crate) struct Roads {
+    kept: std::collections::HashMap<u64, std::sync::Arc<Prepared>>,
+    order: std::collections::VecDeque<u64>,
+}
+
+impl Roads {
+    const KEEP: usize = 64;
+
+    /// The prepared road of `seed` if it is kept.
+    pub(crate) fn kept(&self, seed: u64) -> Option<std::sync::Arc<Prepared>> {
+        self.kept.get(&seed).cloned()
+    }
+
+    /// Keeps the prepared road of `seed`, forgetting the oldest beyond [`Roads::KEEP`].
+    pub(crate) fn keep(&mut self, seed: u64, p: std::sync::Arc<Prepared>) {
+        if self.kept.insert(seed, p).is_none() {
+            self.order.push_back(seed);
+        }
+        while self.order.len() > Self::KEEP {
+            if let Some(old) = self.order.pop_front() {
+                self.kept.remove(&old);
+            }
+        }
+    }
+}
+
+impl Episode {
+    /// An episode on a prepared road, the car at rest.
+    pub(crate) fn new(p: &Prepared) -> Result<Self, Refused> {
+        Ok(Self {
+            car: car(&p.loaded, p.road.clone())?,
+            passive: p.passive,
         })
     }
 

@@ -3,7 +3,9 @@
 //! bits; the Python package wraps them (`emsus.run`). The GIL is released while the car runs.
 
 mod car;
+mod cars;
 mod episode;
+mod threads;
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -66,23 +68,59 @@ fn run(
         .map(|k| k.parse::<ControllerKind>())
         .transpose()
         .map_err(|e| ScenarioError::new_err(format!("error: controller: {e}")))?;
-    let (metrics, rows, values) = py.detach(|| simulate(&scenario, kind, seed, &set))?;
-    // Written straight into the Python bytes object, eight bytes a value.
-    let bytes = PyBytes::new_with(py, values.len() * 8, |buf| {
-        for (chunk, v) in buf.chunks_exact_mut(8).zip(&values) {
-            chunk.copy_from_slice(&v.to_le_bytes());
-        }
-        Ok(())
+    let (loaded, road) = py.detach(|| prepare(&scenario, kind, seed, &set))?;
+    let s = &loaded.scenario;
+    let width: usize = 1 + COLUMNS.iter().map(|c| c.width()).sum::<usize>();
+    let rows = s.steps() as usize + 1;
+    let mut metrics = String::new();
+    // The rows go straight into the bytes object, new and nobody else's until returned, with the
+    // GIL released: eight bytes a value, row by row.
+    let bytes = PyBytes::new_with(py, rows * width * 8, |buf| {
+        py.detach(|| {
+            let sim = Simulation::new(s, &road, kind)
+                .map_err(|e| Failure::Scenario(format!("error: {e}")))?;
+            let mut acc = MetricsAccumulator::new(s.dt_s);
+            let mut out = buf.chunks_exact_mut(width * 8);
+            let done = sim.run(&AtomicBool::new(false), |row| {
+                acc.add(row);
+                if let Some(line) = out.next() {
+                    let values = emsus_types::columns::row_values(row);
+                    for (chunk, v) in line.chunks_exact_mut(8).zip(values) {
+                        chunk.copy_from_slice(&v.to_le_bytes());
+                    }
+                }
+            });
+            if done as usize != rows {
+                return Err(Failure::Other(format!(
+                    "the run ended after {done} of {rows} rows"
+                )));
+            }
+            metrics =
+                serde_json::to_string(&acc.finish()).map_err(|e| Failure::Other(e.to_string()))?;
+            Ok(())
+        })
+        .map_err(PyErr::from)
     })?;
     Ok((metrics, rows, bytes.unbind()))
 }
 
-fn simulate(
+/// `values` as a Python bytes object of little-endian f64, eight bytes a value.
+fn f64_bytes<'py>(py: Python<'py>, values: &[f64]) -> PyResult<Bound<'py, PyBytes>> {
+    PyBytes::new_with(py, values.len() * 8, |buf| {
+        for (chunk, v) in buf.chunks_exact_mut(8).zip(values) {
+            chunk.copy_from_slice(&v.to_le_bytes());
+        }
+        Ok(())
+    })
+}
+
+/// The scenario of a run from Python, validated, and its road.
+fn prepare(
     scenario: &std::path::Path,
     kind: Option<ControllerKind>,
     seed: Option<u64>,
     set: &[String],
-) -> Result<(String, usize, Vec<f64>), Failure> {
+) -> Result<(emsus_types::LoadedScenario, emsus_road::Road), Failure> {
     let bad = |e: input::InputError| Failure::Scenario(e.to_string());
     let loaded = input::load_as(scenario, set, seed, kind).map_err(bad)?;
     input::check_road(&loaded).map_err(bad)?;
@@ -100,19 +138,7 @@ fn simulate(
         )));
     }
     let road = input::road(&loaded).map_err(bad)?;
-    let sim =
-        Simulation::new(s, &road, kind).map_err(|e| Failure::Scenario(format!("error: {e}")))?;
-    let width: usize = 1 + COLUMNS.iter().map(|c| c.width()).sum::<usize>();
-    let mut values = Vec::with_capacity(width * (s.steps() as usize + 1));
-    let mut acc = MetricsAccumulator::new(s.dt_s);
-    let stop = AtomicBool::new(false);
-    let rows = sim.run(&stop, |row| {
-        acc.add(row);
-        values.extend(emsus_types::columns::row_values(row));
-    });
-    let metrics =
-        serde_json::to_string(&acc.finish()).map_err(|e| Failure::Other(e.to_string()))?;
-    Ok((metrics, rows as usize, values))
+    Ok((loaded, road))
 }
 
 #[pymodule]
@@ -122,6 +148,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(columns, m)?)?;
     m.add_class::<car::Car>()?;
-    m.add_class::<car::Cars>()?;
+    m.add_class::<cars::Cars>()?;
     Ok(())
 }
