@@ -12,6 +12,7 @@ pub mod metrics;
 pub mod output;
 pub mod picture;
 pub mod psd;
+pub mod python_corner;
 pub mod replay;
 pub mod runner;
 pub mod simulate;

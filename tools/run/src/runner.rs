@@ -8,14 +8,21 @@ use emsus_controller::{ControllerError, ControllerTask, PreviewCounts};
 use emsus_plant::PlantTask;
 use emsus_road::{Road, RoadTask};
 use emsus_types::columns::StepRow;
+use emsus_types::samples::PlantState;
 use emsus_types::scenario::ControllerKind;
 use emsus_types::{Corner, Scenario};
+
+/// No error.
+pub enum Never {}
 
 /// The run id stamped into the samples of an in-process run (nothing else reads them).
 const IN_PROCESS_RUN: u64 = 0;
 
 /// A controller's failure: the step and why.
 pub type Failure = (u64, String);
+
+/// What a whole run reports: its rows, each rear corner's preview counts, each failed corner.
+pub type Report = (u64, [Option<PreviewCounts>; 4], [Option<Failure>; 4]);
 
 /// The tasks of a run, built from a validated scenario.
 pub struct Simulation<'a> {
@@ -35,9 +42,24 @@ impl<'a> Simulation<'a> {
         road: &'a Road,
         kind: Option<ControllerKind>,
     ) -> Result<Self, ControllerError> {
+        Self::with_external(scenario, road, kind, [false; 4])
+    }
+
+    /// [`Self::new`] with the corners of `external` commanded from outside ([`Self::run_with`]):
+    /// a passive controller stands in for theirs.
+    pub fn with_external(
+        scenario: &'a Scenario,
+        road: &'a Road,
+        kind: Option<ControllerKind>,
+        external: [bool; 4],
+    ) -> Result<Self, ControllerError> {
         let (steps, dt_s) = (scenario.steps(), scenario.dt_s);
         // The oracle reads the road ahead as well (it is not realisable anyway).
         let [fl, fr, rl, rr] = Corner::ALL.map(|c| {
+            let kind = match external[c.index()] {
+                true => Some(ControllerKind::Passive),
+                false => kind,
+            };
             ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN)
                 .map(|t| t.with_road_ahead(|t| road.heights_m(t), scenario))
         });
@@ -61,11 +83,22 @@ impl<'a> Simulation<'a> {
     /// [`Self::run`], what each rear corner's preview did (`controller.preview`), and each
     /// corner whose controller failed (an FMU's call): the step and why (it commanded zero from
     /// there, a passive corner).
-    pub fn run_reporting(
+    pub fn run_reporting(self, stop: &AtomicBool, on_row: impl FnMut(&StepRow)) -> Report {
+        let none = |_: u64, _: &PlantState, _: &mut [Option<f64>; 4]| Ok::<(), Never>(());
+        match self.run_with(stop, none, on_row) {
+            Ok(done) => done,
+        }
+    }
+
+    /// [`Self::run_reporting`] with `external` giving the commands of some corners each step,
+    /// after the built-in controllers have given theirs (a controller outside Rust: the Python
+    /// package's in-process runs); its error ends the run at that step.
+    pub fn run_with<E>(
         mut self,
         stop: &AtomicBool,
+        mut external: impl FnMut(u64, &PlantState, &mut [Option<f64>; 4]) -> Result<(), E>,
         mut on_row: impl FnMut(&StepRow),
-    ) -> (u64, [Option<PreviewCounts>; 4], [Option<Failure>; 4]) {
+    ) -> Result<Report, E> {
         let mut rows = self.steps + 1;
         let mut failed: [Option<Failure>; 4] = Default::default();
         for k in 0..=self.steps {
@@ -75,7 +108,8 @@ impl<'a> Simulation<'a> {
             }
             let road = self.road.step(k);
             let state = self.plant.state(&road);
-            let commands = emsus_controller::step_all(&mut self.controllers, &state);
+            let mut commands = emsus_controller::step_all(&mut self.controllers, &state);
+            external(k, &state, &mut commands)?;
             for (c, f) in self.controllers.iter().zip(&mut failed) {
                 if let (None, Some(why)) = (&f, c.failure()) {
                     *f = Some((k, why.to_string()));
@@ -85,10 +119,10 @@ impl<'a> Simulation<'a> {
             on_row(&StepRow::new(&state, &output, self.steps, self.dt_s));
             self.plant.integrate(&road, &output);
         }
-        (
+        Ok((
             rows,
             self.controllers.each_ref().map(|c| c.preview_counts()),
             failed,
-        )
+        ))
     }
 }

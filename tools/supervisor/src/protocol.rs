@@ -7,8 +7,8 @@ use emsus_bus::topics;
 use emsus_bus::{
     EXPENDABLE, HYBRID_YIELD, LIVENESS_SLICE, POLL_INTERVAL, PROGRESS_PREFIX, STOP_SLICE,
 };
+use emsus_types::Corner;
 use emsus_types::samples::{ControlCommand, RoleState};
-use emsus_types::{Corner, faults, rng};
 use serde_json::{Value, json};
 
 /// The sample layouts and the protocol: what `emsus layout --json` prints and a Python role gets
@@ -36,7 +36,6 @@ pub fn protocol() -> Value {
             (key.to_string(), info)
         })
         .collect();
-    let (index_shift, corner_shift) = faults::DROP_KEY_SHIFTS;
     json!({
         "version": emsus_types::version::CODE,
         "corners": Corner::ALL.map(|c| c.name()),
@@ -78,13 +77,7 @@ pub fn protocol() -> Value {
             "control_slice_s": CONTROL_SLICE.as_secs_f64(),
             "stop_slice_s": STOP_SLICE.as_secs_f64(),
         },
-        "drop_hash": {
-            "splitmix64_gamma": rng::GAMMA,
-            "mix_rounds": rng::MIX_ROUNDS.map(|(shift, multiplier)| json!([shift, multiplier])),
-            "mix_last_shift": rng::MIX_LAST_SHIFT,
-            "key_index_shift": index_shift,
-            "key_corner_shift": corner_shift,
-        },
+        "drop_hash": emsus_run::python_corner::drop_hash(),
         "replay": {
             "file": emsus_run::replay::FILE,
             "magic": String::from_utf8_lossy(emsus_run::replay::MAGIC),
@@ -99,6 +92,7 @@ pub fn protocol() -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use emsus_types::rng;
 
     #[test]
     fn the_protocol_names_every_topic_and_the_codes_the_samples_carry() {

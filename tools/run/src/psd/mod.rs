@@ -15,7 +15,7 @@ mod plot;
 mod tables;
 
 pub use plot::{Layout, plot, plot_as};
-pub use tables::{Band, bands_csv, write};
+pub use tables::{Band, bands_csv, psd_csv, write};
 
 /// The unit of the PSD of the signal `name` (empty for an unknown one).
 fn unit_of(name: &str) -> &'static str {

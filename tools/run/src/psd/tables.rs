@@ -7,7 +7,7 @@ use super::{SIGNALS, Spectra};
 
 /// `psd.csv`: the frequency, then each signal's PSD; with `passive`, each signal as
 /// `passive_X, active_X, ratio_X` (active / passive).
-pub(crate) fn psd_csv(active: &Spectra, passive: Option<&Spectra>) -> Vec<u8> {
+pub fn psd_csv(active: &Spectra, passive: Option<&Spectra>) -> Vec<u8> {
     use std::io::Write as _;
     // Written in place (no string per value): about 24 bytes a value. Writing into a Vec cannot
     // fail.

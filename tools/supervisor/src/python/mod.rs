@@ -7,12 +7,11 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use anyhow::Context as _;
-use emsus_types::faults::{Fault, Kind, Target};
 use emsus_types::scenario::{ControllerKind, ControllerParams};
-use emsus_types::stream;
 use emsus_types::{Corner, LoadedScenario, Role, Scenario};
 
 use emsus_run::input::InputError;
+use emsus_run::python_corner::{corner_doc, params_json};
 
 mod replay;
 pub use replay::replay;
@@ -247,14 +246,6 @@ pub fn corners_of_kind(
         .collect()
 }
 
-/// The params table of a Python controller as JSON (what `reset(params)` gets).
-pub(crate) fn params_json(p: &ControllerParams) -> serde_json::Value {
-    p.params
-        .as_ref()
-        .and_then(|t| serde_json::to_value(t).ok())
-        .unwrap_or_else(|| serde_json::json!({}))
-}
-
 /// How long the check of a script (its import and `reset`) may take.
 const CHECK_DEADLINE: std::time::Duration = std::time::Duration::from_secs(10);
 
@@ -327,30 +318,6 @@ pub fn check_scripts(loaded: &LoadedScenario, kind: Option<ControllerKind>) -> a
     Ok(())
 }
 
-/// The faults a Python controller at `corner` applies itself (as `ControllerTask` and the Rust
-/// role do): its output faults, the drops of its plant states and the delays of its commands.
-fn corner_faults(schedule: &[Fault], corner: Corner) -> Vec<serde_json::Value> {
-    schedule
-        .iter()
-        .filter_map(|f| {
-            let (kind, value) = match (f.target, f.kind) {
-                (Target::Controller(c), Kind::Nan) if c == corner => ("nan", None),
-                (Target::Controller(c), Kind::OutOfRange) if c == corner => ("out-of-range", None),
-                (Target::Stream(stream::PLANT_STATE), Kind::Drop(x)) => ("drop", Some(x)),
-                (Target::Stream(stream::CURRENT_COMMAND), Kind::Delay(ms)) => ("delay", Some(ms)),
-                _ => return None,
-            };
-            Some(serde_json::json!({
-                "index": f.index,
-                "kind": kind,
-                "start_step": f.start_step,
-                "end_step": f.end_step,
-                "value": value,
-            }))
-        })
-        .collect()
-}
-
 /// What a Python controller role is given (its role file).
 pub(crate) struct RoleSetup<'a> {
     /// The run's resolved scenario.
@@ -367,23 +334,6 @@ pub(crate) struct RoleSetup<'a> {
     pub args: &'a crate::role::RoleArgs,
     /// The run's scenario fingerprint.
     pub scenario_hash: u64,
-}
-
-/// What a Python controller at `corner` needs of the scenario: its script, class and params, its
-/// faults and the actuator's limits.
-fn corner_doc(s: &Scenario, corner: Corner, kind: Option<ControllerKind>) -> serde_json::Value {
-    let p = s.controller.at(corner, kind);
-    let a = &s.actuator;
-    serde_json::json!({
-        "corner": corner.name(),
-        "dt_s": s.dt_s,
-        "max_current_a": a.max_current_a,
-        "force_constant_n_per_a": a.force_constant_n_per_a,
-        "script": p.script,
-        "class": p.class,
-        "params": params_json(&p),
-        "faults": corner_faults(&s.fault_schedule(), corner),
-    })
 }
 
 /// Writes `doc` to `path`, readable by its owner only.
