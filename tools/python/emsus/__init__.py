@@ -14,7 +14,7 @@ from .user import Corner, Measurement  # noqa: F401
 
 def __getattr__(name):
     # The compiled core is loaded on first use: the bus controller modules run without it.
-    if name in ("run", "Run", "ScenarioError"):
+    if name in ("run", "Run", "ScenarioError", "read_run", "sweep", "Sweep", "binary"):
         from . import api
 
         return getattr(api, name)

@@ -48,6 +48,7 @@ class SuspensionEnv(gymnasium.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(16,), dtype=np.float64)
         self._car.set_weights([float(self.weights[t]) for t in TERMS])
         self._done = True
+        self._has_faults = False
 
     def reset(self, *, seed=None, options=None):
         if seed is not None and (int(seed) != seed or seed < 0):
@@ -56,6 +57,7 @@ class SuspensionEnv(gymnasium.Env):
         road = int(seed) if seed is not None else int(self.np_random.integers(0, 2**31))
         obs = np.array(self._car.reset(road), dtype=np.float64)
         self._done = False
+        self._has_faults = bool(self._car.fault_count)
         return obs, {"road_seed": road}
 
     def step(self, action):
@@ -67,8 +69,13 @@ class SuspensionEnv(gymnasium.Env):
         # The core refuses a NaN or infinite current.
         obs, reward, terms, done = self._car.step(a.tolist(), self.period)
         self._done = done
+        info = dict(zip(TERMS, terms))
+        if self._has_faults:
+            # The scenario's faults active at the last step taken (a failed actuator ignored
+            # its current).
+            info["faults"] = self._car.faults()
         # The time limit of the scenario's duration: truncated, not terminated.
-        return np.array(obs), reward, False, done, dict(zip(TERMS, terms))
+        return np.array(obs), reward, False, done, info
 
     def values(self):
         """Every column of timeseries.csv (less `t`) as the car has it now."""

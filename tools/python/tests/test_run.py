@@ -60,3 +60,55 @@ def test_a_bad_scenario_raises_scenario_error_with_every_problem(tmp_path):
     assert "unknown controller `fuzzy`" in str(e.value)
     with pytest.raises(emsus.ScenarioError):
         emsus.run(SCENARIO, set={"road.class": "Z"})
+
+
+def test_out_writes_the_command_line_s_run_directory_and_read_run_reads_it_back(tmp_path):
+    kwargs = dict(controller="skyhook", seed=3, set={"duration_s": 2.0})
+    here = emsus.run(SCENARIO, **kwargs)
+    there = emsus.run(SCENARIO, out=tmp_path / "run", **kwargs)
+    assert (tmp_path / "run" / "summary.json").is_file() and (tmp_path / "run" / "psd.png").is_file()
+    assert there.metrics == here.metrics
+    assert there.values.tobytes() == here.values.tobytes()
+    assert list(there.psd) == list(here.psd) and list(here.psd)[0] == "f_hz"
+    assert all(there.psd[k].tobytes() == here.psd[k].tobytes() for k in here.psd)
+    again = emsus.read_run(tmp_path / "run")
+    assert again.summary["metrics"] == here.metrics
+    # What the controllers were given: the measurements and the commands of the time series.
+    inputs = again.inputs
+    assert inputs["step"].tolist() == list(range(2001))
+    commands = np.stack([here.timeseries[f"command_{c}"] for c in ("fl", "fr", "rl", "rr")], axis=1)
+    assert inputs["command_a"].tobytes() == commands.tobytes()
+    assert np.array_equal(inputs["measured"][:, 2, 2], here.timeseries["defl_rl"])
+    with pytest.raises(FileNotFoundError, match="not a run directory"):
+        emsus.read_run(tmp_path)
+    with pytest.raises(ValueError, match="object"):
+        emsus.run(SCENARIO, controller=object(), out=tmp_path / "no")
+
+
+def test_a_run_and_a_sweep_become_data_frames():
+    run = emsus.run(SCENARIO, set={"duration_s": 0.5})
+    frame = run.to_pandas()
+    assert list(frame.columns) == run.columns and len(frame) == 501
+    assert frame["heave_acc"].to_numpy().tobytes() == run.timeseries["heave_acc"].tobytes()
+
+
+def test_a_sweep_from_a_dict_is_the_sweep_of_its_file(tmp_path):
+    spec = {
+        "scenario": str(SCENARIO),
+        "axes": {"controller.kind": ["passive", "skyhook"], "seed": "1..=3", "duration_s": [1.0]},
+    }
+    from_dict = emsus.sweep(spec, out=tmp_path / "a", workers=2)
+    file = tmp_path / "sweep.toml"
+    file.write_text(
+        f'scenario = "{SCENARIO}"\n\n[axes]\n"controller.kind" = ["passive", "skyhook"]\nseed = "1..=3"\n'
+        'duration_s = [1.0]\n'
+    )
+    from_file = emsus.sweep(file, out=tmp_path / "b", workers=1)
+    for name in ("runs.csv", "summary.csv", "changes.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    assert from_dict.runs["controller.kind"].tolist() == ["passive"] * 3 + ["skyhook"] * 3
+    change = from_dict.changes["heave_acc_rms_change_mean"]
+    assert change.dtype == np.float64 and change[-1] < 0
+    assert len(from_dict.to_pandas("summary")) == 2
+    with pytest.raises(emsus.ScenarioError, match="road.class"):
+        emsus.sweep({"scenario": str(SCENARIO), "axes": {"road.class": ["Z"]}}, out=tmp_path / "c")

@@ -69,6 +69,12 @@ impl Car {
         self.loaded.scenario.actuator.max_current_a
     }
 
+    /// How many faults the scenario schedules.
+    #[getter]
+    fn fault_count(&self) -> usize {
+        self.loaded.scenario.fault_schedule().len()
+    }
+
     /// The number of steps of an episode.
     #[getter]
     fn steps(&self) -> u64 {
@@ -103,6 +109,23 @@ impl Car {
         };
         let (obs, reward, terms, done) = e.step(self.reads, &self.weights, action, steps)?;
         Ok((obs.to_vec(), reward, terms, done))
+    }
+
+    /// The scenario's faults active at the step just taken (`target kind`, as `[[fault]]` names
+    /// them: `actuator:FL open-circuit`): a failed actuator ignores its current.
+    fn faults(&self) -> PyResult<Vec<String>> {
+        let Some(e) = self.episode.as_ref() else {
+            return Err(PyRuntimeError::new_err("faults before reset"));
+        };
+        let k = e.car.step_index().saturating_sub(1);
+        Ok(self
+            .loaded
+            .scenario
+            .fault_schedule()
+            .iter()
+            .filter(|f| f.active(k))
+            .map(|f| format!("{} {}", f.target_name, f.kind_name))
+            .collect())
     }
 
     /// Every column of `timeseries.csv` (less `t`) as the car has it now: the plant's of the

@@ -23,19 +23,6 @@ impl From<Lost> for PyErr {
     }
 }
 
-/// How a reset starts a car.
-enum Start {
-    /// It is not reset.
-    Keep,
-    /// On a road prepared before.
-    Road(Arc<Prepared>),
-    /// On the road of a seed not kept: prepared by the car's thread.
-    Seed(u64),
-}
-
-/// A car reset: its first observation and the road it prepared, if it did.
-type Started = Option<([f64; 16], Option<(u64, Arc<Prepared>)>)>;
-
 #[pyclass(module = "emsus._core", unsendable)]
 pub struct Cars {
     loaded: Arc<LoadedScenario>,
@@ -95,44 +82,66 @@ impl Cars {
                 seeds.len()
             )));
         }
-        let mut starts: Vec<Start> = (0..n).map(|_| Start::Keep).collect();
-        for (&i, &seed) in cars.iter().zip(&seeds) {
-            let slot = starts
-                .get_mut(i)
-                .ok_or_else(|| PyValueError::new_err(format!("no car {i} of {n}")))?;
-            *slot = match self.roads.kept(seed) {
-                Some(p) => Start::Road(p),
-                None => Start::Seed(seed),
-            };
+        if let Some(i) = cars.iter().find(|&&i| i >= n) {
+            return Err(PyValueError::new_err(format!("no car {i} of {n}")));
         }
         let (loaded, reads) = (self.loaded.clone(), self.reads);
+        // The roads not kept, each built once, spread over the threads.
+        let mut missing: Vec<u64> = Vec::new();
+        for &seed in &seeds {
+            if self.roads.kept(seed).is_none() && !missing.contains(&seed) {
+                missing.push(seed);
+            }
+        }
+        let mut jobs: Vec<Option<u64>> = vec![None; n];
+        let mut free = self.cars.spread().into_iter();
+        for &seed in &missing {
+            if let Some(at) = free.next() {
+                jobs[at] = Some(seed);
+            }
+        }
+        let mut built: Vec<(u64, Arc<Prepared>)> = Vec::new();
+        for (job, p) in jobs.iter().zip(py.detach(|| {
+            self.cars
+                .each(jobs.clone(), move |_: &mut Option<Episode>, seed| {
+                    seed.map(|s| Prepared::new(&loaded, reads, s).map(Arc::new))
+                        .transpose()
+                })
+        })?) {
+            if let (Some(seed), Some(p)) = (job, p?) {
+                built.push((*seed, p));
+            }
+        }
+        // More seeds than the threads' cars (never, for a reset of the vector's own cars).
+        for &seed in missing.iter().skip(n) {
+            built.push((seed, Arc::new(Prepared::new(&self.loaded, reads, seed)?)));
+        }
+        let mut starts: Vec<Option<Arc<Prepared>>> = vec![None; n];
+        for (&i, &seed) in cars.iter().zip(&seeds) {
+            starts[i] = Some(match built.iter().find(|(s, _)| *s == seed) {
+                Some((_, p)) => p.clone(),
+                None => self.roads.kept(seed).ok_or_else(|| {
+                    PyRuntimeError::new_err(format!("the road of seed {seed} was not built"))
+                })?,
+            });
+        }
+        for (seed, p) in built {
+            self.roads.keep(seed, p);
+        }
         let cars_ = &mut self.cars;
         let started = py.detach(move || {
-            cars_.each(
-                starts,
-                move |e: &mut Option<Episode>, start| -> Result<Started, Refused> {
-                    let (p, new) = match start {
-                        Start::Keep => return Ok(None),
-                        Start::Road(p) => (p, None),
-                        Start::Seed(seed) => {
-                            let p = Arc::new(Prepared::new(&loaded, reads, seed)?);
-                            (p.clone(), Some((seed, p)))
-                        }
-                    };
-                    let episode = Episode::new(&p)?;
-                    let obs = episode.observation();
-                    *e = Some(episode);
-                    Ok(Some((obs, new)))
-                },
-            )
+            cars_.each(starts, move |e: &mut Option<Episode>, start| {
+                let Some(p) = start else { return Ok(None) };
+                let episode = Episode::new(&p)?;
+                let obs = episode.observation();
+                *e = Some(episode);
+                Ok::<_, Refused>(Some(obs))
+            })
         })?;
         let mut obs = vec![[0.0; 16]; n];
         for (i, s) in started.into_iter().enumerate() {
-            if let Some((o, new)) = s? {
+            if let Some(o) = s? {
                 obs[i] = o;
-                if let Some((seed, p)) = new {
-                    self.roads.keep(seed, p);
-                }
             }
         }
         let rows: Vec<f64> = cars.iter().flat_map(|&i| obs[i]).collect();

@@ -11,8 +11,10 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError, bounded};
 /// What a worker is given: a job on its cars, whose answer comes back boxed.
 type Job<T> = Box<dyn FnOnce(&mut Vec<T>) -> Box<dyn Any + Send> + Send>;
 
-/// How long a thread waiting on a channel spins before it sleeps.
-const SPIN: Duration = Duration::from_micros(200);
+/// How long a thread waiting on a channel spins before it sleeps. Long: waking a sleeping thread
+/// can take a millisecond on a virtual machine whose idle CPU halts, ten times a step of 64 cars;
+/// a training loop calls again well within it.
+const SPIN: Duration = Duration::from_millis(10);
 
 /// The next message of `rx`, spinning for [`SPIN`] first; `None` once its sender is gone.
 fn receive<M>(rx: &Receiver<M>) -> Option<M> {
@@ -21,7 +23,7 @@ fn receive<M>(rx: &Receiver<M>) -> Option<M> {
         match rx.try_recv() {
             Ok(m) => return Some(m),
             Err(TryRecvError::Disconnected) => return None,
-            Err(TryRecvError::Empty) if start.elapsed() < SPIN => std::hint::spin_loop(),
+            Err(TryRecvError::Empty) if start.elapsed() < SPIN => std::thread::yield_now(),
             Err(TryRecvError::Empty) => return rx.recv().ok(),
         }
     }
@@ -84,6 +86,16 @@ impl<T: Send + 'static> Shares<T> {
     /// How many items in all.
     pub(crate) fn len(&self) -> usize {
         self.len
+    }
+
+    /// Every item once, one from each thread's run in turn: jobs given to the first few items of
+    /// this order are spread over the threads.
+    pub(crate) fn spread(&self) -> Vec<usize> {
+        let threads = self.len.div_ceil(self.run);
+        (0..self.run)
+            .flat_map(|round| (0..threads).map(move |i| i * self.run + round))
+            .filter(|&at| at < self.len)
+            .collect()
     }
 
     /// `f(item, arg)` of every item with its argument of `args` (one an item, in order), each
