@@ -17,6 +17,7 @@ import sys
 
 from .faults import CornerFaults
 from .parent import end_with_parent
+from .policy import Driver, is_car_policy
 from .user import ControllerError, Corner, Measurement, command, load, reset
 
 def read_records(path, fmt):
@@ -42,6 +43,9 @@ def replay_corner(c, records, dt, protocol):
     user = load(c["script"], c.get("class"))
     reset(user, c.get("params", {}), Corner(c["corner"], dt, c["force_constant_n_per_a"], limit))
     faults = CornerFaults(c.get("faults", []), i, limit, protocol["drop_hash"])
+    if is_car_policy(user):
+        driver = Driver(user, i, limit, dt, faults)
+        return [driver(r[0], r[1:17]) for r in records]
     step_fn = user.step
     out = []
     last = None

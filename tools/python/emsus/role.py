@@ -34,6 +34,7 @@ import traceback
 
 from . import layout as L
 from .faults import CornerFaults
+from .policy import Driver, is_car_policy
 from .user import ControllerError, Corner, Measurement, command, load, reset
 
 #: How often a role waiting for the start or the finish looks at the control topic (s): the
@@ -196,8 +197,17 @@ class Bus:
             index[c + n]
             for n in ("body_acc_m_per_s2", "body_m_per_s", "deflection_m", "deflection_m_per_s")
         )
+        self._index = index
         self._run = index["run_id"]
         self._step = index["step"]
+
+    def every_corner(self):
+        """Where the four corners' measurements are in a state's values (FL FR RL RR, four each)."""
+        return tuple(
+            self._index[f"corners[{i}].{n}"]
+            for i in range(4)
+            for n in ("body_acc_m_per_s2", "body_m_per_s", "deflection_m", "deflection_m_per_s")
+        )
 
     def send_command(self, cmd, addr, size):
         u = self._loan()
@@ -261,7 +271,9 @@ def run(cfg, iox):
     faults = CornerFaults(cfg.get("faults", []), i, limit, cfg["layout"]["protocol"]["drop_hash"])
     bus = Bus(cfg, iox)
     bus.fast_ports(i)
-    step_fn = user.step
+    driver = Driver(user, i, limit, dt, faults) if is_car_policy(user) else None
+    step_fn = None if driver else user.step
+    every = bus.every_corner()
     out = L.CurrentCommand(run_id=bus.run_id, corner=i)
     out_addr, out_size = ctypes.addressof(out), ctypes.sizeof(out)
     done = L.StepsDone(run_id=bus.run_id)
@@ -283,24 +295,36 @@ def run(cfg, iox):
         step = v[1]
         if step > k:
             log(f"caught up after a stall: from step {k} to {step}")
-        gap = 1 if last is None else step - last
-        m = Measurement(v[acc], v[vel], v[defl], v[rate])
-        if faults.drops:
-            m = faults.measurement(step, m)
-        try:
-            value = step_fn(m, dt * gap)
-        except Exception:
-            log(f"controller {corner_name}: step() raised at step {step}:\n{traceback.format_exc().rstrip()}")
-            sys.exit(3)
-        # A float within the limit is the command as it is; anything else is looked at closely.
-        current = value if type(value) is float and -limit <= value <= limit else command(value, limit)
-        if current is None:
-            invalid += 1
-            if invalid <= 3:
-                log(f"step {step}: step() returned {value!r}, not a finite current within +-{limit} A: zero current")
-            current = math.nan
-        out.step = step
-        out.current_a = faults.command(step, current) if faults.output else current
+        if driver is not None:
+            # A policy of the whole car: the four corners' measurements, its action held.
+            try:
+                out.current_a = driver(step, [v[f] for f in every])
+            except Exception:
+                log(f"controller {corner_name}: act() raised at step {step}:\n{traceback.format_exc().rstrip()}")
+                sys.exit(3)
+            if driver.invalid > invalid and driver.invalid <= 3:
+                log(f"step {step}: act() gave no finite current within +-{limit} A for {corner_name}: zero current")
+            invalid = driver.invalid
+            out.step = step
+        else:
+            gap = 1 if last is None else step - last
+            m = Measurement(v[acc], v[vel], v[defl], v[rate])
+            if faults.drops:
+                m = faults.measurement(step, m)
+            try:
+                value = step_fn(m, dt * gap)
+            except Exception:
+                log(f"controller {corner_name}: step() raised at step {step}:\n{traceback.format_exc().rstrip()}")
+                sys.exit(3)
+            # A float within the limit is the command as it is; anything else is looked at closely.
+            current = value if type(value) is float and -limit <= value <= limit else command(value, limit)
+            if current is None:
+                invalid += 1
+                if invalid <= 3:
+                    log(f"step {step}: step() returned {value!r}, not a finite current within +-{limit} A: zero current")
+                current = math.nan
+            out.step = step
+            out.current_a = faults.command(step, current) if faults.output else current
         if faults.delays:
             delay = faults.delay_s(step)
             if delay:

@@ -1,6 +1,7 @@
 """Loading an engineer's controller: a module with a class that has `reset(params)` and
 `step(measurement, dt_s)`, or a module with a plain `step(measurement, dt_s)` function (and an
-optional module-level `reset(params)`).
+optional module-level `reset(params)`); or a policy of the whole car, with `act(observation)`
+instead of `step` (`emsus.policy`).
 
 `reset` may take a second argument, the `Corner` it runs at (its name, the time step and the
 actuator's force constant and current limit).
@@ -87,13 +88,15 @@ def load(script, class_name=None):
             obj = cls()
         except Exception as e:
             raise ControllerError(f"{script}: `{class_name}()` failed: {e!r}") from e
-        if not callable(getattr(obj, "step", None)):
-            raise ControllerError(f"{script}: class `{class_name}` has no `step(measurement, dt_s)`")
+        if not _steps(obj):
+            raise ControllerError(
+                f"{script}: class `{class_name}` has no `step(measurement, dt_s)` (nor a car policy's `act(observation)`)"
+            )
         return obj
-    if callable(getattr(module, "step", None)):
+    if _steps(module):
         return module
     classes = [n for n, v in vars(module).items() if inspect.isclass(v) and v.__module__ == name]
-    steppers = [n for n in classes if callable(getattr(getattr(module, n), "step", None))]
+    steppers = [n for n in classes if _steps(getattr(module, n))]
     if len(steppers) == 1:
         # One class with a `step`: that is the controller.
         return load(script, steppers[0])
@@ -102,6 +105,11 @@ def load(script, class_name=None):
         f"name its class with `class = \"...\"` in [controller] (classes defined there: "
         f"{', '.join(classes) or 'none'})"
     )
+
+
+def _steps(obj):
+    """Whether `obj` is a controller: a corner's `step`, or a car policy's `act`."""
+    return callable(getattr(obj, "step", None)) or callable(getattr(obj, "act", None))
 
 
 def reset(obj, params, corner):
