@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import emsus
 import emsus.gym
@@ -122,3 +123,20 @@ def test_training_learns_a_policy_that_cuts_heave_on_held_out_roads(tmp_path):
     assert learned["heave_change_percent"][0] < -10.0, learned
     assert learned["tyre_load_change_percent"][0] < 0.0, learned
     assert any(g != 0.0 for g in learned["gains"])
+
+
+def test_a_controller_s_exception_is_raised_and_an_invalid_current_is_none():
+    class Raises:
+        def step(self, m, dt_s):
+            raise KeyError("boom")
+
+    class Talks:
+        def step(self, m, dt_s):
+            return "two amps"
+
+    with pytest.raises(KeyError, match="boom"):
+        emsus.run(SCENARIO, controller=Raises, set={"duration_s": 0.1})
+    run = emsus.run(SCENARIO, controller=Talks, set={"duration_s": 0.1})
+    # As on the bus: no finite current within the limit is NaN, and the actuator gives none.
+    assert np.isnan(run.timeseries["command_fl"]).all()
+    assert (run.timeseries["current_fl"] == 0.0).all()
