@@ -12,7 +12,7 @@ use support::root;
 const LAYERS: [(&str, &[&str]); 18] = [
     (
         "tools/python/core",
-        &["emsus-types", "emsus-run", "emsus-car"],
+        &["emsus-types", "emsus-road", "emsus-run", "emsus-car"],
     ),
     ("math", &[]),
     ("fmi/import", &[]),

@@ -278,7 +278,7 @@ fn a_script_that_is_missing_does_not_import_or_lacks_its_class_is_refused_before
             assert!(!dir.exists(), "{cmd} {script}: a run directory was made");
         }
     }
-    // A scenario key of another kind is refused too, and --in-process names the Python corner.
+    // A scenario key of another kind is refused too.
     let s = scenario(
         t,
         "ok",
@@ -288,9 +288,6 @@ fn a_script_that_is_missing_does_not_import_or_lacks_its_class_is_refused_before
     let run = emsus(&["validate", path_arg(&s)], DEADLINE);
     assert_eq!(run.code, Some(2));
     assert!(run.stderr.contains("controller.kp"), "{}", run.stderr);
-    let run = emsus(&["run", SKYHOOK, "--in-process"], DEADLINE);
-    assert_eq!(run.code, Some(2));
-    assert!(run.stderr.contains("drop --in-process"), "{}", run.stderr);
 }
 
 #[test]

@@ -172,8 +172,8 @@ def run(scenario, *, controller=None, seed=None, set=None, out=None):
     a bad scenario raises `ScenarioError`, and what a controller raises ends the run and is raised.
 
     With `out=DIR` the command line (`emsus.binary()`) makes the run directory, as `emsus run
-    --csv --no-record --out DIR` (in process, or over the bus for the scenario's Python
-    controllers), and the run is read from it (`read_run`); a controller object cannot go there."""
+    --in-process --csv --no-record --out DIR`, and the run is read from it (`read_run`); a
+    controller object cannot go there."""
     from . import _core
     from .user import ControllerError
 
@@ -222,12 +222,10 @@ def _run_out(path, controller, seed, overrides, out):
     if controller is not None and not isinstance(controller, str):
         raise ValueError("out= runs the command line, which takes a controller kind or the scenario's own: not an object")
     try:
-        doc = json.loads(_core.corners(path, controller, seed, overrides))
+        _core.corners(path, controller, seed, overrides)
     except _core.ScenarioError as e:
         raise ScenarioError(str(e)) from None
-    args = ["run", path, "--csv", "--no-record", "--out", os.fspath(out)]
-    if not any(c["kind"] == "python" for c in doc["corners"]):
-        args.append("--in-process")
+    args = ["run", path, "--in-process", "--csv", "--no-record", "--out", os.fspath(out)]
     if controller is not None:
         args += ["--controller", controller]
     if seed is not None:

@@ -69,3 +69,17 @@ pub fn drop_hash() -> serde_json::Value {
         "key_corner_shift": corner_shift,
     })
 }
+
+/// What the Python controllers of an in-process run of `s` (with `kind` at every corner) are
+/// given: the time step, the drop hash, and per corner its controller's kind and [`corner_doc`].
+pub fn run_doc(s: &Scenario, kind: Option<ControllerKind>) -> serde_json::Value {
+    let corners: Vec<serde_json::Value> = Corner::ALL
+        .iter()
+        .map(|&c| {
+            let mut doc = corner_doc(s, c, kind);
+            doc["kind"] = s.controller.at(c, kind).kind.name().into();
+            doc
+        })
+        .collect();
+    serde_json::json!({ "dt_s": s.dt_s, "drop_hash": drop_hash(), "corners": corners })
+}

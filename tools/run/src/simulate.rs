@@ -10,6 +10,20 @@ use emsus_types::{LoadedScenario, Scenario};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::runner::Simulation;
 
+/// Controllers outside Rust that give some corners' commands each step (the scenario's Python
+/// controllers, over a pipe).
+pub trait External {
+    /// The corners it commands (FL FR RL RR).
+    fn corners(&self) -> [bool; 4];
+    /// Sets the commands of its corners for step `k` of `state`.
+    fn commands(
+        &mut self,
+        k: u64,
+        state: &emsus_types::samples::PlantState,
+        out: &mut [Option<f64>; 4],
+    ) -> anyhow::Result<()>;
+}
+
 /// The metrics of an in-process run of a loaded scenario with `kind` controllers; its frames go
 /// to run `run` of `record` when given. `None` when `stop` was set before its last step.
 pub fn simulate_metrics(
@@ -17,14 +31,35 @@ pub fn simulate_metrics(
     road: &Road,
     kind: Option<ControllerKind>,
     stop: &AtomicBool,
+    record: Option<(&mut emsus_logger::Writer, usize)>,
+    series: Option<&mut crate::psd::Series>,
+) -> anyhow::Result<Option<Metrics>> {
+    simulate_with(loaded, road, kind, stop, record, series, None)
+}
+
+/// [`simulate_metrics`] with the corners of `external` commanded by it.
+pub fn simulate_with(
+    loaded: &LoadedScenario,
+    road: &Road,
+    kind: Option<ControllerKind>,
+    stop: &AtomicBool,
     mut record: Option<(&mut emsus_logger::Writer, usize)>,
     mut series: Option<&mut crate::psd::Series>,
+    mut external: Option<&mut dyn External>,
 ) -> anyhow::Result<Option<Metrics>> {
     let mut acc = MetricsAccumulator::new(loaded.scenario.dt_s);
     let mut sent = Ok(());
-    let sim = Simulation::new(&loaded.scenario, road, kind)
+    let corners = external.as_ref().map_or([false; 4], |e| e.corners());
+    let sim = Simulation::with_external(&loaded.scenario, road, kind, corners)
         .map_err(|e| crate::input::InputError(format!("error: {e}")))?;
-    let rows = sim.run(stop, |row| {
+    let commands =
+        |k: u64, state: &emsus_types::samples::PlantState, out: &mut [Option<f64>; 4]| {
+            match external.as_mut() {
+                Some(e) => e.commands(k, state, out),
+                None => Ok(()),
+            }
+        };
+    let (rows, _, _) = sim.run_with(stop, commands, |row| {
         acc.add(row);
         if let Some(s) = series.as_mut() {
             s.add(row);
@@ -34,7 +69,7 @@ pub fn simulate_metrics(
         {
             sent = w.frame(*run, emsus_logger::Frame::of(row), false);
         }
-    });
+    })?;
     sent?;
     Ok((rows == loaded.scenario.steps() + 1).then(|| acc.finish()))
 }

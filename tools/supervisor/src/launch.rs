@@ -120,10 +120,20 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             // As a bus run has it: the resolved scenario, for `emsus replay` of this run.
             supervisor::write_resolved_scenario(s, &dir.join("scenario.toml"))?;
             emsus_controller::fmu::unpack_into(&dir.join("fmu"));
+            // The scenario's Python controllers, if any: a process of theirs, stepped by pipe.
+            let mut python = crate::python::InProcess::start(&plan.loaded, plan.controller)?;
             let start = Instant::now();
-            let sim = Simulation::new(s, road, plan.controller)
+            let corners = python
+                .as_ref()
+                .map_or([false; 4], emsus_run::simulate::External::corners);
+            let sim = Simulation::with_external(s, road, plan.controller, corners)
                 .map_err(|e| InputError(format!("error: {e}")))?;
-            let (rows, preview, failed) = sim.run_reporting(&interrupt, |row| outputs.row(row));
+            let commands = |k, state: &_, out: &mut _| match python.as_mut() {
+                Some(p) => emsus_run::simulate::External::commands(p, k, state, out),
+                None => Ok(()),
+            };
+            let (rows, preview, failed) =
+                sim.run_with(&interrupt, commands, |row| outputs.row(row))?;
             // A controller that failed, as a lost role over the bus: its corner passive from there.
             let failed: Vec<String> = Corner::ALL
                 .iter()

@@ -7,7 +7,7 @@ use super::CompareArgs;
 use emsus_run::input;
 use emsus_run::logging::init_logging;
 use emsus_run::output;
-use emsus_run::simulate::{COMPARE_RUNS, RECORDING, run_info, simulate_metrics};
+use emsus_run::simulate::{COMPARE_RUNS, RECORDING, run_info, simulate_with};
 use emsus_studies::compare::Comparison;
 
 pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
@@ -16,6 +16,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let label = base.scenario.controller.label(kind);
     input::check_road(&base)?;
     emsus_supervisor::fmu::check_fmus(&base, kind)?;
+    emsus_supervisor::python::check_scripts(&base, kind)?;
     let reads = emsus_run::input::files_read(&base);
     let dir = output::run_dir(
         a.out.as_deref(),
@@ -57,7 +58,23 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
             let record = writer.as_mut().filter(|_| first).map(|w| (w, run));
             let rows = loaded.scenario.steps() as usize + 1;
             let mut series = emsus_run::psd::Series::new(loaded.scenario.dt_s, rows);
-            let m = simulate_metrics(&loaded, &road, kind, &interrupt, record, Some(&mut series))?;
+            // The scenario's Python controllers, in process: a process of theirs a run.
+            let mut python = match kind == Some(ControllerKind::Passive) {
+                true => None,
+                false => emsus_supervisor::python::InProcess::start(&loaded, kind)?,
+            };
+            let external = python
+                .as_mut()
+                .map(|p| p as &mut dyn emsus_run::simulate::External);
+            let m = simulate_with(
+                &loaded,
+                &road,
+                kind,
+                &interrupt,
+                record,
+                Some(&mut series),
+                external,
+            )?;
             if m.is_some() {
                 let s = series.spectra();
                 match &mut spectra[run] {

@@ -70,18 +70,8 @@ pub fn resolve(a: &RunArgs) -> anyhow::Result<RunPlan> {
     supervisor::fmu::check_fmus(&loaded, controller)?;
     let s = &loaded.scenario;
     let label = s.controller.label(controller);
-    if a.in_process
-        && let Some(c) = emsus_types::Corner::ALL
-            .into_iter()
-            .find(|&c| !s.controller.at(c, controller).kind.is_builtin())
-    {
-        return Err(bad(format!(
-            "the {c} controller is a Python script, which runs as a process of its own on the \
-             bus; drop --in-process"
-        )));
-    }
+    supervisor::python::check_scripts(&loaded, controller)?;
     if !a.in_process {
-        supervisor::python::check_scripts(&loaded, controller)?;
         // Each built-in corner controller is designed here once before its process is
         // spawned, so that one which cannot be (an LQR's Riccati equation, a preview at a
         // speed that leaves it no step) is an input error, not a lost role.

@@ -308,11 +308,30 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<()> {
             .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from("runs").join(format!("{stem}-sweep"))
     });
-    // Every run is checked before the directory is claimed and the first starts.
+    // Every run is checked before the directory is claimed and the first starts; a Python
+    // controller (its script, class and params) once.
+    let mut scripts = std::collections::HashSet::new();
     for run in &sweep.runs {
         let (loaded, kind) = sweep.load(run)?;
         emsus_run::input::check_road(&loaded)?;
         emsus_supervisor::fmu::check_fmus(&loaded, kind)?;
+        let doc = emsus_run::python_corner::run_doc(&loaded.scenario, kind);
+        let python: Vec<_> = doc["corners"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|c| c["kind"] == "python")
+            .map(|c| {
+                (
+                    c["script"].to_string(),
+                    c["class"].to_string(),
+                    c["params"].to_string(),
+                )
+            })
+            .collect();
+        if !python.is_empty() && scripts.insert(python) {
+            emsus_supervisor::python::check_scripts(&loaded, kind)?;
+        }
     }
     if a.slurm {
         return slurm(a, &sweep, &dir);

@@ -181,21 +181,7 @@ fn corners(
         .map_err(|e| ScenarioError::new_err(format!("error: controller: {e}")))?;
     let loaded = input::load_as(&scenario, &set, seed, kind)
         .map_err(|e| ScenarioError::new_err(e.to_string()))?;
-    let s = &loaded.scenario;
-    let corners: Vec<serde_json::Value> = emsus_types::Corner::ALL
-        .iter()
-        .map(|&c| {
-            let mut doc = python_corner::corner_doc(s, c, kind);
-            doc["kind"] = s.controller.at(c, kind).kind.name().into();
-            doc
-        })
-        .collect();
-    Ok(serde_json::json!({
-        "dt_s": s.dt_s,
-        "drop_hash": python_corner::drop_hash(),
-        "corners": corners,
-    })
-    .to_string())
+    Ok(python_corner::run_doc(&loaded.scenario, kind).to_string())
 }
 
 /// A CSV table of numbers (a run's `timeseries.csv` or `psd.csv`, as `text`): its header's names,

@@ -396,15 +396,6 @@ impl Sweep {
                 describe(run)
             ))
         })?;
-        if let Some(k) = kind.filter(|k| !k.is_builtin()) {
-            return Err(bad(
-                &self.file,
-                format!(
-                    "axis `controller.kind`, value \"{}\": a sweep runs in process, built-in kinds only",
-                    k.name()
-                ),
-            ));
-        }
         Ok((loaded, kind))
     }
 }

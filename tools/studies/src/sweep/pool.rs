@@ -213,13 +213,18 @@ fn run_one(
         }
         false => None,
     };
-    let metrics = emsus_run::simulate::simulate_metrics(
+    // The scenario's Python controllers, in process: a process of theirs a run.
+    let mut python = emsus_supervisor::python::InProcess::start(loaded, kind)?;
+    let metrics = emsus_run::simulate::simulate_with(
         loaded,
         road,
         kind,
         stop,
         writer.as_mut().map(|w| (w, 0)),
         None,
+        python
+            .as_mut()
+            .map(|p| p as &mut dyn emsus_run::simulate::External),
     )?;
     if let Some(mut w) = writer {
         let s = &loaded.scenario;

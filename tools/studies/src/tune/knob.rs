@@ -1,5 +1,6 @@
-//! What `emsus tune` searches: a number of the controller-parameter table with tuning bounds, or
-//! a scalar Float64 parameter of a controller FMU (`parameters.NAME`) within its `min` and `max`.
+//! What `emsus tune` searches: a number of the controller-parameter table with tuning bounds, a
+//! scalar Float64 parameter of a controller FMU (`parameters.NAME`) within its `min` and `max`,
+//! or a number of a Python controller's params within bounds given (`params.NAME=LO..HI`).
 
 use emsus_types::scenario::{ControllerKind, ControllerParams, Param};
 
@@ -16,7 +17,16 @@ pub(crate) enum Knob {
         bounds: (f64, f64),
         start: f64,
     },
+    /// A number of a Python controller's params: its name, bounds and start.
+    Python {
+        name: String,
+        bounds: (f64, f64),
+        start: f64,
+    },
 }
+
+/// The prefix of a Python controller's params on the command line.
+const PYTHON_PREFIX: &str = "params.";
 
 /// The prefix of an FMU's parameters on the command line.
 const FMU_PREFIX: &str = "parameters.";
@@ -26,7 +36,7 @@ impl Knob {
     pub(crate) fn bounds(&self) -> (f64, f64) {
         match self {
             Knob::Table(p) => p.tune.unwrap_or((f64::NAN, f64::NAN)),
-            Knob::Fmu { bounds, .. } => *bounds,
+            Knob::Fmu { bounds, .. } | Knob::Python { bounds, .. } => *bounds,
         }
     }
 
@@ -34,7 +44,7 @@ impl Knob {
     pub(crate) fn value(&self, c: &ControllerParams) -> Option<f64> {
         match self {
             Knob::Table(p) => p.number(c),
-            Knob::Fmu { start, .. } => Some(*start),
+            Knob::Fmu { start, .. } | Knob::Python { start, .. } => Some(*start),
         }
     }
 
@@ -46,6 +56,11 @@ impl Knob {
             }
             Knob::Fmu { name, .. } => {
                 c.parameters
+                    .get_or_insert_with(Default::default)
+                    .insert(name.clone(), toml::Value::Float(v));
+            }
+            Knob::Python { name, .. } => {
+                c.params
                     .get_or_insert_with(Default::default)
                     .insert(name.clone(), toml::Value::Float(v));
             }
@@ -81,11 +96,16 @@ pub(crate) fn knobs(
             });
             continue;
         }
+        if let Some(spec) = key.strip_prefix(PYTHON_PREFIX) {
+            out.push(python(key, spec, kind, own)?);
+            continue;
+        }
         let p = tunable().find(|t| t.key == key).ok_or_else(|| {
             let names: Vec<&str> = tunable().map(|t| t.key).collect();
             format!(
                 "--params: `{key}` is not a tunable controller key; expected some of {} (or \
-                 {FMU_PREFIX}NAME, a parameter of a controller FMU with min and max)",
+                 {FMU_PREFIX}NAME, a parameter of a controller FMU with min and max, or \
+                 {PYTHON_PREFIX}NAME=LO..HI, a number of a Python controller's params)",
                 names.join(", ")
             )
         })?;
@@ -111,4 +131,50 @@ pub(crate) fn knobs(
         out.push(Knob::Table(p));
     }
     Ok(out)
+}
+
+/// The knob of `params.NAME=LO..HI` (`spec` after the prefix) for a Python controller: it starts
+/// at the params' value when that is a number within the bounds, else at their middle.
+fn python(
+    key: &str,
+    spec: &str,
+    kind: ControllerKind,
+    own: &ControllerParams,
+) -> Result<Knob, String> {
+    if kind != ControllerKind::Python {
+        return Err(format!(
+            "--params: `{key}` is a number of a Python controller's params; --controller is {}",
+            kind.name()
+        ));
+    }
+    let bad = || {
+        format!("--params: `{key}`: expected {PYTHON_PREFIX}NAME=LO..HI, LO < HI finite numbers")
+    };
+    let (name, range) = spec.split_once('=').ok_or_else(bad)?;
+    let (lo, hi) = range.split_once("..").ok_or_else(bad)?;
+    let (lo, hi): (f64, f64) = (
+        lo.trim().parse().map_err(|_| bad())?,
+        hi.trim().parse().map_err(|_| bad())?,
+    );
+    if name.is_empty() || !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        return Err(bad());
+    }
+    let value = own.params.as_ref().and_then(|t| match t.get(name) {
+        Some(toml::Value::Float(v)) => Some(*v),
+        Some(toml::Value::Integer(v)) => Some(*v as f64),
+        _ => None,
+    });
+    let start = value
+        .filter(|v| (lo..=hi).contains(v))
+        .unwrap_or(0.5 * (lo + hi));
+    Ok(Knob::Python {
+        name: name.to_string(),
+        bounds: (lo, hi),
+        start,
+    })
+}
+
+/// The name of the parameter of a `--params` key, its bounds left off (`params.NAME=LO..HI`).
+pub(crate) fn label(key: &str) -> &str {
+    key.split_once('=').map_or(key, |(name, _)| name)
 }

@@ -202,6 +202,7 @@ pub fn run(a: &Tune) -> anyhow::Result<()> {
     if a.controller == ControllerKind::Fmu {
         emsus_supervisor::fmu::check_fmus(&base, Some(a.controller))?;
     }
+    emsus_supervisor::python::check_scripts(&base, Some(a.controller))?;
     let bounds: Vec<(f64, f64)> = params.iter().map(Knob::bounds).collect();
     if !(a.margin.is_finite() && a.margin >= 0.0) {
         return Err(InputError(format!(
@@ -284,7 +285,7 @@ pub fn run(a: &Tune) -> anyhow::Result<()> {
         .params
         .iter()
         .zip(&best)
-        .map(|(p, v)| format!("{p} = {v:.6}"))
+        .map(|(p, v)| format!("{} = {v:.6}", knob::label(p)))
         .collect();
     println!(
         "tuned {} on {} training seeds in {} evaluations: objective {first:.4} -> \
@@ -347,7 +348,12 @@ impl Seeds {
         let active = parallel(&self.runs, stop, |(l, r)| {
             let mut l = l.clone();
             set(&mut l.scenario.controller, params, x);
-            simulate_metrics(&l, r, kind, stop, None, None)
+            // A Python controller, in process: a process of its own a run.
+            let mut python = emsus_supervisor::python::InProcess::start(&l, kind)?;
+            let external = python
+                .as_mut()
+                .map(|p| p as &mut dyn emsus_run::simulate::External);
+            emsus_run::simulate::simulate_with(&l, r, kind, stop, None, None, external)
         })?;
         Ok(score(&active, &self.passive, margin))
     }

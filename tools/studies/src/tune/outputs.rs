@@ -42,7 +42,11 @@ pub(super) fn write_outputs(
     )?;
     let mut csv = format!(
         "evaluation,{},objective,heave_change_pct,tyre_change_pct,deflection_change_pct\n",
-        a.params.join(",")
+        a.params
+            .iter()
+            .map(|p| super::knob::label(p))
+            .collect::<Vec<_>>()
+            .join(",")
     );
     for (i, (x, s)) in history.iter().enumerate() {
         let xs: Vec<String> = x.iter().map(ToString::to_string).collect();

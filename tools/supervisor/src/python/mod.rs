@@ -13,7 +13,9 @@ use emsus_types::{Corner, LoadedScenario, Role, Scenario};
 use emsus_run::input::InputError;
 use emsus_run::python_corner::{corner_doc, params_json};
 
+mod inprocess;
 mod replay;
+pub use inprocess::InProcess;
 pub use replay::replay;
 
 /// The folder of the `emsus` Python package in the source tree this binary was built from (its
