@@ -95,7 +95,7 @@ fn compare_and_sweep_of_a_python_controller_give_the_numbers_of_the_same_rust_co
     let sweep = |name: &str, axis: &str| {
         let file = t.join(format!("{name}.toml"));
         let text = format!(
-            "scenario = \"{}\"\n\n[axes]\n{axis}seed = [1, 2]\nduration_s = [1.0]\n",
+            "scenario = \"{}\"\n\n[axes]\n{axis}seed = [1, 2, 3]\nduration_s = [1.0]\n",
             sky.display()
         );
         std::fs::write(&file, text).expect("sweep file");
@@ -123,7 +123,8 @@ fn compare_and_sweep_of_a_python_controller_give_the_numbers_of_the_same_rust_co
     let rust = sweep("rust", "\"controller.kind\" = [\"skyhook\"]\n");
     for name in ["heave_acc_rms", "tyre_load_rms_fl", "energy_drawn_j"] {
         let (a, b) = (column(&py, name), column(&rust, name));
-        assert_eq!(a.len(), 2);
+        // Three runs on two workers: a worker's Python process serves a second run.
+        assert_eq!(a.len(), 3);
         assert_eq!(a, b, "{name}");
     }
 }

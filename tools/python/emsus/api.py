@@ -300,13 +300,16 @@ def _toml(doc, table=()):
     return "\n".join(lines)
 
 
-def sweep(spec, *, out=None, workers=None):
+def sweep(spec, *, controller=None, out=None, workers=None):
     """Runs a sweep, as `emsus sweep` does, into `out` (default: a new folder under `runs/`), and
     returns its tables (`Sweep`). `spec` is a sweep file, or a dict of one (`{"scenario": ...,
     "axes": {"controller.kind": [...], "seed": "1..=20"}}`; its scenarios relative to the current
-    directory)."""
+    directory). `controller`, a controller class defined in a file (not a `controller.kind` axis
+    then), runs at every corner of every run, in process (`kind = "python"` with its file)."""
     import tempfile
 
+    if controller is not None:
+        spec = _with_controller(spec, controller)
     with tempfile.TemporaryDirectory() as tmp:
         if isinstance(spec, dict):
             doc = dict(spec)
@@ -328,3 +331,35 @@ def sweep(spec, *, out=None, workers=None):
             args += ["--workers", str(int(workers))]
         _command_line(args)
     return Sweep(out)
+
+
+def _with_controller(spec, controller):
+    """The sweep `spec` (a file or a dict) with `controller` (a class in a file) at every corner."""
+    if not inspect.isclass(controller):
+        raise TypeError("emsus.sweep's controller is a class defined in a file (its runs make one a corner)")
+    try:
+        script = inspect.getfile(controller)
+    except TypeError:
+        script = None
+    if not script or not os.path.isfile(script):
+        raise ValueError(f"{controller.__name__} is not defined in a file: emsus.sweep runs it from its file")
+    if isinstance(spec, dict):
+        doc = dict(spec)
+    else:
+        import tomllib
+
+        file = pathlib.Path(spec)
+        doc = tomllib.loads(file.read_text(encoding="utf-8"))
+        # Its scenarios relative to the file, as the command line reads them.
+        if "scenario" in doc:
+            doc["scenario"] = str((file.parent / doc["scenario"]).resolve())
+        if "scenario" in doc.get("axes", {}):
+            doc["axes"] = dict(doc["axes"], scenario=[str((file.parent / p).resolve()) for p in doc["axes"]["scenario"]])
+    axes = dict(doc.get("axes", {}))
+    if "controller.kind" in axes:
+        raise ValueError("emsus.sweep: a controller given and a controller.kind axis: one or the other")
+    axes["controller.kind"] = ["python"]
+    axes["controller.script"] = [os.path.abspath(script)]
+    axes["controller.class"] = [controller.__name__]
+    doc["axes"] = axes
+    return doc

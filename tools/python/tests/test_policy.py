@@ -140,3 +140,18 @@ def test_a_controller_s_exception_is_raised_and_an_invalid_current_is_none():
     # As on the bus: no finite current within the limit is NaN, and the actuator gives none.
     assert np.isnan(run.timeseries["command_fl"]).all()
     assert (run.timeseries["current_fl"] == 0.0).all()
+
+
+def test_a_sweep_of_one_s_own_controller_class_gives_the_numbers_of_the_same_rust_controller(tmp_path):
+    sys.path.insert(0, str(ROOT / "scenarios" / "examples" / "python"))
+    from skyhook import Skyhook
+
+    axes = {"seed": "1..=3", "duration_s": [1.0]}
+    mine = emsus.sweep({"scenario": str(SCENARIO), "axes": axes}, controller=Skyhook, out=tmp_path / "py", workers=2)
+    theirs = emsus.sweep(
+        {"scenario": str(SCENARIO), "axes": dict(axes, **{"controller.kind": ["skyhook"]})}, out=tmp_path / "rust", workers=2
+    )
+    for name in ("heave_acc_rms", "tyre_load_rms_fl", "energy_drawn_j"):
+        assert mine.runs[name].tobytes() == theirs.runs[name].tobytes(), name
+    with pytest.raises(ValueError, match="one or the other"):
+        emsus.sweep({"scenario": str(SCENARIO), "axes": {"controller.kind": ["pid"]}}, controller=Skyhook)
