@@ -10,16 +10,8 @@ use std::path::{Path, PathBuf};
 
 use support::{DEADLINE, emsus, emsus_with, path_arg, root, summary};
 
-/// The Python of the controllers, or `None` (skip) when it cannot be had and CI does not
-/// require it.
 fn python() -> Option<PathBuf> {
-    support::tool(
-        "EMSUS_PYTHON",
-        "python-env.sh",
-        &["-c", "import iceoryx2"],
-        "EMSUS_REQUIRE_PYTHON",
-        "Python with iceoryx2==0.10.0",
-    )
+    support::controllers_python()
 }
 
 const SKYHOOK: &str = "scenarios/examples/python/skyhook.toml";

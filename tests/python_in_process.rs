@@ -8,16 +8,8 @@ use std::path::{Path, PathBuf};
 
 use support::{DEADLINE, emsus, path_arg, root};
 
-/// The Python of the controllers, or `None` (skip) when it cannot be had and CI does not
-/// require it.
 fn python() -> Option<PathBuf> {
-    support::tool(
-        "EMSUS_PYTHON",
-        "python-env.sh",
-        &["-c", "import iceoryx2"],
-        "EMSUS_REQUIRE_PYTHON",
-        "Python with iceoryx2==0.10.0",
-    )
+    support::controllers_python()
 }
 
 const SKYHOOK: &str = "scenarios/examples/python/skyhook.toml";

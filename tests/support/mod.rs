@@ -364,6 +364,18 @@ pub fn stepping(args: &[&str], dir: &Path) -> (Spawned, String) {
 }
 pub mod faults;
 
+/// The Python of the controllers (the pinned virtual environment with iceoryx2), or `None`
+/// (skip) when it cannot be had and CI does not require it.
+pub fn controllers_python() -> Option<PathBuf> {
+    tool(
+        "EMSUS_PYTHON",
+        "python-env.sh",
+        &["-c", "import iceoryx2"],
+        "EMSUS_REQUIRE_PYTHON",
+        "Python with iceoryx2==0.10.0",
+    )
+}
+
 /// An external program a test needs (the Rerun CLI, the controllers' Python, a headless browser):
 /// `$env` if set, else the path that `bash tools/<script>` prints (the script installs it, pinned,
 /// where it can); it must run `check`. When it cannot be had the test is skipped, unless

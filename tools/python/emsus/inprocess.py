@@ -24,7 +24,7 @@ import sys
 import time
 import traceback
 
-from .parent import end_with_parent
+from .parent import config
 from .user import ControllerError
 
 REQUEST = struct.Struct("<Q16d")
@@ -60,13 +60,9 @@ CONFIGURE = 2**64 - 1
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    end_with_parent()
-    if len(argv) != 1:
-        print("usage: python -m emsus.inprocess CONFIG.json", file=sys.stderr)
+    doc = config(sys.argv[1:] if argv is None else argv, "python -m emsus.inprocess CONFIG.json")
+    if doc is None:
         return 2
-    with open(argv[0], encoding="utf-8") as f:
-        doc = json.load(f)
     from .api import _drivers
 
     try:

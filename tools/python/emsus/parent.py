@@ -22,3 +22,16 @@ def end_with_parent():
         pass
     if str(os.getppid()) != want:
         sys.exit(1)
+
+
+def config(argv, usage):
+    """The JSON document a helper's one argument names, once the helper ends with emsus; None (with
+    the usage printed) when it is not given one argument."""
+    import json
+
+    end_with_parent()
+    if len(argv) != 1:
+        print(f"usage: {usage}", file=sys.stderr)
+        return None
+    with open(argv[0], encoding="utf-8") as f:
+        return json.load(f)

@@ -10,13 +10,12 @@ the same handling as on the bus: the corner's faults, and NaN for a return that 
 number within the limit.
 """
 
-import json
 import math
 import struct
 import sys
 
 from .faults import CornerFaults
-from .parent import end_with_parent
+from .parent import config
 from .policy import Driver, is_car_policy
 from .user import ControllerError, Corner, Measurement, command, load, reset
 
@@ -62,13 +61,9 @@ def replay_corner(c, records, dt, protocol):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    end_with_parent()
-    if len(argv) != 1:
-        print("usage: python -m emsus.replay REPLAY.json", file=sys.stderr)
+    cfg = config(sys.argv[1:] if argv is None else argv, "python -m emsus.replay REPLAY.json")
+    if cfg is None:
         return 2
-    with open(argv[0], encoding="utf-8") as f:
-        cfg = json.load(f)
     try:
         protocol = cfg["layout"]["protocol"]
         records = read_records(cfg["inputs"], protocol["replay"])
