@@ -26,6 +26,7 @@ const TWO_SECONDS: [&str; 2] = ["--set", "duration_s=2"];
 
 /// `emsus fmu export` of the 2 s C road into `fmu`, with `extra` arguments.
 fn export(fmu: &Path, extra: &[&str]) -> support::Run {
+    support::car_fmu_library();
     let mut args = vec!["fmu", "export", SCENARIO, "--out", path_arg(fmu)];
     args.extend(TWO_SECONDS);
     args.extend(extra);
@@ -125,6 +126,7 @@ fn a_measured_profile_road_goes_into_the_fmu_and_gives_the_runs_timeseries_to_th
     let t = tmp.path();
     let scenario = "scenarios/examples/measured-profile.toml";
     let fmu = t.join("profile.fmu");
+    support::car_fmu_library();
     let r = emsus(
         &["fmu", "export", scenario, "--out", path_arg(&fmu)],
         DEADLINE,

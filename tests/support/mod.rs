@@ -364,6 +364,38 @@ pub fn stepping(args: &[&str], dir: &Path) -> (Spawned, String) {
 }
 pub mod faults;
 
+/// The car FMU's shared library beside the emsus binary under test, where `emsus fmu export`
+/// looks for it, built once a test binary: `cargo build` builds it (a default member), `cargo
+/// test` does not (it builds no other package's cdylib), so a fresh checkout's tests make it
+/// here. A no-op when it is up to date.
+pub fn car_fmu_library() -> PathBuf {
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let bin = PathBuf::from(env!("CARGO_BIN_EXE_emsus"));
+            let release = bin.parent().expect("the binary's folder").to_path_buf();
+            let target = release.parent().expect("the target folder");
+            let status = Command::new(env!("CARGO"))
+                .args([
+                    "build",
+                    "--release",
+                    "--quiet",
+                    "-p",
+                    "emsus-car-fmu",
+                    "--manifest-path",
+                ])
+                .arg(root().join("Cargo.toml"))
+                .env("CARGO_TARGET_DIR", target)
+                .status()
+                .expect("run cargo");
+            assert!(status.success(), "cargo build -p emsus-car-fmu: {status}");
+            let lib = release.join("libemsus_car_fmu.so");
+            assert!(lib.is_file(), "{} was not built", lib.display());
+            lib
+        })
+        .clone()
+}
+
 /// The Python of the controllers (the pinned virtual environment with iceoryx2), or `None`
 /// (skip) when it cannot be had and CI does not require it.
 pub fn controllers_python() -> Option<PathBuf> {
