@@ -67,6 +67,8 @@ class Driver:
         self.dt = dt_s
         self.faults = faults
         self.invalid = 0
+        # The last return that was no current, for the log.
+        self.rejected = None
         self.car = is_car_policy(user)
         self.period = int(getattr(user, "control_period_steps", 1)) if self.car else 1
         self._block = None
@@ -102,5 +104,6 @@ class Driver:
         current = value if type(value) is float and -limit <= value <= limit else command(value, limit)
         if current is None:
             self.invalid += 1
+            self.rejected = value
             return math.nan
         return current

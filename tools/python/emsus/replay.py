@@ -10,14 +10,13 @@ the same handling as on the bus: the corner's faults, and NaN for a return that 
 number within the limit.
 """
 
-import math
 import struct
 import sys
 
 from .faults import CornerFaults
 from .parent import config
-from .policy import Driver, is_car_policy
-from .user import ControllerError, Corner, Measurement, command, load, reset
+from .policy import Driver
+from .user import ControllerError, Corner, load, reset
 
 def read_records(path, fmt):
     """The records of a controller-inputs file in the format `fmt` (`protocol.replay`)."""
@@ -42,22 +41,8 @@ def replay_corner(c, records, dt, protocol):
     user = load(c["script"], c.get("class"))
     reset(user, c.get("params", {}), Corner(c["corner"], dt, c["force_constant_n_per_a"], limit))
     faults = CornerFaults(c.get("faults", []), i, limit, protocol["drop_hash"])
-    if is_car_policy(user):
-        driver = Driver(user, i, limit, dt, faults)
-        return [driver(r[0], r[1:17]) for r in records]
-    step_fn = user.step
-    out = []
-    last = None
-    base = 1 + 4 * i
-    for r in records:
-        step = r[0]
-        gap = 1 if last is None else step - last
-        m = faults.measurement(step, Measurement(r[base], r[base + 1], r[base + 2], r[base + 3]))
-        value = step_fn(m, dt * gap)
-        current = command(value, limit)
-        out.append(faults.command(step, math.nan if current is None else current))
-        last = step
-    return out
+    driver = Driver(user, i, limit, dt, faults)
+    return [driver(r[0], r[1:17]) for r in records]
 
 
 def main(argv=None):

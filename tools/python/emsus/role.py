@@ -34,8 +34,8 @@ import traceback
 
 from . import layout as L
 from .faults import CornerFaults
-from .policy import Driver, is_car_policy
-from .user import ControllerError, Corner, Measurement, command, load, reset
+from .policy import Driver
+from .user import ControllerError, Corner, load, reset
 
 #: How often a role waiting for the start or the finish looks at the control topic (s): the
 #: binding's subscriber has no timed receive, so this role polls (the Rust ones wait on an event).
@@ -180,7 +180,7 @@ class Bus:
                     return True
         return False
 
-    def fast_ports(self, corner_index):
+    def fast_ports(self):
         """The hot path's calls, bound once: the binding's own loan, write and send (the
         extension's methods under the wrappers, which check the type on every call), and one
         `struct` read of a whole plant state."""
@@ -192,11 +192,6 @@ class Bus:
         self._unpack, index, doubles = L.unpacker(L.PlantState)
         self._doubles = operator.itemgetter(*doubles)
         self._state_bytes = ctypes.c_char * ctypes.sizeof(L.PlantState)
-        c = f"corners[{corner_index}]."
-        self.fields = tuple(
-            index[c + n]
-            for n in ("body_acc_m_per_s2", "body_m_per_s", "deflection_m", "deflection_m_per_s")
-        )
         self._index = index
         self._run = index["run_id"]
         self._step = index["step"]
@@ -270,15 +265,15 @@ def run(cfg, iox):
     reset(user, cfg.get("params", {}), Corner(corner_name, dt, cfg["force_constant_n_per_a"], limit))
     faults = CornerFaults(cfg.get("faults", []), i, limit, cfg["layout"]["protocol"]["drop_hash"])
     bus = Bus(cfg, iox)
-    bus.fast_ports(i)
-    driver = Driver(user, i, limit, dt, faults) if is_car_policy(user) else None
-    step_fn = None if driver else user.step
+    bus.fast_ports()
+    # The corner's faults and the checks of what it returns, as in process and in replay.
+    driver = Driver(user, i, limit, dt, faults)
+    what = "act()" if driver.car else "step()"
     every = bus.every_corner()
     out = L.CurrentCommand(run_id=bus.run_id, corner=i)
     out_addr, out_size = ctypes.addressof(out), ctypes.sizeof(out)
     done = L.StepsDone(run_id=bus.run_id)
     done_addr, done_size, done_align = ctypes.addressof(done), ctypes.sizeof(done), ctypes.alignment(done)
-    acc, vel, defl, rate = bus.fields
     # Everything made so far lives to the end: the cyclic collector need not look at it again.
     gc.freeze()
     log(f"controller {corner_name}: {cfg['script']} ready, {cfg['steps']} steps")
@@ -295,36 +290,18 @@ def run(cfg, iox):
         step = v[1]
         if step > k:
             log(f"caught up after a stall: from step {k} to {step}")
-        if driver is not None:
-            # A policy of the whole car: the four corners' measurements, its action held.
-            try:
-                out.current_a = driver(step, [v[f] for f in every])
-            except Exception:
-                log(f"controller {corner_name}: act() raised at step {step}:\n{traceback.format_exc().rstrip()}")
-                sys.exit(3)
-            if driver.invalid > invalid and driver.invalid <= 3:
-                log(f"step {step}: act() gave no finite current within +-{limit} A for {corner_name}: zero current")
-            invalid = driver.invalid
-            out.step = step
-        else:
-            gap = 1 if last is None else step - last
-            m = Measurement(v[acc], v[vel], v[defl], v[rate])
-            if faults.drops:
-                m = faults.measurement(step, m)
-            try:
-                value = step_fn(m, dt * gap)
-            except Exception:
-                log(f"controller {corner_name}: step() raised at step {step}:\n{traceback.format_exc().rstrip()}")
-                sys.exit(3)
-            # A float within the limit is the command as it is; anything else is looked at closely.
-            current = value if type(value) is float and -limit <= value <= limit else command(value, limit)
-            if current is None:
-                invalid += 1
-                if invalid <= 3:
-                    log(f"step {step}: step() returned {value!r}, not a finite current within +-{limit} A: zero current")
-                current = math.nan
-            out.step = step
-            out.current_a = faults.command(step, current) if faults.output else current
+        try:
+            out.current_a = driver(step, [v[f] for f in every])
+        except Exception:
+            log(f"controller {corner_name}: {what} raised at step {step}:\n{traceback.format_exc().rstrip()}")
+            sys.exit(3)
+        if driver.invalid > invalid and driver.invalid <= 3:
+            log(
+                f"step {step}: {what} returned {driver.rejected!r}, not a finite current within "
+                f"+-{limit} A: zero current"
+            )
+        invalid = driver.invalid
+        out.step = step
         if faults.delays:
             delay = faults.delay_s(step)
             if delay:

@@ -46,20 +46,25 @@ pub struct Record {
     pub command_a: [f64; 4],
 }
 
+/// What each corner's controller measures of `state` (FL FR RL RR): body acceleration, body
+/// velocity, deflection, deflection rate, as a record and every controller outside Rust get them.
+pub fn measured(state: &PlantState) -> [[f64; 4]; 4] {
+    state.corners.map(|c| {
+        [
+            c.body_acc_m_per_s2,
+            c.body_m_per_s,
+            c.deflection_m,
+            c.deflection_m_per_s,
+        ]
+    })
+}
+
 impl Record {
     /// The record of a collected row.
     pub fn of(row: &StepRow) -> Self {
-        let measured = row.state.corners.map(|c| {
-            [
-                c.body_acc_m_per_s2,
-                c.body_m_per_s,
-                c.deflection_m,
-                c.deflection_m_per_s,
-            ]
-        });
         Self {
             step: row.k,
-            measured,
+            measured: measured(row.state),
             command_a: row.output.corners.map(|c| c.command_a),
         }
     }

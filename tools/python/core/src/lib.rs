@@ -97,20 +97,9 @@ fn run(
     // The Python controllers' commands: the GIL taken for each step's call.
     let from_python = |k: u64, state: &PlantState, out: &mut [Option<f64>; 4]| -> PyResult<()> {
         let Some(f) = &commands else { return Ok(()) };
-        let m: Vec<f64> = state
-            .corners
-            .iter()
-            .flat_map(|c| {
-                [
-                    c.body_acc_m_per_s2,
-                    c.body_m_per_s,
-                    c.deflection_m,
-                    c.deflection_m_per_s,
-                ]
-            })
-            .collect();
+        let measured = emsus_run::replay::measured(state);
         Python::attach(|py| {
-            let got: Vec<Option<f64>> = f.call1(py, (k, m))?.extract(py)?;
+            let got: Vec<Option<f64>> = f.call1(py, (k, measured.as_flattened()))?.extract(py)?;
             if got.len() != 4 {
                 return Err(PyValueError::new_err(format!(
                     "the commands must be four currents (or None), got {}",

@@ -161,15 +161,8 @@ impl emsus_run::simulate::External for InProcess {
     ) -> anyhow::Result<()> {
         let mut request = [0u8; REQUEST];
         request[..8].copy_from_slice(&k.to_le_bytes());
-        let values = state.corners.iter().flat_map(|c| {
-            [
-                c.body_acc_m_per_s2,
-                c.body_m_per_s,
-                c.deflection_m,
-                c.deflection_m_per_s,
-            ]
-        });
-        for (chunk, v) in request[8..].chunks_exact_mut(8).zip(values) {
+        let values = emsus_run::replay::measured(state);
+        for (chunk, v) in request[8..].chunks_exact_mut(8).zip(values.as_flattened()) {
             chunk.copy_from_slice(&v.to_le_bytes());
         }
         let mut answer = [0u8; 4 * 8];
