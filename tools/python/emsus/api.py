@@ -123,6 +123,11 @@ def _command_line(args):
     return done.stdout
 
 
+def overrides_of(set):
+    """A dict of `--set` overrides as the command line takes them (`KEY=VALUE`, VALUE in TOML)."""
+    return [f"{k}={_value(v)}" for k, v in (set or {}).items()]
+
+
 def _value(v):
     """A Python value as the command line's `--set KEY=VALUE` takes it (TOML)."""
     if isinstance(v, bool):
@@ -177,7 +182,7 @@ def run(scenario, *, controller=None, seed=None, set=None, out=None):
     from . import _core
     from .user import ControllerError
 
-    overrides = [f"{k}={_value(v)}" for k, v in (set or {}).items()]
+    overrides = overrides_of(set)
     path = os.fspath(scenario)
     if out is not None:
         return _run_out(path, controller, seed, overrides, out)

@@ -20,6 +20,7 @@ import gymnasium
 from gymnasium import spaces
 
 from . import _core
+from .api import overrides_of
 
 DEFAULT_WEIGHTS = {"heave": 1.0, "pitch": 1.0, "roll": 1.0, "tyre": 1.0, "deflection": 1.0}
 TERMS = ("heave", "pitch", "roll", "tyre", "deflection")
@@ -35,7 +36,7 @@ class SuspensionEnv(gymnasium.Env):
         if unknown:
             raise ValueError(f"unknown reward weights {unknown}; expected some of {list(DEFAULT_WEIGHTS)}")
         self.weights = dict(DEFAULT_WEIGHTS, **(reward_weights or {}))
-        overrides = [f"{k}={v}" for k, v in (set or {}).items()]
+        overrides = overrides_of(set)
         try:
             self._car = _core.Car(str(scenario), overrides)
         except _core.ScenarioError as e:
@@ -100,7 +101,7 @@ class SuspensionVectorEnv(gymnasium.vector.VectorEnv):
         self.observation_space = gymnasium.vector.utils.batch_space(single.observation_space, self.num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(single.action_space, self.num_envs)
         self.period = single.period
-        self._cars = _core.Cars(str(scenario), self.num_envs, [f"{k}={v}" for k, v in (set or {}).items()], int(threads))
+        self._cars = _core.Cars(str(scenario), self.num_envs, overrides_of(set), int(threads))
         self._cars.set_weights([float(single.weights[t]) for t in TERMS])
         self._ended = np.zeros(self.num_envs, dtype=bool)
 
