@@ -54,6 +54,12 @@ pub fn exp(x: f64) -> f64 {
     libm::exp(x)
 }
 
+/// The natural logarithm of x.
+#[inline]
+pub fn ln(x: f64) -> f64 {
+    libm::log(x)
+}
+
 /// x^y.
 #[inline]
 pub fn powf(x: f64, y: f64) -> f64 {

@@ -22,6 +22,7 @@
 pub mod design;
 pub mod fmu;
 pub mod fuzzy;
+pub mod lookahead;
 pub mod lqr;
 pub mod oracle;
 pub mod riccati;
@@ -280,7 +281,10 @@ impl Controller {
             ControllerKind::Lqr | ControllerKind::LqrPreview => {
                 let weights = lqr::Weights::of(p);
                 let mut lqr = lqr::Lqr::new(model, &weights, max_current_a).map_err(design)?;
-                if p.preview_as(kind) && !corner.is_front() {
+                // With the sensor a rear corner previews from the sensor (see the task), not from
+                // its front's stream.
+                let sensor = p.preview_source() == emsus_types::scenario::PreviewSource::Sensor;
+                if p.preview_as(kind) && !corner.is_front() && !sensor {
                     lqr = lqr
                         .with_preview(model, &weights)
                         .map_err(|reason| ControllerError::Preview { corner, reason })?;

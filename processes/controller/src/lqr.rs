@@ -153,6 +153,8 @@ pub struct Lqr {
     road_m_per_s: f64,
     /// A rear corner's preview of the road the front corner on its track reported.
     preview: Option<Box<Preview>>,
+    /// The preview of the look-ahead sensor (`preview_source = "sensor"`).
+    look: Option<Box<crate::lookahead::SensorPreview>>,
 }
 
 /// Why a rear corner cannot have a preview.
@@ -317,6 +319,7 @@ impl Lqr {
             dt_s: m.dt_s,
             road_m_per_s: 0.0,
             preview: None,
+            look: None,
         })
     }
 
@@ -324,6 +327,24 @@ impl Lqr {
     pub fn with_preview(mut self, m: &CornerModel, w: &Weights) -> Result<Self, PreviewError> {
         self.preview = Some(Box::new(Preview::new(m, w)?));
         Ok(self)
+    }
+
+    /// Gives it the look-ahead sensor's preview `look`.
+    pub fn set_look_ahead(&mut self, look: crate::lookahead::SensorPreview) {
+        self.look = Some(Box::new(look));
+    }
+
+    /// Its look-ahead preview, if it has one.
+    pub fn look_ahead(&self) -> Option<&crate::lookahead::SensorPreview> {
+        self.look.as_deref()
+    }
+
+    /// Takes the look-ahead sensor's sample of step `k` (see
+    /// [`crate::lookahead::SensorPreview::receive`]).
+    pub fn receive_look_ahead(&mut self, k: u64, sample: Option<&emsus_types::samples::LookAhead>) {
+        if let Some(l) = &mut self.look {
+            l.receive(k, sample);
+        }
     }
 
     /// The rear's preview, if it has one.
@@ -364,10 +385,11 @@ impl Lqr {
     /// [`Self::next_current`] of step `k` (the preview's clock).
     pub fn next_current_at(&mut self, y: [f64; 4], k: u64) -> f64 {
         let y = Matrix4x1::new(y[0], y[1], y[2], y[3]);
-        let previewed = self
-            .preview
-            .as_mut()
-            .and_then(|p| p.at(k).map(|a| (a, p.ed)));
+        let previewed = match (&mut self.preview, &mut self.look) {
+            (Some(p), _) => p.at(k).map(|a| (a, p.ed)),
+            (None, Some(l)) => l.at(k).map(|a| (a, l.ed())),
+            (None, None) => None,
+        };
         let mut prior = self.ad * self.estimate + self.bd * self.last_u;
         if let Some(((road, _), ed)) = previewed {
             prior += ed * road;

@@ -2,11 +2,12 @@
 //! fault schedule and its memory, used by the in-process runner and the controller process alike.
 
 use emsus_types::faults::{self, Fault, Target};
-use emsus_types::samples::{CurrentCommand, PlantState, RoadPreview};
+use emsus_types::samples::{CurrentCommand, LookAhead, PlantState, RoadPreview};
 use emsus_types::scenario::{ControllerKind, PreviewSource};
 use emsus_types::stream;
 use emsus_types::{Corner, Scenario};
 
+use crate::lookahead::LookAheadReport;
 use crate::{Controller, ControllerError, CornerMeasurement, measurement};
 
 /// One corner's controller as a task: `PlantState{k}` in, `CurrentCommand{k}` out.
@@ -26,6 +27,8 @@ pub struct ControllerTask {
     last: Option<u64>,
     /// Its part in the rear-axle preview, if it has one.
     preview: Option<PreviewPart>,
+    /// The look-ahead sensor it reads, if it reads one.
+    sensor: Option<emsus_types::scenario::SensorParams>,
 }
 
 /// A corner's part in the rear-axle preview (`controller.preview`).
@@ -80,7 +83,9 @@ impl ControllerTask {
             })
             .collect();
         let params = s.controller.at(corner, kind);
-        let preview = params.preview().then(|| match corner.is_front() {
+        let sensor = params.reads_sensor_at(corner);
+        let stream = params.preview() && params.preview_source() != PreviewSource::Sensor;
+        let preview = stream.then(|| match corner.is_front() {
             true => PreviewPart::Front {
                 source: params.preview_source(),
                 last_road_m: None,
@@ -92,14 +97,29 @@ impl ControllerTask {
                 pending: None,
             },
         });
+        let model = crate::lqr::CornerModel::of(s, corner);
+        let mut controller = Controller::new(params.kind, &params, &model, a.max_current_a)?;
+        if let (true, Controller::Lqr(l)) = (sensor, &mut controller) {
+            // The rear wheel on a track meets what the sensor saw a wheelbase later.
+            let offset_m = match corner.is_front() {
+                true => 0.0,
+                false => s.vehicle.wheelbase_m(),
+            };
+            let track = usize::from(!corner.is_left());
+            let look = crate::lookahead::SensorPreview::new(
+                &model,
+                &crate::lqr::Weights::of(&params),
+                &s.sensor(),
+                track,
+                offset_m,
+                s.speed_m_per_s(),
+            )
+            .map_err(|reason| ControllerError::Preview { corner, reason })?;
+            l.set_look_ahead(look);
+        }
         Ok(Self {
             corner,
-            controller: Controller::new(
-                params.kind,
-                &params,
-                &crate::lqr::CornerModel::of(s, corner),
-                a.max_current_a,
-            )?,
+            controller,
             faults,
             limit_a: a.max_current_a,
             dt_s: s.dt_s,
@@ -107,6 +127,7 @@ impl ControllerTask {
             measured: None,
             last: None,
             preview,
+            sensor: sensor.then(|| s.sensor()),
         })
     }
 
@@ -123,6 +144,32 @@ impl ControllerTask {
     /// Whether it reads the road ahead (an oracle: see [`Self::with_road_ahead`]).
     pub fn reads_road_ahead(&self) -> bool {
         matches!(self.controller, Controller::Oracle(_))
+    }
+
+    /// Whether it reads the look-ahead sensor (`preview_source = "sensor"`).
+    pub fn reads_sensor(&self) -> bool {
+        self.sensor.is_some()
+    }
+
+    /// Whether the look-ahead sensor it reads has a sample at step `k` (a frame is due).
+    pub fn look_ahead_due(&self, k: u64) -> bool {
+        self.sensor.as_ref().is_some_and(|p| p.due(k, self.dt_s))
+    }
+
+    /// Hands it the look-ahead sensor's sample of a step a frame is due, before [`Self::step`]
+    /// of that step (`None`: none came, the sensor is gone).
+    pub fn take_look_ahead(&mut self, step: u64, sample: Option<&LookAhead>) {
+        if let Controller::Lqr(l) = &mut self.controller {
+            l.receive_look_ahead(step, sample);
+        }
+    }
+
+    /// What its look-ahead did so far, if it reads the sensor.
+    pub fn look_ahead_report(&self) -> Option<LookAheadReport> {
+        match &self.controller {
+            Controller::Lqr(l) => l.look_ahead().map(|p| p.report().clone()),
+            _ => None,
+        }
     }
 
     /// The front corner whose road this (rear) corner previews.
@@ -202,7 +249,7 @@ impl ControllerTask {
                 v
             }
             (PreviewSource::Estimate, Controller::Lqr(l)) => l.road_velocity_estimate(),
-            (PreviewSource::Estimate, _) => 0.0,
+            (PreviewSource::Estimate | PreviewSource::Sensor, _) => 0.0,
         };
         *road_m += velocity * self.dt_s;
         *sample = Some(RoadPreview {

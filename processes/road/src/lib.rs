@@ -186,6 +186,13 @@ impl Road {
         }
     }
 
+    /// Road height (m) `ahead_m` ahead of the wheel of `corner` at `t_s`, on its track (what a
+    /// look-ahead sensor sees).
+    pub fn height_ahead_m(&self, corner: Corner, t_s: f64, ahead_m: f64) -> f64 {
+        self.surface
+            .height_m(corner.is_left(), self.distance_m(corner, t_s) + ahead_m)
+    }
+
     /// Road heights under the four wheels at `t_s` (m).
     pub fn heights_m(&self, t_s: f64) -> [f64; 4] {
         let d = Corner::ALL.map(|c| self.distance_m(c, t_s));

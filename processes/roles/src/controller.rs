@@ -10,12 +10,14 @@ use emsus_types::faults::Fault;
 
 use emsus_controller::ControllerTask;
 
-/// Runs `task` for `steps` steps, with the delay faults of `schedule` on its commands.
+/// Runs `task` for `steps` steps, with the delay faults of `schedule` on its commands; hands the
+/// task to `before_done` before it reports done.
 pub fn run(
     ctx: &RoleContext,
     mut task: ControllerTask,
     schedule: &[Fault],
     steps: u64,
+    before_done: impl FnOnce(&ControllerTask) -> Result<(), String>,
 ) -> Result<RoleReport, BusError> {
     let role = Role::Controller(task.corner());
     let mut link = ctx.link(role)?;
@@ -49,6 +51,7 @@ pub fn run(
         )?),
         None => None,
     };
+    let mut look_in = crate::look::LookIn::open(&link, ctx, &task)?;
     let plant_node = Role::Plant.node_name();
     let progress = Progress::of(role).writer(&link.node, ctx.run_id)?;
     // Beside the actuator, it may spin for the next state: see `spin_rule`.
@@ -85,6 +88,9 @@ pub fn run(
             }
             task.take_preview(got);
         }
+        if let Some(look) = &mut look_in {
+            look.hand(&mut task, k, state.step, ctx)?;
+        }
         let command = task.step(&state);
         // A failed FMU is a failed controller: it sends nothing more, as a crashed one.
         if let Some(why) = task.failure() {
@@ -104,7 +110,10 @@ pub fn run(
     }
     // A rear corner with a preview reports its steps without it as dropped.
     let preview = task.preview_counts().unwrap_or_default();
-    let preview_rejected = preview_in.as_ref().map_or(0, |i| i.rejected()) + stale;
+    let preview_rejected = preview_in.as_ref().map_or(0, |i| i.rejected())
+        + look_in.as_ref().map_or(0, |l| l.rejected())
+        + stale;
+    before_done(&task).map_err(BusError::Failed)?;
     link.done(RoleReport {
         handled: answered,
         dropped: preview.without,

@@ -20,6 +20,23 @@ use emsus_road::{Road, RoadTask};
 const PREPARING_EVERY: Duration = Duration::from_millis(250);
 const PREPARING_STEP: f64 = 0.01;
 
+/// Builds the road with `build`, telling the supervisor over `link` how far it is (so that it
+/// waits for a long synthesis).
+pub(crate) fn build_telling<E: From<BusError>>(
+    link: &mut emsus_bus::link::RoleLink,
+    build: impl FnOnce(&mut dyn FnMut(f64)) -> Result<Road, E>,
+) -> Result<Road, E> {
+    let (mut last, mut told, mut sent) = (Instant::now(), 0.0, Ok(()));
+    let road = build(&mut |done| {
+        if sent.is_ok() && done - told >= PREPARING_STEP && last.elapsed() >= PREPARING_EVERY {
+            sent = link.preparing(done);
+            (last, told) = (Instant::now(), done);
+        }
+    })?;
+    sent?;
+    Ok(road)
+}
+
 /// Builds the road with `build` (telling the supervisor how far it is, so that it waits for a
 /// long synthesis), then steps it for `steps` steps of `dt_s`, with the delay faults of
 /// `schedule` on its samples.
@@ -31,14 +48,7 @@ pub fn run<E: From<BusError>>(
     steps: u64,
 ) -> Result<RoleReport, E> {
     let mut link = ctx.link(Role::Road)?;
-    let (mut last, mut told, mut sent) = (Instant::now(), 0.0, Ok(()));
-    let road = build(&mut |done| {
-        if sent.is_ok() && done - told >= PREPARING_STEP && last.elapsed() >= PREPARING_EVERY {
-            sent = link.preparing(done);
-            (last, told) = (Instant::now(), done);
-        }
-    })?;
-    sent?;
+    let road = build_telling(&mut link, build)?;
     let mut task = RoadTask::new(&road, dt_s, ctx.run_id);
     let out = Delayed::new(
         topics::road().publisher(&link.node, ctx.wait.may_block())?,

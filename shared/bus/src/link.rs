@@ -41,7 +41,7 @@ pub fn spin_rule(role: Role, mates: &[Role]) -> Vec<(Role, u64)> {
             }
             mates.iter().map(|&m| (m, 0)).collect()
         }
-        Role::Road | Role::Logger => Vec::new(),
+        Role::Road | Role::Logger | Role::Sensor => Vec::new(),
     }
 }
 

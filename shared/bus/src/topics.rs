@@ -72,6 +72,31 @@ pub fn road_preview(front: Corner) -> Topic<RoadPreview> {
     )
 }
 
+/// How many look-ahead samples a subscription holds: the sensor runs at most
+/// [`look_ahead_window`] steps ahead of the run's progress, a sample every frame.
+pub const LOOK_AHEAD_BUFFER: usize = 64;
+
+/// The subscribers the look-ahead may have: four controllers, the logger, room for more.
+pub const LOOK_AHEAD_SUBSCRIBERS: usize = 8;
+
+/// How far the sensor may run ahead of the actuator's output (steps) with a sample every
+/// `sample_steps`: the road's window, less where the samples would not fit its subscribers'
+/// buffers.
+pub fn look_ahead_window(sample_steps: u64) -> u64 {
+    ROAD_WINDOW.min(sample_steps * (LOOK_AHEAD_BUFFER as u64 - 4))
+}
+
+/// The look-ahead sensor's samples, sensor -> the controllers that read it, the logger.
+pub fn look_ahead() -> Topic<LookAhead> {
+    Topic::new(
+        "emsus/look-ahead".into(),
+        stream::LOOK_AHEAD,
+        LOOK_AHEAD_BUFFER,
+        1,
+        LOOK_AHEAD_SUBSCRIBERS,
+    )
+}
+
 /// Actuator output, actuator -> plant, road (its progress), collectors. The plant has a
 /// second publisher: it speaks for a dead actuator (no force) so that the run goes on.
 pub fn actuator_output() -> Topic<ActuatorOutput> {
@@ -110,6 +135,7 @@ pub fn catalogue() -> Vec<(&'static str, ServiceInfo)> {
             per_corner(current_command(FrontLeft).info()),
         ),
         ("road_preview", per_corner(road_preview(FrontLeft).info())),
+        ("look_ahead", look_ahead().info()),
         ("actuator_output", actuator_output().info()),
         ("status", status().info()),
         ("control", control().info()),

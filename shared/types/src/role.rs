@@ -18,6 +18,8 @@ pub enum Role {
     Actuator,
     /// The Rerun logger.
     Logger,
+    /// The look-ahead sensor (a run whose controllers read it: `[sensor]`).
+    Sensor,
 }
 
 impl Role {
@@ -40,6 +42,7 @@ impl Role {
             Role::Controller(c) => 10 + c.index() as u32,
             Role::Actuator => 3,
             Role::Logger => 4,
+            Role::Sensor => 5,
         }
     }
 
@@ -47,7 +50,7 @@ impl Role {
     pub fn from_code(code: u32) -> Option<Role> {
         Self::STEPPING
             .into_iter()
-            .chain([Role::Logger])
+            .chain([Role::Logger, Role::Sensor])
             .find(|r| r.code() == code)
     }
 
@@ -56,7 +59,8 @@ impl Role {
         self.to_string().replace(':', "-")
     }
 
-    /// The role's command-line name: `road`, `plant`, `controller`, `actuator`, `logger`.
+    /// The role's command-line name: `road`, `plant`, `controller`, `actuator`, `logger`,
+    /// `sensor`.
     pub fn command(self) -> &'static str {
         match self {
             Role::Road => "road",
@@ -64,6 +68,7 @@ impl Role {
             Role::Controller(_) => "controller",
             Role::Actuator => "actuator",
             Role::Logger => "logger",
+            Role::Sensor => "sensor",
         }
     }
 }
@@ -89,8 +94,10 @@ impl FromStr for Role {
                 "plant" => Ok(Role::Plant),
                 "actuator" => Ok(Role::Actuator),
                 "logger" => Ok(Role::Logger),
+                "sensor" => Ok(Role::Sensor),
                 _ => Err(format!(
-                    "unknown role `{s}`; expected road, plant, controller:CORNER, actuator or logger"
+                    "unknown role `{s}`; expected road, plant, controller:CORNER, actuator, \
+                     logger or sensor"
                 )),
             },
             _ => Err(format!("unknown role `{s}`")),

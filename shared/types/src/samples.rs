@@ -165,6 +165,57 @@ pub struct RoadPreview {
     pub road_m: f64,
 }
 
+/// The most points a [`LookAhead`] frame holds per wheel track.
+pub const LOOK_AHEAD_POINTS: usize = 256;
+
+/// `LookAhead{k}`: what the look-ahead sensor hands the controllers at step k: the newest frame,
+/// if one arrives at step k (`frame` 1), the road's heights it saw ahead of each front wheel at
+/// the frame's capture (`frame_step`), at `near_m + i spacing_m`, i < `points`. A step without
+/// a frame (between frames, a frame lost) has `frame` 0.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("emsus.LookAhead.v1")]
+pub struct LookAhead {
+    /// Run id.
+    pub run_id: RunId,
+    /// Step k.
+    pub step: u64,
+    /// The step at which the frame was captured.
+    pub frame_step: u64,
+    /// 1 when the sample holds a frame, else 0.
+    pub frame: u32,
+    /// Points per track.
+    pub points: u32,
+    /// Distance of the first point ahead of the front wheel (m).
+    pub near_m: f64,
+    /// Distance between points (m).
+    pub spacing_m: f64,
+    /// Heights (m) of the left track's points (FL's), then the right's (FR's).
+    pub heights_m: [[f64; LOOK_AHEAD_POINTS]; 2],
+}
+
+impl Default for LookAhead {
+    fn default() -> Self {
+        Self {
+            run_id: 0,
+            step: 0,
+            frame_step: 0,
+            frame: 0,
+            points: 0,
+            near_m: 0.0,
+            spacing_m: 0.0,
+            heights_m: [[0.0; LOOK_AHEAD_POINTS]; 2],
+        }
+    }
+}
+
+impl LookAhead {
+    /// The heights of the track of front corner `track` (0 left, 1 right).
+    pub fn track_m(&self, track: usize) -> &[f64] {
+        &self.heights_m[track][..(self.points as usize).min(LOOK_AHEAD_POINTS)]
+    }
+}
+
 /// A role's progress on its blackboard entry (see the bus's `Progress`): how many steps of
 /// the run it has done (a controller answered, the actuator put out).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
@@ -340,6 +391,8 @@ stamped_finite!(
             })
     },
     RoadPreview => |s: &RoadPreview| all_finite(&[s.road_m_per_s, s.road_m]),
+    LookAhead => |s: &LookAhead| s.frame == 0
+        || (all_finite(&[s.near_m, s.spacing_m]) && all_finite(s.track_m(0).iter().chain(s.track_m(1)))),
     // The command it acted on may be NaN (none came); what it did must be finite.
     ActuatorOutput => |s: &ActuatorOutput| s
         .corners

@@ -15,5 +15,9 @@ pub const ACTUATOR_OUTPUT: &str = "actuator-output";
 /// built for (the rear's preview turns off).
 pub const ROAD_PREVIEW: &str = "road-preview";
 
+/// The look-ahead sensor's frames, sensor -> the controllers that read it
+/// (`controller.preview_source = "sensor"`). Its faults target the sensor (`sensor`).
+pub const LOOK_AHEAD: &str = "look-ahead";
+
 /// Every stream faults may target.
 pub const ALL: [&str; 4] = [ROAD, PLANT_STATE, CURRENT_COMMAND, ACTUATOR_OUTPUT];

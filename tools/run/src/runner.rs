@@ -4,9 +4,11 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use emsus_actuator::ActuatorTask;
+use emsus_controller::lookahead::LookAheadReport;
 use emsus_controller::{ControllerError, ControllerTask, PreviewCounts};
 use emsus_plant::PlantTask;
 use emsus_road::{Road, RoadTask};
+use emsus_sensor::SensorTask;
 use emsus_types::columns::StepRow;
 use emsus_types::samples::PlantState;
 use emsus_types::scenario::ControllerKind;
@@ -21,8 +23,18 @@ const IN_PROCESS_RUN: u64 = 0;
 /// A controller's failure: the step and why.
 pub type Failure = (u64, String);
 
-/// What a whole run reports: its rows, each rear corner's preview counts, each failed corner.
-pub type Report = (u64, [Option<PreviewCounts>; 4], [Option<Failure>; 4]);
+/// What a whole run reports.
+#[derive(Debug, Clone, Default)]
+pub struct Report {
+    /// The rows handed over.
+    pub rows: u64,
+    /// What each rear corner's preview did (`controller.preview`).
+    pub preview: [Option<PreviewCounts>; 4],
+    /// Each corner whose controller failed (an FMU's call): the step and why.
+    pub failed: [Option<Failure>; 4],
+    /// What each corner's look-ahead did (`preview_source = "sensor"`).
+    pub look_ahead: [Option<LookAheadReport>; 4],
+}
 
 /// The tasks of a run, built from a validated scenario.
 pub struct Simulation<'a> {
@@ -32,6 +44,8 @@ pub struct Simulation<'a> {
     plant: PlantTask,
     controllers: [ControllerTask; 4],
     actuator: ActuatorTask,
+    /// The look-ahead sensor, when a controller reads it.
+    sensor: Option<SensorTask<'a>>,
 }
 
 impl<'a> Simulation<'a> {
@@ -63,13 +77,19 @@ impl<'a> Simulation<'a> {
             ControllerTask::new(c, kind, scenario, IN_PROCESS_RUN)
                 .map(|t| t.with_road_ahead(|t| road.heights_m(t), scenario))
         });
+        let controllers = [fl?, fr?, rl?, rr?];
+        let sensor = controllers
+            .iter()
+            .any(ControllerTask::reads_sensor)
+            .then(|| SensorTask::new(scenario, road, IN_PROCESS_RUN));
         Ok(Self {
             steps,
             dt_s,
             road: RoadTask::new(road, dt_s, IN_PROCESS_RUN),
             plant: PlantTask::new(&scenario.vehicle, steps, dt_s, IN_PROCESS_RUN),
-            controllers: [fl?, fr?, rl?, rr?],
+            controllers,
             actuator: ActuatorTask::new(scenario, IN_PROCESS_RUN),
+            sensor,
         })
     }
 
@@ -77,7 +97,7 @@ impl<'a> Simulation<'a> {
     /// (looked at before every step: Ctrl-C). Returns the number of rows handed over, which is
     /// `steps + 1` for a whole run.
     pub fn run(self, stop: &AtomicBool, on_row: impl FnMut(&StepRow)) -> u64 {
-        self.run_reporting(stop, on_row).0
+        self.run_reporting(stop, on_row).rows
     }
 
     /// [`Self::run`], what each rear corner's preview did (`controller.preview`), and each
@@ -108,6 +128,11 @@ impl<'a> Simulation<'a> {
             }
             let road = self.road.step(k);
             let state = self.plant.state(&road);
+            if let Some(look) = self.sensor.as_mut().and_then(|s| s.step(k)) {
+                for c in self.controllers.iter_mut().filter(|c| c.reads_sensor()) {
+                    c.take_look_ahead(k, Some(&look));
+                }
+            }
             let mut commands = emsus_controller::step_all(&mut self.controllers, &state);
             external(k, &state, &mut commands)?;
             for (c, f) in self.controllers.iter().zip(&mut failed) {
@@ -119,10 +144,11 @@ impl<'a> Simulation<'a> {
             on_row(&StepRow::new(&state, &output, self.steps, self.dt_s));
             self.plant.integrate(&road, &output);
         }
-        Ok((
+        Ok(Report {
             rows,
-            self.controllers.each_ref().map(|c| c.preview_counts()),
+            preview: self.controllers.each_ref().map(|c| c.preview_counts()),
             failed,
-        ))
+            look_ahead: self.controllers.each_ref().map(|c| c.look_ahead_report()),
+        })
     }
 }

@@ -59,7 +59,7 @@ pub fn simulate_with(
                 None => Ok(()),
             }
         };
-    let (rows, _, _) = sim.run_with(stop, commands, |row| {
+    let rows = sim.run_with(stop, commands, |row| {
         acc.add(row);
         if let Some(s) = series.as_mut() {
             s.add(row);
@@ -69,7 +69,8 @@ pub fn simulate_with(
         {
             sent = w.frame(*run, emsus_logger::Frame::of(row), false);
         }
-    })?;
+    })?
+    .rows;
     sent?;
     Ok((rows == loaded.scenario.steps() + 1).then(|| acc.finish()))
 }

@@ -114,7 +114,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         diverged: None,
     };
     let interrupt = supervisor::interrupt_flag()?;
-    let (rows, wall_s, mut bus, preview, failed) = match &plan.runner {
+    let (rows, wall_s, mut bus, preview, failed, look_ahead) = match &plan.runner {
         Runner::InProcess(road) => {
             tracing::info!(dir = %dir.display(), "in-process run");
             // As a bus run has it: the resolved scenario, for `emsus replay` of this run.
@@ -132,8 +132,9 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
                 Some(p) => emsus_run::simulate::External::commands(p, k, state, out),
                 None => Ok(()),
             };
-            let (rows, preview, failed) =
-                sim.run_with(&interrupt, commands, |row| outputs.row(row))?;
+            let report = sim.run_with(&interrupt, commands, |row| outputs.row(row))?;
+            let (rows, preview, failed) = (report.rows, report.preview, report.failed);
+            let look_ahead = report.look_ahead;
             // A controller that failed, as a lost role over the bus: its corner passive from there.
             let failed: Vec<String> = Corner::ALL
                 .iter()
@@ -145,7 +146,8 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
                 .diverged
                 .as_ref()
                 .map_or(rows, |(k, _)| rows.min(*k));
-            (rows, start.elapsed().as_secs_f64(), None, preview, failed)
+            let wall_s = start.elapsed().as_secs_f64();
+            (rows, wall_s, None, preview, failed, look_ahead)
         }
         Runner::Bus(opts) => {
             tracing::info!(dir = %dir.display(), wait = opts.wait.name(), "multi-process run");
@@ -157,6 +159,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
                 Some(report),
                 preview,
                 Vec::new(),
+                supervisor::look::read(&dir),
             )
         }
     };
@@ -220,6 +223,8 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         Some(b) => b.interrupted,
         None => rows < s.steps() + 1 && diverged.is_none(),
     };
+    let mut faults = watcher.records().to_vec();
+    supervisor::look::note(&mut faults, &look_ahead, s.dt_s);
     let summary = Summary {
         scenario: s.name.clone(),
         scenario_file: plan.scenario_file.display().to_string(),
@@ -239,7 +244,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
         interrupted,
         diverged: diverged.clone(),
         faults_not_applied: not_applied,
-        faults: watcher.records().to_vec(),
+        faults,
         metrics_before_fault: split.map(|_| before.finish()),
         metrics_after_fault: split.map(|_| after.finish()),
         metrics: all.finish(),
@@ -249,6 +254,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
             .map(|(c, n)| (c.name(), n))
             .collect(),
         preview,
+        look_ahead: supervisor::look::by_corner(&look_ahead),
         bus,
         recording,
     };

@@ -37,6 +37,7 @@ pub fn cpu_layout(pin: bool) -> BTreeMap<Role, usize> {
         .collect();
     layout.insert(Role::Road, cpus - 1);
     layout.insert(Role::Logger, cpus - 1);
+    layout.insert(Role::Sensor, cpus - 1);
     layout
 }
 
@@ -44,7 +45,7 @@ pub fn cpu_layout(pin: bool) -> BTreeMap<Role, usize> {
 /// [`emsus_types::role::spin_rule`]). The road and the logger, off the critical path and asleep
 /// between polls, are not: the scheduler lets them in when they wake.
 pub fn mates(layout: &BTreeMap<Role, usize>, role: Role) -> Vec<Role> {
-    let critical = |r: &Role| !matches!(r, Role::Road | Role::Logger);
+    let critical = |r: &Role| !matches!(r, Role::Road | Role::Logger | Role::Sensor);
     let Some(cpu) = layout.get(&role).filter(|_| critical(&role)) else {
         return Vec::new();
     };

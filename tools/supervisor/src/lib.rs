@@ -30,6 +30,7 @@ pub mod fmu;
 mod inject;
 pub mod launch;
 mod layout;
+pub mod look;
 mod progress;
 pub mod protocol;
 pub mod python;
@@ -305,6 +306,7 @@ pub fn run(
             interrupt,
             prefix: &prefix,
             with_logger: opts.logger(),
+            with_sensor: spawn::with_sensor(scenario, opts),
             lost: std::cell::RefCell::new(BTreeMap::new()),
             ends: std::cell::RefCell::new(BTreeMap::new()),
             step: std::cell::Cell::new(0),

@@ -32,7 +32,7 @@ const CONTROL_TIMEOUT_MS: u64 = 3_600_000;
 /// Arguments of `emsus role`, as the supervisor passes them.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RoleArgs {
-    /// road, plant, controller, actuator or logger.
+    /// road, plant, controller, actuator, logger or sensor.
     pub name: String,
     /// The corner of a controller: FL, FR, RL or RR.
     #[arg(long)]
@@ -208,6 +208,12 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
             };
             emsus_roles::road::run(&ctx, build, dt, &schedule, steps)?
         }
+        Role::Sensor => {
+            let build = |progress: &mut dyn FnMut(f64)| {
+                input::road_with_progress(&loaded, progress).map_err(anyhow::Error::from)
+            };
+            emsus_roles::sensor::run(&ctx, build, s)?
+        }
         Role::Plant => {
             let task = emsus_plant::PlantTask::new(&s.vehicle, steps, dt, run_id);
             emsus_roles::plant::run(&ctx, task, &schedule, steps)?
@@ -224,7 +230,12 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 let road = input::road_with_progress(&loaded, &mut |_| {})?;
                 task = task.with_road_ahead(|t| road.heights_m(t), s);
             }
-            emsus_roles::controller::run(&ctx, task, &schedule, steps)?
+            // What its look-ahead did, for the run's summary.
+            let report = |t: &emsus_controller::ControllerTask| match t.look_ahead_report() {
+                Some(r) => crate::look::write(run_dir, c, &r).map_err(|e| format!("{e:#}")),
+                None => Ok(()),
+            };
+            emsus_roles::controller::run(&ctx, task, &schedule, steps, report)?
         }
         Role::Actuator => {
             let task = emsus_actuator::ActuatorTask::new(s, run_id);

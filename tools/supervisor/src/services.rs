@@ -35,6 +35,7 @@ impl Services {
             Box::new(topics::status().create(&node)?),
             Box::new(topics::control().create(&node)?),
             Box::new(bus::Progress::of(Role::Actuator).create(&node)?),
+            Box::new(topics::look_ahead().create(&node)?),
         ];
         for c in [Corner::FrontLeft, Corner::FrontRight] {
             held.push(Box::new(topics::road_preview(c).create(&node)?));

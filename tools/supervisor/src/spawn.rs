@@ -178,6 +178,11 @@ fn role_program(
     Ok((exe, args.to_args(), None))
 }
 
+/// Whether the run has a sensor role: a controller reads the look-ahead sensor.
+pub(super) fn with_sensor(s: &Scenario, opts: &Options) -> bool {
+    s.controller.reads_sensor(opts.controller)
+}
+
 pub(super) fn spawn_roles(
     sp: &Spawn,
     logs: &Path,
@@ -187,7 +192,8 @@ pub(super) fn spawn_roles(
     let (tx, rx) = bounded::<Exit>(16);
     let mut children = Vec::new();
     let logger = opts.logger().then_some(Role::Logger);
-    for role in Role::STEPPING.into_iter().chain(logger) {
+    let sensor = with_sensor(sp.scenario, opts).then_some(Role::Sensor);
+    for role in Role::STEPPING.into_iter().chain(sensor).chain(logger) {
         let mut args = role_args(role, sp.run_id, sp.scenario_path, opts);
         if opts.external.contains(&role) {
             let (program, argv, python) = role_program(role, &args, sp, opts)?;

@@ -50,6 +50,13 @@ pub struct Summary {
     /// without it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub preview: Option<std::collections::BTreeMap<&'static str, emsus_controller::PreviewCounts>>,
+    /// With `controller.preview_source = "sensor"`: what each corner's look-ahead did (steps with
+    /// the feed-forward and on feedback only, frames received and rejected, the stretches it fell
+    /// back to feedback only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub look_ahead: Option<
+        std::collections::BTreeMap<&'static str, emsus_controller::lookahead::LookAheadReport>,
+    >,
     /// With faults: the metrics before the first fault's step.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub metrics_before_fault: Option<Metrics>,

@@ -37,6 +37,7 @@ pub(super) fn survivable(role: Role) -> Option<&'static str> {
         Role::Controller(_) => Some("its corner gets zero current (a passive strut)"),
         Role::Actuator => Some("no actuator force at any corner (passive struts)"),
         Role::Logger => Some("the recording stops here"),
+        Role::Sensor => Some("the look-ahead controllers go on with feedback only"),
         Role::Road | Role::Plant => None,
     }
 }
@@ -49,6 +50,8 @@ pub(super) struct Watch<'a> {
     pub(super) prefix: &'a str,
     /// The logger was spawned.
     pub(super) with_logger: bool,
+    /// The sensor was spawned (a controller reads it).
+    pub(super) with_sensor: bool,
     /// Roles that died and that the run goes on without (controllers, actuator, logger), with the
     /// step the supervisor had collected when it saw them go.
     pub(super) lost: std::cell::RefCell<BTreeMap<Role, u64>>,
@@ -77,8 +80,10 @@ impl Watch<'_> {
     /// The stepping roles still there.
     pub(super) fn stepping(&self) -> Vec<Role> {
         let lost = self.lost.borrow();
+        let sensor = self.with_sensor.then_some(Role::Sensor);
         Role::STEPPING
             .into_iter()
+            .chain(sensor)
             .filter(|r| !lost.contains_key(r))
             .collect()
     }

@@ -26,6 +26,8 @@ pub enum Target {
     Process(Role),
     /// A stream, by topic label.
     Stream(&'static str),
+    /// The look-ahead sensor (`[sensor]`).
+    Sensor,
 }
 
 /// What happens.
@@ -52,6 +54,14 @@ pub enum Kind {
     Delay(f64),
     /// A fraction of the samples dropped.
     Drop(f64),
+    /// The sensor sends no frame any more.
+    Lost,
+    /// The sensor sends its last frame again and again, stamped as new.
+    Frozen,
+    /// The sensor's heights carry this much more noise (standard deviation, m) than its model.
+    Noisy(f64),
+    /// The sensor is blinded (sun, spray): its frames are lost for the stretch.
+    Blind,
 }
 
 /// One scheduled fault on the step grid.
@@ -136,7 +146,11 @@ pub fn controller_output(
             | Kind::Kill
             | Kind::Stop
             | Kind::Delay(_)
-            | Kind::Drop(_),
+            | Kind::Drop(_)
+            | Kind::Lost
+            | Kind::Frozen
+            | Kind::Noisy(_)
+            | Kind::Blind,
         )
         | None => command,
     }

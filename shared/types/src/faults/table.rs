@@ -31,6 +31,8 @@ pub struct FaultSpec {
     pub delay_ms: Option<f64>,
     /// stream drop: fraction of samples dropped, in [0, 1].
     pub fraction: Option<f64>,
+    /// sensor noisy: the noise added to the sensor's model (standard deviation, m).
+    pub noise_m: Option<f64>,
 }
 
 /// The parameter keys of a fault; each kind takes at most one.
@@ -44,15 +46,18 @@ pub enum ParamKey {
     DelayMs,
     /// `fraction`, in [0, 1].
     Fraction,
+    /// `noise_m`, 0 or more (m).
+    NoiseM,
 }
 
 impl ParamKey {
     /// Every parameter key, in the order problems are reported.
-    pub const ALL: [ParamKey; 4] = [
+    pub const ALL: [ParamKey; 5] = [
         ParamKey::Factor,
         ParamKey::CurrentA,
         ParamKey::DelayMs,
         ParamKey::Fraction,
+        ParamKey::NoiseM,
     ];
 
     /// The key in the scenario.
@@ -62,6 +67,7 @@ impl ParamKey {
             ParamKey::CurrentA => "current_a",
             ParamKey::DelayMs => "delay_ms",
             ParamKey::Fraction => "fraction",
+            ParamKey::NoiseM => "noise_m",
         }
     }
 
@@ -72,6 +78,7 @@ impl ParamKey {
             ParamKey::CurrentA => f.current_a,
             ParamKey::DelayMs => f.delay_ms,
             ParamKey::Fraction => f.fraction,
+            ParamKey::NoiseM => f.noise_m,
         }
     }
 
@@ -85,7 +92,7 @@ impl ParamKey {
             ParamKey::CurrentA => {
                 p.finite(key, v);
             }
-            ParamKey::DelayMs => p.non_negative(key, v),
+            ParamKey::DelayMs | ParamKey::NoiseM => p.non_negative(key, v),
         }
     }
 }
@@ -111,6 +118,9 @@ fn controller(t: &Target) -> bool {
 fn process(t: &Target) -> bool {
     matches!(t, Target::Process(_))
 }
+fn sensor(t: &Target) -> bool {
+    matches!(t, Target::Sensor)
+}
 fn any_stream(t: &Target) -> bool {
     matches!(t, Target::Stream(_))
 }
@@ -125,7 +135,7 @@ fn droppable_stream(t: &Target) -> bool {
 pub const DROPPABLE_STREAMS: [&str; 2] = [stream::PLANT_STATE, stream::CURRENT_COMMAND];
 
 /// Every fault kind, in the order error messages list them.
-pub const KINDS: [KindInfo; 10] = [
+pub const KINDS: [KindInfo; 14] = [
     KindInfo {
         name: "open-circuit",
         fits: actuator,
@@ -186,6 +196,30 @@ pub const KINDS: [KindInfo; 10] = [
         param: Some((ParamKey::Fraction, true)),
         make: |v| Kind::Drop(v.unwrap_or(0.0)),
     },
+    KindInfo {
+        name: "lost",
+        fits: sensor,
+        param: None,
+        make: |_| Kind::Lost,
+    },
+    KindInfo {
+        name: "frozen",
+        fits: sensor,
+        param: None,
+        make: |_| Kind::Frozen,
+    },
+    KindInfo {
+        name: "noisy",
+        fits: sensor,
+        param: Some((ParamKey::NoiseM, true)),
+        make: |v| Kind::Noisy(v.unwrap_or(0.0)),
+    },
+    KindInfo {
+        name: "blind",
+        fits: sensor,
+        param: None,
+        make: |_| Kind::Blind,
+    },
 ];
 
 /// The row of a kind's name.
@@ -194,7 +228,7 @@ pub fn kind_info(name: &str) -> Option<&'static KindInfo> {
 }
 
 /// Processes a `process:` fault may name.
-const PROCESS_NAMES: [&str; 4] = ["road", "plant", "actuator", "logger"];
+const PROCESS_NAMES: [&str; 5] = ["road", "plant", "actuator", "logger", "sensor"];
 
 /// A target as written (`actuator:FL`, `process:controller:RR`, `stream:plant-state`), or why it
 /// is not one.
@@ -204,6 +238,7 @@ pub fn parse_target(s: &str) -> Result<Target, String> {
     let target = match parts.as_slice() {
         ["actuator", c] => corner(c).map(Target::Actuator),
         ["controller", c] => corner(c).map(Target::Controller),
+        ["sensor"] => Some(Target::Sensor),
         ["process", "controller", c] => corner(c).map(|c| Target::Process(Role::Controller(c))),
         ["process", name] if PROCESS_NAMES.contains(name) => name.parse().ok().map(Target::Process),
         ["stream", name] => stream::ALL
@@ -214,8 +249,8 @@ pub fn parse_target(s: &str) -> Result<Target, String> {
     };
     target.ok_or_else(|| {
         format!(
-            "unknown target `{s}`; expected actuator:CORNER, controller:CORNER, \
-             process:road|plant|actuator|logger, process:controller:CORNER or \
+            "unknown target `{s}`; expected actuator:CORNER, controller:CORNER, sensor, \
+             process:road|plant|actuator|logger|sensor, process:controller:CORNER or \
              stream:{} (CORNER is FL, FR, RL or RR)",
             stream::ALL.join("|")
         )
@@ -361,6 +396,7 @@ mod tests {
             current_a: None,
             delay_ms: None,
             fraction: None,
+            noise_m: None,
         };
         assert_eq!(
             typed(&spec("derate", "actuator:FL")),

@@ -117,6 +117,9 @@ pub enum PreviewSource {
     Estimate,
     /// The true road under the front wheel, read from the plant's state (not realisable).
     Road,
+    /// The look-ahead sensor (`[sensor]`): the front corners see the road ahead of them, and
+    /// with `preview` the rear corners too (the same points, a wheelbase further ahead).
+    Sensor,
 }
 
 impl PreviewSource {
@@ -125,6 +128,7 @@ impl PreviewSource {
         match self {
             PreviewSource::Estimate => "estimate",
             PreviewSource::Road => "road",
+            PreviewSource::Sensor => "sensor",
         }
     }
 }
@@ -179,7 +183,8 @@ pub struct ControllerParams {
     pub preview: Option<bool>,
     /// lqr with preview: what the front corners publish, `estimate` (default: from their filter's
     /// wheel and tyre states, realisable) | `road` (the true road under the front wheel, from the
-    /// plant's state: not realisable, the preview's bound).
+    /// plant's state: not realisable, the preview's bound) | `sensor` (lqr: the look-ahead
+    /// sensor of `[sensor]` for the front corners; with preview, for the rear corners too).
     pub preview_source: Option<PreviewSource>,
     /// python: the controller's script (relative to the scenario file).
     pub script: Option<PathBuf>,
@@ -355,14 +360,31 @@ impl ControllerParams {
     }
 
     /// Whether `corner` takes the road of the front corner on its track (a rear corner whose
-    /// controller has the preview), with `kind` at every corner if given.
+    /// controller has the preview, not from the sensor), with `kind` at every corner if given.
     pub fn rear_previews(&self, corner: Corner, kind: Option<ControllerKind>) -> bool {
-        !corner.is_front() && self.at(corner, kind).preview()
+        let own = self.at(corner, kind);
+        !corner.is_front() && own.preview() && !own.reads_sensor_at(corner)
     }
 
     /// What the front corners publish as preview, default `estimate`.
     pub fn preview_source(&self) -> PreviewSource {
         self.preview_source.unwrap_or_default()
+    }
+
+    /// Whether this corner's controller reads the look-ahead sensor at `corner`: an LQR with
+    /// `preview_source = "sensor"` at a front corner, or with the preview too at a rear one.
+    pub fn reads_sensor_at(&self, corner: Corner) -> bool {
+        matches!(self.kind, ControllerKind::Lqr | ControllerKind::LqrPreview)
+            && self.preview_source() == PreviewSource::Sensor
+            && (corner.is_front() || self.preview())
+    }
+
+    /// Whether any corner reads the look-ahead sensor, with `kind` at every corner if given
+    /// (then the run has a sensor role).
+    pub fn reads_sensor(&self, kind: Option<ControllerKind>) -> bool {
+        Corner::ALL
+            .iter()
+            .any(|&c| self.at(c, kind).reads_sensor_at(c))
     }
 
     /// The controller's own table for `corner`, if it has one.

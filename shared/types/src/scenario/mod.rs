@@ -13,6 +13,7 @@ mod actuator;
 mod controller;
 pub mod params;
 mod road;
+pub mod sensor;
 mod vehicle;
 mod view;
 
@@ -20,6 +21,7 @@ pub use actuator::{ActuatorParams, CoilModel};
 pub use controller::{ControllerKind, ControllerParams, PreviewSource, RuleTable};
 pub use params::{PARAMS, Param};
 pub use road::{IsoClass, RoadKind, RoadParams, Synthesis, Tracks};
+pub use sensor::SensorParams;
 pub use vehicle::VehicleParams;
 pub use view::{MAX_EXAGGERATION, ViewParams};
 
@@ -60,6 +62,9 @@ pub struct Scenario {
     /// The electromagnetic actuator at each corner.
     #[serde(default)]
     pub actuator: ActuatorParams,
+    /// The look-ahead sensor (`controller.preview_source = "sensor"`); its defaults when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorParams>,
     /// Scheduled faults (see `crate::faults` for how they land on the step grid).
     #[serde(default, rename = "fault", skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<FaultSpec>,
@@ -102,6 +107,11 @@ impl Scenario {
     pub fn steps(&self) -> u64 {
         // Round rather than truncate so that 4.0 / 0.001 gives 4000, not 3999.
         (self.duration_s / self.dt_s).round() as u64
+    }
+
+    /// The look-ahead sensor: `[sensor]`, or its defaults.
+    pub fn sensor(&self) -> SensorParams {
+        self.sensor.clone().unwrap_or_default()
     }
 
     /// The fault schedule of the run on its step grid.
@@ -162,6 +172,10 @@ impl Scenario {
         self.road.validate(&mut p);
         self.controller.validate(&mut p);
         self.actuator.validate(&mut p);
+        if self.sensor.is_some() || self.controller.reads_sensor(None) {
+            self.sensor()
+                .validate(&mut p, self.speed_m_per_s(), self.dt_s);
+        }
         self.view.validate(&mut p);
         for (i, fault) in self.faults.iter().enumerate() {
             fault.validate(&mut p, i, self.duration_s);

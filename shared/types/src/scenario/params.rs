@@ -3,7 +3,7 @@
 //! numbers `emsus tune` may search, its bounds. Validation, the accessors' defaults, the tuner and
 //! the docs all read it, so a key is added in one place.
 
-use super::controller::{ControllerKind, ControllerParams};
+use super::controller::{ControllerKind, ControllerParams, PreviewSource};
 use crate::Corner;
 use crate::problems::Problems;
 
@@ -268,7 +268,7 @@ pub const PARAMS: [Param; 23] = [
     other!(
         preview_source,
         &[Lqr, LqrPreview],
-        "`estimate` (or `road`: not realisable)",
+        "`estimate` (or `road`: not realisable; `sensor`: the look-ahead sensor)",
         Own
     ),
     other!(
@@ -342,7 +342,11 @@ impl ControllerParams {
         self.validate_at(p, "controller");
         for rear in [Corner::RearLeft, Corner::RearRight] {
             let front = rear.same_track();
-            if self.rear_previews(rear, None) && !self.at(front, None).preview() {
+            // With the sensor a rear corner reads the sensor, not its front's stream.
+            if self.rear_previews(rear, None)
+                && !self.at(rear, None).reads_sensor_at(rear)
+                && !self.at(front, None).preview()
+            {
                 let at = match self.corner_table(rear) {
                     Some(_) => format!("controller.{rear}.preview"),
                     None => "controller.preview".into(),
@@ -393,11 +397,12 @@ impl ControllerParams {
             ),
             _ => p.not_for(&key("preview"), &self.preview, kind),
         }
-        if !self.preview() && self.preview_source.is_some() {
+        let sensor = self.kind == Lqr && self.preview_source == Some(PreviewSource::Sensor);
+        if !self.preview() && !sensor && self.preview_source.is_some() {
             p.add(
                 &key("preview_source"),
-                "applies only to a preview (kind = \"lqr\" with preview = true, or \"lqr-preview\"); \
-                 remove it"
+                "applies only to a preview (kind = \"lqr\" with preview = true, or \"lqr-preview\"), \
+                 or as \"sensor\" to kind = \"lqr\"; remove it"
                     .into(),
             );
         }

@@ -154,5 +154,7 @@ fn applied(f: &Fault, in_process: bool) -> bool {
         Kind::Delay(_) => !in_process && matches!(f.target, Target::Stream(_)),
         // Applied by the receiver, the same way in both runners.
         Kind::Drop(_) => matches!(f.target, Target::Stream(_)),
+        // Applied by the sensor, the same way in both runners.
+        Kind::Lost | Kind::Frozen | Kind::Noisy(_) | Kind::Blind => f.target == Target::Sensor,
     }
 }
