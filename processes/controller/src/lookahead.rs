@@ -46,7 +46,7 @@ pub const MIN_OVERLAP: usize = 10;
 /// A frame as the check keeps it: its capture step and heights of this wheel's track.
 #[derive(Debug, Clone)]
 struct Frame {
-    step: u64,
+    step: i64,
     heights_m: Vec<f64>,
 }
 
@@ -82,9 +82,10 @@ pub struct SensorPreview {
     sensor: SensorParams,
     /// Cells ahead it must hold to be on: to where the near limit is.
     needed: u64,
-    /// Per step n (at n % len): the sum of weights and of weighted heights.
-    weight: Vec<f64>,
-    weighted: Vec<f64>,
+    /// Per track (its own, then the other) and step n (at n % len): the sum of weights and of
+    /// weighted heights.
+    weight: [Vec<f64>; 2],
+    weighted: [Vec<f64>; 2],
     /// The lowest step the cells hold.
     low: u64,
     /// The last frame it took, and the last it received.
@@ -119,8 +120,8 @@ impl SensorPreview {
             track,
             needed: ((offset_m + sensor.near_m) * steps_per_m).floor() as u64,
             sensor: sensor.clone(),
-            weight: vec![0.0; len],
-            weighted: vec![0.0; len],
+            weight: [vec![0.0; len], vec![0.0; len]],
+            weighted: [vec![0.0; len], vec![0.0; len]],
             low: 0,
             taken: None,
             received: None,
@@ -139,25 +140,38 @@ impl SensorPreview {
         &self.report
     }
 
-    fn cell(&self, n: u64) -> usize {
-        (n % self.weight.len() as u64) as usize
+    fn len(&self) -> u64 {
+        self.weight[0].len() as u64
     }
 
-    /// The estimate of the road's height at step n, if the profile has one.
-    fn height_m(&self, n: u64) -> Option<f64> {
+    fn cell(&self, n: u64) -> usize {
+        (n % self.len()) as usize
+    }
+
+    /// The estimate of the road's height at step n on its own track (`side` 0) or the other
+    /// (1), if the profile has one.
+    fn height_m(&self, side: usize, n: u64) -> Option<f64> {
         let i = self.cell(n);
-        let held = n >= self.low && n < self.low + self.weight.len() as u64;
-        (held && self.weight[i] > 0.0).then(|| self.weighted[i] / self.weight[i])
+        let held = n >= self.low && n < self.low + self.len();
+        let (w, wh) = (self.weight[side][i], self.weighted[side][i]);
+        (held && w > 0.0).then(|| wh / w)
+    }
+
+    /// The mean of both tracks' heights at step n: the road the body's heave meets.
+    fn axle_m(&self, n: u64) -> Option<f64> {
+        Some(0.5 * (self.height_m(0, n)? + self.height_m(1, n)?))
     }
 
     /// Lets go of the cells behind step `k - 1`.
     fn advance(&mut self, k: u64) {
         let to = k.saturating_sub(1);
-        let from = self.low.max(to.saturating_sub(self.weight.len() as u64));
+        let from = self.low.max(to.saturating_sub(self.len()));
         for n in from..to {
             let i = self.cell(n);
-            self.weight[i] = 0.0;
-            self.weighted[i] = 0.0;
+            for side in 0..2 {
+                self.weight[side][i] = 0.0;
+                self.weighted[side][i] = 0.0;
+            }
         }
         self.low = self.low.max(to);
     }
@@ -171,7 +185,7 @@ impl SensorPreview {
     /// Takes the sample of step `k` (before the command of step k).
     pub fn receive(&mut self, k: u64, sample: Option<&LookAhead>) {
         self.advance(k);
-        let Some(s) = sample.filter(|s| s.frame == 1) else {
+        let Some(s) = sample.filter(|s| s.has_frame()) else {
             return;
         };
         self.report.frames += 1;
@@ -185,7 +199,8 @@ impl SensorPreview {
         };
         let ok = against.is_none_or(|a| self.consistent(a, &frame, s));
         if ok {
-            self.fuse(&frame, s);
+            self.fuse(0, &frame.heights_m, frame.step, s);
+            self.fuse(1, s.track_m(1 - self.track), frame.step, s);
             self.taken = Some(frame.clone());
         } else {
             self.report.rejected += 1;
@@ -196,7 +211,7 @@ impl SensorPreview {
     /// Whether frame `b` sees enough of the road `a` saw to be checked against it: at least
     /// [`MIN_OVERLAP`] of its points (or half of them, of a short frame).
     fn overlaps(&self, a: &Frame, b: &Frame) -> bool {
-        let moved_m = (b.step - a.step.min(b.step)) as f64 / self.steps_per_m;
+        let moved_m = (b.step - a.step).max(0) as f64 / self.steps_per_m;
         let points = b.heights_m.len().div_ceil(2).min(MIN_OVERLAP) as f64;
         moved_m + points * self.sensor.spacing_m <= self.sensor.far_m - self.sensor.near_m
     }
@@ -208,7 +223,7 @@ impl SensorPreview {
             // Frozen, unless the road it shows is level (then nothing tells, and nothing is lost).
             return b.heights_m.iter().all(|&h| h == b.heights_m[0]);
         }
-        let moved_m = (b.step.saturating_sub(a.step)) as f64 / self.steps_per_m;
+        let moved_m = (b.step - a.step).max(0) as f64 / self.steps_per_m;
         let mut pairs = Vec::with_capacity(n);
         for (i, &h) in b.heights_m.iter().enumerate() {
             let d = s.near_m + i as f64 * s.spacing_m;
@@ -219,7 +234,8 @@ impl SensorPreview {
             }
             let j = (x.floor() as usize).min(a.heights_m.len().saturating_sub(2));
             let f = x - j as f64;
-            let ha = a.heights_m[j] + f * (a.heights_m[(j + 1).min(a.heights_m.len() - 1)] - a.heights_m[j]);
+            let ha = a.heights_m[j]
+                + f * (a.heights_m[(j + 1).min(a.heights_m.len() - 1)] - a.heights_m[j]);
             let var = self.variance(d, CHECK_FLOOR_M) + self.variance(d + moved_m, CHECK_FLOOR_M);
             pairs.push((h - ha, var));
         }
@@ -237,26 +253,26 @@ impl SensorPreview {
         chi2 <= CHI2_LIMIT
     }
 
-    /// Adds a frame's points to the profile.
-    fn fuse(&mut self, frame: &Frame, s: &LookAhead) {
+    /// Adds the `heights_m` of a frame taken at `step` to the profile of track `side`.
+    fn fuse(&mut self, side: usize, heights_m: &[f64], step: i64, s: &LookAhead) {
         let at = |i: usize| {
             let d = s.near_m + i as f64 * s.spacing_m;
-            (d, frame.step as f64 + (self.offset_m + d) * self.steps_per_m)
+            (d, step as f64 + (self.offset_m + d) * self.steps_per_m)
         };
-        let top = self.low + self.weight.len() as u64;
-        for i in 1..frame.heights_m.len() {
+        let top = self.low + self.len();
+        for i in 1..heights_m.len() {
             let ((d0, x0), (d1, x1)) = (at(i - 1), at(i));
-            let (h0, h1) = (frame.heights_m[i - 1], frame.heights_m[i]);
+            let (h0, h1) = (heights_m[i - 1], heights_m[i]);
             let (v0, v1) = (self.variance(d0, FLOOR_M), self.variance(d1, FLOOR_M));
-            let first = (x0.ceil() as u64).max(self.low);
-            let last = (x1.ceil() as u64).min(top);
+            let first = (x0.ceil().max(0.0) as u64).max(self.low);
+            let last = (x1.ceil().max(0.0) as u64).min(top);
             for n in first..last {
                 let f = (n as f64 - x0) / (x1 - x0);
                 let h = h0 + f * (h1 - h0);
                 let w = 1.0 / (v0 + f * (v1 - v0));
                 let c = self.cell(n);
-                self.weight[c] += w;
-                self.weighted[c] += w * h;
+                self.weight[side][c] += w;
+                self.weighted[side][c] += w * h;
             }
         }
     }
@@ -267,7 +283,7 @@ impl SensorPreview {
         self.advance(k);
         // The profile's cover: steps from k on with an estimate.
         let mut covered = 0u64;
-        while covered <= self.gains.len() as u64 && self.height_m(k + covered).is_some() {
+        while covered <= self.gains.len() as u64 && self.axle_m(k + covered).is_some() {
             covered += 1;
         }
         let ready = covered > self.needed;
@@ -298,7 +314,8 @@ impl SensorPreview {
         if !ready {
             return None;
         }
-        let h = |n: u64| self.height_m(n).unwrap_or(0.0);
+        // The feed-forward on the axle's road (the heave's); the filter on its own wheel's.
+        let h = |n: u64| self.axle_m(n).unwrap_or(0.0);
         let span = (covered as usize - 1).min(self.gains.len());
         let mut feed = 0.0;
         let mut here = h(k);
@@ -307,10 +324,15 @@ impl SensorPreview {
             feed += g * (next - here);
             here = next;
         }
-        let last = match (k.checked_sub(1).and_then(|n| self.height_m(n)), self.height_m(k)) {
+        let own = |n: u64| self.height_m(0, n);
+        let last = match (k.checked_sub(1).and_then(own), own(k)) {
             (Some(a), Some(b)) => (b - a) / self.dt_s,
             _ => 0.0,
         };
         Some((last, feed / self.dt_s))
     }
 }
+
+#[cfg(test)]
+#[path = "lookahead_tests.rs"]
+mod tests;

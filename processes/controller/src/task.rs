@@ -27,8 +27,9 @@ pub struct ControllerTask {
     last: Option<u64>,
     /// Its part in the rear-axle preview, if it has one.
     preview: Option<PreviewPart>,
-    /// The look-ahead sensor it reads, if it reads one.
-    sensor: Option<emsus_types::scenario::SensorParams>,
+    /// The look-ahead sensor it reads, if it reads one, and how many frames from before the run
+    /// it hands over first.
+    sensor: Option<(emsus_types::scenario::SensorParams, usize)>,
 }
 
 /// A corner's part in the rear-axle preview (`controller.preview`).
@@ -127,7 +128,11 @@ impl ControllerTask {
             measured: None,
             last: None,
             preview,
-            sensor: sensor.then(|| s.sensor()),
+            sensor: sensor.then(|| {
+                let p = s.sensor();
+                let before = p.before_run(s.vehicle.wheelbase_m(), s.speed_m_per_s(), s.dt_s);
+                (p, before.len())
+            }),
         })
     }
 
@@ -153,7 +158,15 @@ impl ControllerTask {
 
     /// Whether the look-ahead sensor it reads has a sample at step `k` (a frame is due).
     pub fn look_ahead_due(&self, k: u64) -> bool {
-        self.sensor.as_ref().is_some_and(|p| p.due(k, self.dt_s))
+        self.sensor
+            .as_ref()
+            .is_some_and(|(p, _)| p.due(k, self.dt_s))
+    }
+
+    /// How many frames from before the run the look-ahead sensor hands over ahead of its sample
+    /// of step 0 (stamped step 0).
+    pub fn look_ahead_before_run(&self) -> usize {
+        self.sensor.as_ref().map_or(0, |(_, n)| *n)
     }
 
     /// Hands it the look-ahead sensor's sample of a step a frame is due, before [`Self::step`]

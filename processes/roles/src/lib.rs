@@ -7,8 +7,8 @@
 pub mod actuator;
 pub mod controller;
 mod links;
-mod look;
 pub mod logger;
+mod look;
 mod pacer;
 pub mod plant;
 pub mod road;

@@ -38,7 +38,7 @@ impl LookIn {
     }
 
     /// Hands `task` the samples of the steps from `from` to `to` a frame is due at (more than
-    /// one after a stall).
+    /// one after a stall; at step 0 after those of the frames from before the run).
     pub(crate) fn hand(
         &mut self,
         task: &mut ControllerTask,
@@ -46,10 +46,16 @@ impl LookIn {
         to: u64,
         ctx: &RoleContext,
     ) -> Result<(), BusError> {
-        for m in from..=to {
-            if !task.look_ahead_due(m) {
-                continue;
-            }
+        // At the start, first the frames from before the run, stamped step 0.
+        let before = if from == 0 {
+            task.look_ahead_before_run()
+        } else {
+            0
+        };
+        let due = (0..before)
+            .map(|_| 0)
+            .chain((from..=to).filter(|&m| task.look_ahead_due(m)));
+        for m in due.collect::<Vec<u64>>() {
             let got = match self.gone {
                 true => None,
                 false => {

@@ -32,6 +32,10 @@ pub fn run<E: From<BusError>>(
     )?;
     link.ready()?;
     let (mut sent, mut seen) = (0, 0);
+    for sample in task.before_run() {
+        out.send(sample)?;
+        sent += 1;
+    }
     for k in 0..=steps {
         let Some(sample) = task.step(k) else {
             continue;

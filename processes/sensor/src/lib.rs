@@ -88,12 +88,17 @@ impl Sensor {
         c % self.frame_steps == 0
     }
 
+    /// Its model's parameters.
+    pub fn params(&self) -> &SensorParams {
+        &self.params
+    }
+
     /// The frame captured at step `c` (heights per track, ahead of the front wheels), or `None`
     /// when it is lost. `height_m(track, ahead_m)` is the true road's height `ahead_m` ahead of
     /// the front wheel of `TRACKS[track]` at t_c.
     pub fn capture(
         &mut self,
-        c: u64,
+        c: i64,
         height_m: impl Fn(usize, f64) -> f64,
     ) -> Option<[[f64; LOOK_AHEAD_POINTS]; 2]> {
         let p = &self.params;
@@ -109,11 +114,13 @@ impl Sensor {
             }
         }
         let lost = self.next_lost();
-        let active = |k: &Kind| self.faults.iter().any(|f| f.kind == *k && f.active(c));
+        // No fault is active before the run.
+        let on = |f: &Fault| u64::try_from(c).is_ok_and(|c| f.active(c));
+        let active = |k: &Kind| self.faults.iter().any(|f| f.kind == *k && on(f));
         let extra_m = self
             .faults
             .iter()
-            .filter(|f| f.active(c))
+            .filter(|f| on(f))
             .map(|f| match f.kind {
                 Kind::Noisy(s) => s,
                 _ => 0.0,
@@ -165,8 +172,10 @@ pub struct SensorTask<'a> {
     latency: u64,
     /// Frames captured and not yet arrived: the step they arrive at, the capture step, heights
     /// (none: lost).
-    queue: VecDeque<(u64, u64, Option<[[f64; LOOK_AHEAD_POINTS]; 2]>)>,
+    queue: VecDeque<(u64, i64, Option<[[f64; LOOK_AHEAD_POINTS]; 2]>)>,
     run_id: emsus_types::RunId,
+    /// The capture steps of the frames taken before the run.
+    before: Vec<i64>,
 }
 
 impl<'a> SensorTask<'a> {
@@ -179,6 +188,46 @@ impl<'a> SensorTask<'a> {
             latency: s.sensor().latency_steps,
             queue: VecDeque::new(),
             run_id,
+            before: s
+                .sensor()
+                .before_run(s.vehicle.wheelbase_m(), s.speed_m_per_s(), s.dt_s),
+        }
+    }
+
+    /// The frames it took before the run (the car was driving: see
+    /// [`SensorParams::before_run`]), stamped step 0 and [`LookAhead::BEFORE`] (or lost), to hand
+    /// over before the sample of step 0; call once, before [`Self::step`].
+    pub fn before_run(&mut self) -> Vec<LookAhead> {
+        let before = std::mem::take(&mut self.before);
+        before
+            .into_iter()
+            .map(|c| {
+                let t = c as f64 * self.dt_s;
+                let road = self.road;
+                let frame = self.sensor.capture(c, |track, ahead| {
+                    road.height_ahead_m(TRACKS[track], t, ahead)
+                });
+                let mut out = self.empty(0);
+                out.frame_step = c;
+                if let Some(h) = frame {
+                    out.frame = LookAhead::BEFORE;
+                    out.heights_m = h;
+                }
+                out
+            })
+            .collect()
+    }
+
+    /// The sample of step `k` without a frame.
+    fn empty(&self, k: u64) -> LookAhead {
+        let p = &self.sensor.params;
+        LookAhead {
+            run_id: self.run_id,
+            step: k,
+            points: p.points() as u32,
+            near_m: p.near_m,
+            spacing_m: p.spacing_m,
+            ..LookAhead::default()
         }
     }
 
@@ -198,30 +247,22 @@ impl<'a> SensorTask<'a> {
         if self.sensor.captures(k) {
             let t = k as f64 * self.dt_s;
             let road = self.road;
-            let frame = self
-                .sensor
-                .capture(k, |track, ahead| road.height_ahead_m(TRACKS[track], t, ahead));
-            self.queue.push_back((k + self.latency, k, frame));
+            let frame = self.sensor.capture(k as i64, |track, ahead| {
+                road.height_ahead_m(TRACKS[track], t, ahead)
+            });
+            self.queue.push_back((k + self.latency, k as i64, frame));
         }
         if !self.due(k) {
             return None;
         }
-        let p = &self.sensor.params;
-        let mut out = LookAhead {
-            run_id: self.run_id,
-            step: k,
-            points: p.points() as u32,
-            near_m: p.near_m,
-            spacing_m: p.spacing_m,
-            ..LookAhead::default()
-        };
+        let mut out = self.empty(k);
         while let Some((due, captured, heights)) = self.queue.pop_front() {
             if due < k {
                 continue;
             }
+            out.frame_step = captured;
             if let Some(h) = heights {
-                out.frame = 1;
-                out.frame_step = captured;
+                out.frame = LookAhead::FRAME;
                 out.heights_m = h;
             }
             break;

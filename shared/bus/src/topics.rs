@@ -72,9 +72,10 @@ pub fn road_preview(front: Corner) -> Topic<RoadPreview> {
     )
 }
 
-/// How many look-ahead samples a subscription holds: the sensor runs at most
+/// How many look-ahead samples a subscription holds: the frames from before the run (at most
+/// `emsus_types::scenario::sensor::MAX_BEFORE_RUN`), then the sensor runs at most
 /// [`look_ahead_window`] steps ahead of the run's progress, a sample every frame.
-pub const LOOK_AHEAD_BUFFER: usize = 64;
+pub const LOOK_AHEAD_BUFFER: usize = 128;
 
 /// The subscribers the look-ahead may have: four controllers, the logger, room for more.
 pub const LOOK_AHEAD_SUBSCRIBERS: usize = 8;
@@ -83,7 +84,8 @@ pub const LOOK_AHEAD_SUBSCRIBERS: usize = 8;
 /// `sample_steps`: the road's window, less where the samples would not fit its subscribers'
 /// buffers.
 pub fn look_ahead_window(sample_steps: u64) -> u64 {
-    ROAD_WINDOW.min(sample_steps * (LOOK_AHEAD_BUFFER as u64 - 4))
+    let before = emsus_types::scenario::sensor::MAX_BEFORE_RUN;
+    ROAD_WINDOW.min(sample_steps * (LOOK_AHEAD_BUFFER as u64 - before - 4))
 }
 
 /// The look-ahead sensor's samples, sensor -> the controllers that read it, the logger.

@@ -170,8 +170,9 @@ pub const LOOK_AHEAD_POINTS: usize = 256;
 
 /// `LookAhead{k}`: what the look-ahead sensor hands the controllers at step k: the newest frame,
 /// if one arrives at step k (`frame` 1), the road's heights it saw ahead of each front wheel at
-/// the frame's capture (`frame_step`), at `near_m + i spacing_m`, i < `points`. A step without
-/// a frame (between frames, a frame lost) has `frame` 0.
+/// the frame's capture (`frame_step`), at `near_m + i spacing_m`, i < `points`. A frame lost has
+/// `frame` 0. Before its sample of step 0 the sensor sends the frames it took before the run (the
+/// car was driving; `frame` 2, stamped step 0).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("emsus.LookAhead.v1")]
@@ -180,9 +181,10 @@ pub struct LookAhead {
     pub run_id: RunId,
     /// Step k.
     pub step: u64,
-    /// The step at which the frame was captured.
-    pub frame_step: u64,
-    /// 1 when the sample holds a frame, else 0.
+    /// The step at which the frame was captured (or would have been, when it was lost); before
+    /// 0 for a frame of the stretch before the run ([`LookAhead::frame`] 2).
+    pub frame_step: i64,
+    /// 1 when the sample holds a frame, 2 a frame from before the run, 0 none (lost).
     pub frame: u32,
     /// Points per track.
     pub points: u32,
@@ -210,6 +212,18 @@ impl Default for LookAhead {
 }
 
 impl LookAhead {
+    /// [`Self::frame`]: no frame (lost).
+    pub const NONE: u32 = 0;
+    /// [`Self::frame`]: a frame.
+    pub const FRAME: u32 = 1;
+    /// [`Self::frame`]: a frame taken before the run.
+    pub const BEFORE: u32 = 2;
+
+    /// Whether it holds a frame.
+    pub fn has_frame(&self) -> bool {
+        self.frame != Self::NONE
+    }
+
     /// The heights of the track of front corner `track` (0 left, 1 right).
     pub fn track_m(&self, track: usize) -> &[f64] {
         &self.heights_m[track][..(self.points as usize).min(LOOK_AHEAD_POINTS)]
@@ -391,7 +405,7 @@ stamped_finite!(
             })
     },
     RoadPreview => |s: &RoadPreview| all_finite(&[s.road_m_per_s, s.road_m]),
-    LookAhead => |s: &LookAhead| s.frame == 0
+    LookAhead => |s: &LookAhead| s.frame == LookAhead::NONE
         || (all_finite(&[s.near_m, s.spacing_m]) && all_finite(s.track_m(0).iter().chain(s.track_m(1)))),
     // The command it acted on may be NaN (none came); what it did must be finite.
     ActuatorOutput => |s: &ActuatorOutput| s

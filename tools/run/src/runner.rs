@@ -121,6 +121,14 @@ impl<'a> Simulation<'a> {
     ) -> Result<Report, E> {
         let mut rows = self.steps + 1;
         let mut failed: [Option<Failure>; 4] = Default::default();
+        // What the sensor saw before the run (the car was driving), before its step-0 sample.
+        if let Some(sensor) = &mut self.sensor {
+            for look in sensor.before_run() {
+                for c in self.controllers.iter_mut().filter(|c| c.reads_sensor()) {
+                    c.take_look_ahead(0, Some(&look));
+                }
+            }
+        }
         for k in 0..=self.steps {
             if stop.load(Ordering::Relaxed) {
                 rows = k;

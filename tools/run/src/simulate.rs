@@ -59,18 +59,19 @@ pub fn simulate_with(
                 None => Ok(()),
             }
         };
-    let rows = sim.run_with(stop, commands, |row| {
-        acc.add(row);
-        if let Some(s) = series.as_mut() {
-            s.add(row);
-        }
-        if let Some((w, run)) = record.as_mut()
-            && sent.is_ok()
-        {
-            sent = w.frame(*run, emsus_logger::Frame::of(row), false);
-        }
-    })?
-    .rows;
+    let rows = sim
+        .run_with(stop, commands, |row| {
+            acc.add(row);
+            if let Some(s) = series.as_mut() {
+                s.add(row);
+            }
+            if let Some((w, run)) = record.as_mut()
+                && sent.is_ok()
+            {
+                sent = w.frame(*run, emsus_logger::Frame::of(row), false);
+            }
+        })?
+        .rows;
     sent?;
     Ok((rows == loaded.scenario.steps() + 1).then(|| acc.finish()))
 }

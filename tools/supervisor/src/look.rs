@@ -86,9 +86,6 @@ pub fn note(records: &mut [FaultRecord], reports: &[Option<LookAheadReport>; 4],
             .collect::<Option<Vec<u64>>>()
             .and_then(|v| v.into_iter().max());
         let corners: Vec<&str> = after.iter().map(|a| a.0.name()).collect();
-        rec.handling = format!(
-            "feedback only at {} (look-ahead off)",
-            corners.join(", ")
-        );
+        rec.handling = format!("feedback only at {} (look-ahead off)", corners.join(", "));
     }
 }

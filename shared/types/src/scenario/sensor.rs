@@ -10,6 +10,9 @@ use crate::problems::Problems;
 /// The most points a frame holds per wheel track (the sample's fixed layout).
 pub const MAX_POINTS: usize = 256;
 
+/// The most frames of the stretch before the run the sensor hands over at its start.
+pub const MAX_BEFORE_RUN: u64 = 48;
+
 /// The look-ahead sensor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -73,6 +76,22 @@ impl SensorParams {
     pub fn due(&self, k: u64, dt_s: f64) -> bool {
         k.checked_sub(self.latency_steps)
             .is_some_and(|c| c % self.frame_steps(dt_s) == 0)
+    }
+
+    /// The capture steps (before 0, oldest first) of the frames the sensor took before the run
+    /// that have arrived by its start: the car was driving, at the run's `speed_m_per_s`, and the
+    /// sensor saw the road the wheels meet from step 0 on, the rear ones `wheelbase_m` behind (at
+    /// most [`MAX_BEFORE_RUN`], the newest).
+    pub fn before_run(&self, wheelbase_m: f64, speed_m_per_s: f64, dt_s: f64) -> Vec<i64> {
+        let fs = self.frame_steps(dt_s);
+        // The newest arrived by step 0; the oldest has its near point behind the rear wheel.
+        let newest = self.latency_steps.div_ceil(fs).max(1);
+        let reach = (wheelbase_m + self.near_m) / (speed_m_per_s * dt_s * fs as f64);
+        let oldest = (reach.ceil() as u64 + 1).clamp(newest, newest + MAX_BEFORE_RUN - 1);
+        (newest..=oldest)
+            .rev()
+            .map(|m| -((m * fs) as i64))
+            .collect()
     }
 
     /// Standard deviation of the height of a point `d_m` ahead (m).
@@ -150,7 +169,10 @@ impl SensorParams {
         {
             p.add(
                 "sensor.dropout_burst_frames",
-                format!("must be at least 1 frame, got {}", self.dropout_burst_frames),
+                format!(
+                    "must be at least 1 frame, got {}",
+                    self.dropout_burst_frames
+                ),
             );
         }
         // A frame must arrive while some of what it saw is still ahead of the wheel.

@@ -123,17 +123,18 @@ fn run(
             let mut acc = MetricsAccumulator::new(s.dt_s);
             let mut series = emsus_run::psd::Series::new(s.dt_s, rows);
             let mut out = buf.chunks_exact_mut(width * 8);
-            let done = sim.run_with(&AtomicBool::new(false), from_python, |row| {
-                acc.add(row);
-                series.add(row);
-                if let Some(line) = out.next() {
-                    let values = emsus_types::columns::row_values(row);
-                    for (chunk, v) in line.chunks_exact_mut(8).zip(values) {
-                        chunk.copy_from_slice(&v.to_le_bytes());
+            let done = sim
+                .run_with(&AtomicBool::new(false), from_python, |row| {
+                    acc.add(row);
+                    series.add(row);
+                    if let Some(line) = out.next() {
+                        let values = emsus_types::columns::row_values(row);
+                        for (chunk, v) in line.chunks_exact_mut(8).zip(values) {
+                            chunk.copy_from_slice(&v.to_le_bytes());
+                        }
                     }
-                }
-            })?
-            .rows;
+                })?
+                .rows;
             if done as usize != rows {
                 return Err(PyValueError::new_err(format!(
                     "the run ended after {done} of {rows} rows"
