@@ -278,6 +278,39 @@ impl Recorder {
             .map_err(|e| rerun_err(&self.file)(Box::new(e)))
     }
 
+    /// Draws the points of a look-ahead frame of run `run` in its 3D view (`car/sensed`), where
+    /// the car is at the step it arrived; nothing without a frame or a 3D view.
+    pub fn sensed(
+        &mut self,
+        run: usize,
+        sample: &emsus_types::samples::LookAhead,
+    ) -> Result<(), RecordError> {
+        let Some(view) = self.runs[run].scene.as_ref().map(|s| *s.view()) else {
+            return Ok(());
+        };
+        if !sample.has_frame() {
+            return Ok(());
+        }
+        let moved_m =
+            (sample.step as i64 - sample.frame_step) as f64 * view.speed_m_per_s * view.dt_s;
+        let points = view.sensed_points(run, sample, moved_m);
+        let path = self.runs[run].path(&format!("{CAR}/sensed"));
+        self.rec.set_time_sequence("step", sample.step as i64);
+        self.rec.set_time(
+            "sim_time",
+            std::time::Duration::from_secs_f64(sample.step as f64 * view.dt_s),
+        );
+        let [r, g, b] = crate::scene::SENSED;
+        self.rec
+            .log(
+                path.as_str(),
+                &rerun::Points3D::new(points)
+                    .with_radii([0.02])
+                    .with_colors([rerun::Color::from_rgb(r, g, b)]),
+            )
+            .map_err(|e| rerun_err(&self.file)(Box::new(e)))
+    }
+
     /// Logs a PNG image once (static) at `path`, e.g. [`SPECTRA`].
     pub fn image(&mut self, path: &str, png: Vec<u8>) -> Result<(), RecordError> {
         self.rec

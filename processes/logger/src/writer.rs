@@ -34,6 +34,8 @@ pub enum Item {
         /// Text.
         text: String,
     },
+    /// What a look-ahead sensor handed the controllers of run `run` at a step.
+    Sensed(usize, Box<emsus_types::samples::LookAhead>),
     /// A PNG logged once (static) at an entity path, e.g. a comparison's spectra.
     Image {
         /// Entity path.
@@ -80,6 +82,7 @@ impl Writer {
                             text,
                         } => recorder.event(run, step, t_s, level, &text)?,
                         Item::Image { path, png } => recorder.image(&path, png)?,
+                        Item::Sensed(run, sample) => recorder.sensed(run, &sample)?,
                     }
                 }
                 recorder.finish()
@@ -133,6 +136,16 @@ impl Writer {
     }
 
     /// Hands over an event (after the frames before it), waiting while the channel is full.
+    /// Hands over what a look-ahead sensor sent at a step of run `run` (its points are drawn in
+    /// the 3D view).
+    pub fn sensed(
+        &mut self,
+        run: usize,
+        sample: &emsus_types::samples::LookAhead,
+    ) -> Result<(), WriterGone> {
+        self.event(Item::Sensed(run, Box::new(*sample)))
+    }
+
     /// Logs a PNG image (static) at `path`.
     pub fn image(&mut self, path: &str, png: Vec<u8>) -> Result<(), WriterGone> {
         self.event(Item::Image {

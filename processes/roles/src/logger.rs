@@ -32,13 +32,13 @@ pub enum LoggerError {
 }
 
 /// Runs the logger for a run of `steps` steps until the last step is recorded or `stop` is set
-/// (SIGTERM); the recording is complete when this returns.
+/// (SIGTERM); the recording is complete when this returns. With `sensor`, it draws what the
+/// look-ahead sensor sent too.
 pub fn run(
     ctx: &RoleContext,
     sinks: &Sinks,
     info: &RunInfo,
-    schedule: &[Fault],
-    steps: u64,
+    (schedule, steps, sensor): (&[Fault], u64, bool),
     stop: &AtomicBool,
 ) -> Result<RoleReport, LoggerError> {
     let mut watcher = Watcher::new(schedule);
@@ -48,6 +48,15 @@ pub fn run(
     let mut outputs = topics::actuator_output().subscriber(node, buffer, ctx.run_id, interval)?;
     let status_buffer = topics::STATUS_BUFFER;
     let mut status = topics::status().subscriber(node, status_buffer, ctx.run_id, interval)?;
+    let mut sensed = match sensor {
+        true => Some(topics::look_ahead().subscriber(
+            node,
+            topics::LOOK_AHEAD_BUFFER,
+            ctx.run_id,
+            interval,
+        )?),
+        false => None,
+    };
     let mut writer = Writer::spawn(Recorder::create(sinks, info, &[""])?)?;
     // Told to stop before the start: the recording is closed with no step in it.
     let start = link.ready_while(|| !stop.load(Ordering::SeqCst))?;
@@ -70,6 +79,9 @@ pub fn run(
         }
         recorded += 1;
         role_events(&mut status, &mut writer, dt_s)?;
+        while let Some(l) = sensed.as_mut().map(Inbox::try_next).transpose()?.flatten() {
+            writer.sensed(0, &l)?;
+        }
     }
     role_events(&mut status, &mut writer, dt_s)?;
     let stopped = recorded < steps + 1;

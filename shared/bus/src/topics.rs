@@ -99,7 +99,7 @@ pub fn look_ahead() -> Topic<LookAhead> {
     )
 }
 
-/// Actuator output, actuator -> plant, road (its progress), collectors. The plant has a
+/// Actuator output, actuator -> plant, road and sensor (their progress), collectors. The plant has a
 /// second publisher: it speaks for a dead actuator (no force) so that the run goes on.
 pub fn actuator_output() -> Topic<ActuatorOutput> {
     Topic::new(
@@ -107,7 +107,7 @@ pub fn actuator_output() -> Topic<ActuatorOutput> {
         stream::ACTUATOR_OUTPUT,
         COLLECTOR_BUFFER,
         2,
-        4,
+        5,
     )
 }
 

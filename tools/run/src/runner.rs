@@ -10,7 +10,7 @@ use emsus_plant::PlantTask;
 use emsus_road::{Road, RoadTask};
 use emsus_sensor::SensorTask;
 use emsus_types::columns::StepRow;
-use emsus_types::samples::PlantState;
+use emsus_types::samples::{LookAhead, PlantState};
 use emsus_types::scenario::ControllerKind;
 use emsus_types::{Corner, Scenario};
 
@@ -46,6 +46,8 @@ pub struct Simulation<'a> {
     actuator: ActuatorTask,
     /// The look-ahead sensor, when a controller reads it.
     sensor: Option<SensorTask<'a>>,
+    /// Told every sample the sensor hands the controllers (the recording draws them).
+    on_look_ahead: Option<Box<dyn FnMut(&LookAhead) + 'a>>,
 }
 
 impl<'a> Simulation<'a> {
@@ -90,7 +92,26 @@ impl<'a> Simulation<'a> {
             controllers,
             actuator: ActuatorTask::new(scenario, IN_PROCESS_RUN),
             sensor,
+            on_look_ahead: None,
         })
+    }
+
+    /// The same run telling `f` every sample the look-ahead sensor hands the controllers.
+    pub fn on_look_ahead(self, f: impl FnMut(&LookAhead) + 'a) -> Self {
+        Self {
+            on_look_ahead: Some(Box::new(f)),
+            ..self
+        }
+    }
+
+    /// Hands the look-ahead sample `look` of step `k` to the controllers that read it.
+    fn hand_look_ahead(&mut self, k: u64, look: &LookAhead) {
+        for c in self.controllers.iter_mut().filter(|c| c.reads_sensor()) {
+            c.take_look_ahead(k, Some(look));
+        }
+        if let Some(f) = &mut self.on_look_ahead {
+            f(look);
+        }
     }
 
     /// Runs every step, handing each row to `on_row`, until the last step or until `stop` is set
@@ -124,9 +145,7 @@ impl<'a> Simulation<'a> {
         // What the sensor saw before the run (the car was driving), before its step-0 sample.
         if let Some(sensor) = &mut self.sensor {
             for look in sensor.before_run() {
-                for c in self.controllers.iter_mut().filter(|c| c.reads_sensor()) {
-                    c.take_look_ahead(0, Some(&look));
-                }
+                self.hand_look_ahead(0, &look);
             }
         }
         for k in 0..=self.steps {
@@ -137,9 +156,7 @@ impl<'a> Simulation<'a> {
             let road = self.road.step(k);
             let state = self.plant.state(&road);
             if let Some(look) = self.sensor.as_mut().and_then(|s| s.step(k)) {
-                for c in self.controllers.iter_mut().filter(|c| c.reads_sensor()) {
-                    c.take_look_ahead(k, Some(&look));
-                }
+                self.hand_look_ahead(k, &look);
             }
             let mut commands = emsus_controller::step_all(&mut self.controllers, &state);
             external(k, &state, &mut commands)?;

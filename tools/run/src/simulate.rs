@@ -105,3 +105,18 @@ pub fn run_info(s: &Scenario, label: &str, run_id: &str) -> emsus_logger::RunInf
         car: emsus_logger::CarView::of(s),
     }
 }
+
+/// [`run_info`] of a run with `kind` at every corner (or the scenario's own): a run whose
+/// controllers read the look-ahead sensor shows the road as far ahead as it sees.
+pub fn run_info_as(
+    s: &Scenario,
+    kind: Option<emsus_types::scenario::ControllerKind>,
+    label: &str,
+    run_id: &str,
+) -> emsus_logger::RunInfo {
+    let mut info = run_info(s, label, run_id);
+    if s.controller.reads_sensor(kind) {
+        info.car = info.car.map(|c| c.seeing(s.sensor().far_m));
+    }
+    info
+}

@@ -21,7 +21,7 @@ use emsus_run::logging::init_logging;
 use emsus_run::metrics::MetricsAccumulator;
 use emsus_run::output::{self, CsvWriter};
 use emsus_run::runner::Simulation;
-use emsus_run::simulate::{RECORDING, run_info};
+use emsus_run::simulate::{RECORDING, run_info_as};
 
 /// Where a run steps.
 pub enum Runner {
@@ -91,7 +91,7 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
     let in_process = matches!(plan.runner, Runner::InProcess(_));
     let writer = match in_process && (sinks.file.is_some() || sinks.viewer) {
         true => {
-            let info = run_info(s, &label, "in-process");
+            let info = run_info_as(s, plan.controller, &label, "in-process");
             Some(emsus_run::simulate::start_recording(&sinks, &info, s.dt_s)?)
         }
         false => None,
@@ -132,7 +132,16 @@ pub fn execute(mut plan: RunPlan) -> anyhow::Result<()> {
                 Some(p) => emsus_run::simulate::External::commands(p, k, state, out),
                 None => Ok(()),
             };
-            let report = sim.run_with(&interrupt, commands, |row| outputs.row(row))?;
+            // What the sensor hands the controllers, drawn in the recording.
+            let looks = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
+            let sensed = looks.clone();
+            let sim = sim.on_look_ahead(move |l| sensed.borrow_mut().push(*l));
+            let report = sim.run_with(&interrupt, commands, |row| {
+                outputs.row(row);
+                for l in looks.borrow_mut().drain(..) {
+                    outputs.sensed(&l);
+                }
+            })?;
             let (rows, preview, failed) = (report.rows, report.preview, report.failed);
             let look_ahead = report.look_ahead;
             // A controller that failed, as a lost role over the bus: its corner passive from there.
@@ -387,6 +396,18 @@ struct Outputs {
     /// The step of the first row with a quantity that was not a finite number, and what it was:
     /// the outputs end before it.
     diverged: Option<(u64, String)>,
+}
+
+impl Outputs {
+    /// Draws a look-ahead sample in the recording.
+    fn sensed(&mut self, sample: &emsus_types::samples::LookAhead) {
+        if let Some(w) = self.writer.as_mut()
+            && self.write_error.is_none()
+            && let Err(err) = w.sensed(0, sample)
+        {
+            self.write_error = Some(anyhow::Error::from(err));
+        }
+    }
 }
 
 impl supervisor::Collector for Outputs {

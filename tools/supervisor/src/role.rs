@@ -248,8 +248,10 @@ pub fn run(a: &RoleArgs) -> anyhow::Result<()> {
                 file: a.record.clone(),
                 viewer: a.viewer,
             };
-            let info = emsus_run::simulate::run_info(s, &s.controller.label(kind), &a.run_id);
-            emsus_roles::logger::run(&ctx, &sinks, &info, &schedule, steps, &stop)?
+            let label = s.controller.label(kind);
+            let info = emsus_run::simulate::run_info_as(s, kind, &label, &a.run_id);
+            let sensor = s.controller.reads_sensor(kind);
+            emsus_roles::logger::run(&ctx, &sinks, &info, (&schedule, steps, sensor), &stop)?
         }
     };
     tracing::info!(rejected = report.rejected, "done");

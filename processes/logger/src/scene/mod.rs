@@ -54,6 +54,8 @@ const ROAD: [u8; 3] = [150, 110, 70];
 pub const FORCE_UP: [u8; 3] = [0, 170, 80];
 /// An actuator force pulling the body down.
 pub const FORCE_DOWN: [u8; 3] = [200, 0, 170];
+/// The points a look-ahead sensor saw.
+pub const SENSED: [u8; 3] = [0, 150, 230];
 /// Slate, unlike any colour that means something in the scene (a lifted wheel is red).
 const BODY: [u8; 3] = [95, 115, 150];
 const BODY_PASSIVE: [u8; 3] = [170, 170, 170];
@@ -80,6 +82,9 @@ pub struct CarView {
     pub every_steps: u64,
     /// Vertical motion drawn this many times its size.
     pub exaggeration: f64,
+    /// Road shown ahead of the front axle (m): [`AHEAD_M`], or beyond a look-ahead sensor's
+    /// range ([`CarView::seeing`]).
+    pub ahead_m: f64,
 }
 
 impl CarView {
@@ -95,7 +100,43 @@ impl CarView {
             force_at_limit_n: s.actuator.force_constant_n_per_a * s.actuator.max_current_a,
             every_steps: s.view.every_steps.max(1),
             exaggeration: s.view.exaggeration,
+            ahead_m: AHEAD_M,
         })
+    }
+
+    /// The view of a car whose look-ahead sensor sees `far_m` ahead of its front wheels: the road
+    /// strip shown that far ahead too (and the poses that much later), beside what it sensed.
+    pub fn seeing(self, far_m: f64) -> Self {
+        Self {
+            ahead_m: AHEAD_M.max(far_m + 0.5),
+            ..self
+        }
+    }
+
+    /// Where the sensed points of a frame are drawn in the scene of car `index`, its front wheels
+    /// `moved_m` on since the frame was taken: per track, (x from the centre of gravity, y, z).
+    pub fn sensed_points(
+        &self,
+        index: usize,
+        sample: &emsus_types::samples::LookAhead,
+        moved_m: f64,
+    ) -> Vec<[f32; 3]> {
+        let y0 = index as f64 * self.car_spacing_m();
+        let e = self.exaggeration;
+        (0..2)
+            .flat_map(|side| {
+                sample.track_m(side).iter().enumerate().map(move |(i, h)| {
+                    let x =
+                        self.cg_to_front_m + sample.near_m + i as f64 * sample.spacing_m - moved_m;
+                    f32x3([x, y0 + self.y_m(side), e * h])
+                })
+            })
+            .collect()
+    }
+
+    /// The distance between two cars drawn side by side (m).
+    fn car_spacing_m(&self) -> f64 {
+        2.0 * self.half_track_m[0].max(self.half_track_m[1]) + WHEEL_WIDTH_M + BETWEEN_CARS_M
     }
 
     /// The 3D view's title, with the exaggeration it is drawn with.
@@ -110,13 +151,15 @@ impl CarView {
 
     /// Steps a pose waits for the road ahead of it.
     fn delay_steps(&self) -> u64 {
-        ((AHEAD_M + STRIP_REFRESH_M) / self.step_m()).ceil() as u64
+        ((self.ahead_m + STRIP_REFRESH_M) / self.step_m()).ceil() as u64
     }
 
     /// Steps of road kept: from the rear strip's end to the front strip's end.
     fn history_steps(&self) -> usize {
-        let span =
-            BEHIND_M + self.cg_to_rear_m + self.cg_to_front_m + 2.0 * (AHEAD_M + STRIP_REFRESH_M);
+        let span = BEHIND_M
+            + self.cg_to_rear_m
+            + self.cg_to_front_m
+            + 2.0 * (self.ahead_m + STRIP_REFRESH_M);
         (span / self.step_m()).ceil() as usize + 1
     }
 
@@ -249,11 +292,10 @@ pub struct Scene {
 impl Scene {
     /// The scene of car `index` of a recording (side by side in y).
     pub fn new(view: CarView, index: usize) -> Self {
-        let width = 2.0 * view.half_track_m[0].max(view.half_track_m[1]) + WHEEL_WIDTH_M;
         Self {
             view,
             columns: Columns::new(),
-            offset_y_m: index as f64 * (width + BETWEEN_CARS_M),
+            offset_y_m: index as f64 * view.car_spacing_m(),
             roads: VecDeque::with_capacity(view.history_steps() + 1),
             first_step: 0,
             waiting: VecDeque::new(),
@@ -387,7 +429,7 @@ impl Scene {
             .filter(|&k| moved(k) < STRIP_REFRESH_M - 1e-9);
         let road = since.is_none().then(|| {
             let from = -v.cg_to_rear_m - BEHIND_M;
-            let to = v.cg_to_front_m + AHEAD_M + STRIP_REFRESH_M;
+            let to = v.cg_to_front_m + v.ahead_m + STRIP_REFRESH_M;
             let points = ((to - from) / STRIP_SPACING_M).round() as usize + 1;
             [0, 1].map(|side| {
                 let y = y0 + v.y_m(side);
@@ -477,6 +519,7 @@ mod tests {
             speed_m_per_s: 5.0,
             dt_s: 0.001,
             force_at_limit_n: 900.0,
+            ahead_m: AHEAD_M,
             every_steps: 10,
             exaggeration: 1.0,
         }
