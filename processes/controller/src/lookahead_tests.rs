@@ -5,8 +5,9 @@ const SPEED: f64 = 5.56;
 
 /// A road of a few sines (m) at distance `s_m`.
 fn road(s_m: f64) -> f64 {
-    0.01 * (2.0 * std::f64::consts::PI * s_m / 3.0).sin()
-        + 0.004 * (2.0 * std::f64::consts::PI * s_m / 1.3 + 1.0).sin()
+    use emsus_math::sin;
+    let tau = 2.0 * std::f64::consts::PI;
+    0.01 * sin(tau * s_m / 3.0) + 0.004 * sin(tau * s_m / 1.3 + 1.0)
 }
 
 /// About a standard normal number.

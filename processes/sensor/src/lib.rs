@@ -29,6 +29,9 @@ const DROPOUT_STREAM: u64 = 0x5E45_0002;
 const BIAS_STREAM: u64 = 0x5E45_0003;
 const FAULT_STREAM: u64 = 0x5E45_0004;
 
+/// A frame's heights: per track (left, right), per point.
+pub type Heights = [[f64; LOOK_AHEAD_POINTS]; 2];
+
 /// The front wheel of each track the sensor scans: FL (left), FR (right).
 pub const TRACKS: [Corner; 2] = [Corner::FrontLeft, Corner::FrontRight];
 
@@ -54,7 +57,7 @@ pub struct Sensor {
     /// Whether the dropout chain is in its lost state.
     losing: bool,
     /// The heights of the last frame it sent (what a frozen sensor repeats).
-    last: Option<[[f64; LOOK_AHEAD_POINTS]; 2]>,
+    last: Option<Heights>,
     /// Its faults.
     faults: Vec<Fault>,
 }
@@ -85,7 +88,7 @@ impl Sensor {
 
     /// Whether step `c` captures a frame.
     pub fn captures(&self, c: u64) -> bool {
-        c % self.frame_steps == 0
+        c.is_multiple_of(self.frame_steps)
     }
 
     /// Its model's parameters.
@@ -96,11 +99,7 @@ impl Sensor {
     /// The frame captured at step `c` (heights per track, ahead of the front wheels), or `None`
     /// when it is lost. `height_m(track, ahead_m)` is the true road's height `ahead_m` ahead of
     /// the front wheel of `TRACKS[track]` at t_c.
-    pub fn capture(
-        &mut self,
-        c: i64,
-        height_m: impl Fn(usize, f64) -> f64,
-    ) -> Option<[[f64; LOOK_AHEAD_POINTS]; 2]> {
+    pub fn capture(&mut self, c: i64, height_m: impl Fn(usize, f64) -> f64) -> Option<Heights> {
         let p = &self.params;
         let n = p.points();
         // Every draw is made whatever the faults: a fault changes what it hits, not the rest.
@@ -172,7 +171,7 @@ pub struct SensorTask<'a> {
     latency: u64,
     /// Frames captured and not yet arrived: the step they arrive at, the capture step, heights
     /// (none: lost).
-    queue: VecDeque<(u64, i64, Option<[[f64; LOOK_AHEAD_POINTS]; 2]>)>,
+    queue: VecDeque<(u64, i64, Option<Heights>)>,
     run_id: emsus_types::RunId,
     /// The capture steps of the frames taken before the run.
     before: Vec<i64>,

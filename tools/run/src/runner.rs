@@ -36,6 +36,9 @@ pub struct Report {
     pub look_ahead: [Option<LookAheadReport>; 4],
 }
 
+/// What is told every look-ahead sample (see [`Simulation::on_look_ahead`]).
+type OnLookAhead<'a> = Box<dyn FnMut(&LookAhead) + 'a>;
+
 /// The tasks of a run, built from a validated scenario.
 pub struct Simulation<'a> {
     steps: u64,
@@ -47,7 +50,7 @@ pub struct Simulation<'a> {
     /// The look-ahead sensor, when a controller reads it.
     sensor: Option<SensorTask<'a>>,
     /// Told every sample the sensor hands the controllers (the recording draws them).
-    on_look_ahead: Option<Box<dyn FnMut(&LookAhead) + 'a>>,
+    on_look_ahead: Option<OnLookAhead<'a>>,
 }
 
 impl<'a> Simulation<'a> {

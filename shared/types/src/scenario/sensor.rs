@@ -102,16 +102,17 @@ impl SensorParams {
     /// Every problem of the section, for a run at `speed_m_per_s` on steps of `dt_s`.
     pub(crate) fn validate(&self, p: &mut Problems, speed_m_per_s: f64, dt_s: f64) {
         p.non_negative("sensor.near_m", self.near_m);
-        if p.finite("sensor.far_m", self.far_m) && self.near_m.is_finite() {
-            if self.far_m <= self.near_m {
-                p.add(
-                    "sensor.far_m",
-                    format!(
-                        "must be beyond sensor.near_m = {} m, got {} m",
-                        self.near_m, self.far_m
-                    ),
-                );
-            }
+        if p.finite("sensor.far_m", self.far_m)
+            && self.near_m.is_finite()
+            && self.far_m <= self.near_m
+        {
+            p.add(
+                "sensor.far_m",
+                format!(
+                    "must be beyond sensor.near_m = {} m, got {} m",
+                    self.near_m, self.far_m
+                ),
+            );
         }
         p.positive("sensor.spacing_m", self.spacing_m);
         let span = self.far_m - self.near_m;
