@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use support::root;
 
 /// Every workspace crate by its folder, with the emsus crates it may depend on.
-const LAYERS: [(&str, &[&str]); 18] = [
+const LAYERS: [(&str, &[&str]); 19] = [
     (
         "tools/python/core",
         &["emsus-types", "emsus-road", "emsus-run", "emsus-car"],
@@ -26,6 +26,10 @@ const LAYERS: [(&str, &[&str]); 18] = [
         &["emsus-types", "emsus-math", "emsus-fmi-import"],
     ),
     ("processes/actuator", &["emsus-types", "emsus-math"]),
+    (
+        "processes/sensor",
+        &["emsus-types", "emsus-math", "emsus-road"],
+    ),
     ("processes/logger", &["emsus-types", "emsus-math"]),
     (
         "processes/roles",
@@ -36,6 +40,7 @@ const LAYERS: [(&str, &[&str]); 18] = [
             "emsus-plant",
             "emsus-controller",
             "emsus-actuator",
+            "emsus-sensor",
             "emsus-logger",
         ],
     ),
@@ -59,6 +64,7 @@ const LAYERS: [(&str, &[&str]); 18] = [
             "emsus-plant",
             "emsus-controller",
             "emsus-actuator",
+            "emsus-sensor",
             "emsus-logger",
         ],
     ),
@@ -85,6 +91,7 @@ const LAYERS: [(&str, &[&str]); 18] = [
             "emsus-plant",
             "emsus-controller",
             "emsus-actuator",
+            "emsus-sensor",
             "emsus-logger",
             "emsus-run",
             "emsus-supervisor",
@@ -165,6 +172,7 @@ fn no_model_crate_brings_the_transport() {
         "processes/plant",
         "processes/controller",
         "processes/actuator",
+        "processes/sensor",
         "processes/logger",
         "tools/run",
     ] {

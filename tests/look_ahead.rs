@@ -61,6 +61,11 @@ fn the_sensor_gives_the_same_run_in_process_and_over_the_bus() {
         assert!(l["with"].as_u64().expect("with") > 3000, "{l}");
         assert_eq!(l["fallbacks"], serde_json::json!([]), "{l}");
     }
+    // A replay of the bus run makes the sensor anew from the run's road and seed: the same
+    // commands.
+    let replay = emsus(&["replay", path_arg(&b)], DEADLINE);
+    assert_eq!(replay.code, Some(0), "{}\n{}", replay.stdout, replay.stderr);
+    assert!(replay.stdout.contains("identical"), "{}", replay.stdout);
     let bus = &sb["bus"];
     assert!(
         bus["rejected_samples"]["sensor"].is_u64(),

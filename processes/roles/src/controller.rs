@@ -88,9 +88,7 @@ pub fn run(
             }
             task.take_preview(got);
         }
-        if let Some(look) = &mut look_in {
-            look.hand(&mut task, k, state.step, ctx)?;
-        }
+        crate::look::hand(look_in.as_mut(), &mut task, (k, state.step), ctx)?;
         let command = task.step(&state);
         // A failed FMU is a failed controller: it sends nothing more, as a crashed one.
         if let Some(why) = task.failure() {

@@ -77,3 +77,16 @@ impl LookIn {
         self.inbox.rejected()
     }
 }
+
+/// [`LookIn::hand`] when the controller reads the sensor: the samples of the steps `from` to `to`.
+pub(crate) fn hand(
+    look: Option<&mut LookIn>,
+    task: &mut ControllerTask,
+    (from, to): (u64, u64),
+    ctx: &RoleContext,
+) -> Result<(), BusError> {
+    match look {
+        Some(l) => l.hand(task, from, to, ctx),
+        None => Ok(()),
+    }
+}

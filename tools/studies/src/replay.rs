@@ -91,13 +91,29 @@ pub fn compare(
 /// The commands a built-in controller gives for the records at `corner`, as the controller of
 /// the run did: through its task, so that the run's faults (dropped states held, output faults)
 /// apply at the same steps.
+///
+/// A controller that reads the look-ahead sensor gets its samples from the sensor of the run,
+/// made anew on `road` (the run's road; its frames are the seed's, the same as in the run).
 pub fn replay_rust(
     s: &Scenario,
     kind: Option<ControllerKind>,
     corner: Corner,
     records: &[Record],
+    road: Option<&emsus_road::Road>,
 ) -> anyhow::Result<Vec<f64>> {
     let mut task = ControllerTask::new(corner, kind, s, 0)?;
+    let mut sensor = match (task.reads_sensor(), road) {
+        (true, Some(road)) => Some(emsus_sensor::SensorTask::new(s, road, 0)),
+        (true, None) => anyhow::bail!(
+            "the {corner} controller reads the sensor: its replay needs the run's road"
+        ),
+        (false, _) => None,
+    };
+    for look in sensor.as_mut().map(|t| t.before_run()).unwrap_or_default() {
+        task.take_look_ahead(0, Some(&look));
+    }
+    // The sensor steps through every step in order, as in the run.
+    let mut sensed = 0;
     // A rear corner with the preview takes its front's road: the front's task runs beside it on
     // the same records (its estimate comes from its own measurements and currents), handing
     // over its sample of the step before as on the bus.
@@ -117,6 +133,14 @@ pub fn replay_rust(
         .iter()
         .map(|r| {
             let state = r.state();
+            if let Some(t) = &mut sensor {
+                while sensed <= state.step {
+                    if let Some(look) = t.step(sensed) {
+                        task.take_look_ahead(sensed, Some(&look));
+                    }
+                    sensed += 1;
+                }
+            }
             if let Some(f) = &mut front {
                 task.take_preview(f.preview_sample());
                 f.step(&state);

@@ -20,6 +20,7 @@ use emsus_types::scenario::Scenario;
 use crate::series::{Frame, series};
 
 mod emit;
+mod sensed;
 
 pub use emit::{log_static, send};
 
@@ -113,29 +114,8 @@ impl CarView {
         }
     }
 
-    /// Where the sensed points of a frame are drawn in the scene of car `index`, its front wheels
-    /// `moved_m` on since the frame was taken: per track, (x from the centre of gravity, y, z).
-    pub fn sensed_points(
-        &self,
-        index: usize,
-        sample: &emsus_types::samples::LookAhead,
-        moved_m: f64,
-    ) -> Vec<[f32; 3]> {
-        let y0 = index as f64 * self.car_spacing_m();
-        let e = self.exaggeration;
-        (0..2)
-            .flat_map(|side| {
-                sample.track_m(side).iter().enumerate().map(move |(i, h)| {
-                    let x =
-                        self.cg_to_front_m + sample.near_m + i as f64 * sample.spacing_m - moved_m;
-                    f32x3([x, y0 + self.y_m(side), e * h])
-                })
-            })
-            .collect()
-    }
-
     /// The distance between two cars drawn side by side (m).
-    fn car_spacing_m(&self) -> f64 {
+    pub(super) fn car_spacing_m(&self) -> f64 {
         2.0 * self.half_track_m[0].max(self.half_track_m[1]) + WHEEL_WIDTH_M + BETWEEN_CARS_M
     }
 
@@ -173,7 +153,7 @@ impl CarView {
     }
 
     /// y of corner `i` (left positive) (m).
-    fn y_m(&self, i: usize) -> f64 {
+    pub(super) fn y_m(&self, i: usize) -> f64 {
         let t = self.half_track_m[i / 2];
         if i.is_multiple_of(2) { t } else { -t }
     }

@@ -89,11 +89,19 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<bool> {
         let inputs = std::fs::canonicalize(a.run.join(emsus_run::replay::FILE))?;
         emsus_supervisor::python::replay(s, kind, &python, &inputs, records.len(), &a.run)?
     };
+    // A controller that reads the look-ahead sensor gets it anew from the run's road.
+    let road = match corners
+        .iter()
+        .any(|&c| s.controller.at(c, kind).reads_sensor_at(c))
+    {
+        true => Some(emsus_run::input::road_with_progress(&loaded, &mut |_| {})?),
+        false => None,
+    };
     let mut replayed = Vec::new();
     for &c in &corners {
         match python.iter().position(|&p| p == c) {
             Some(i) => replayed.push(from_python[i].clone()),
-            None => replayed.push(replay::replay_rust(s, kind, c, &records)?),
+            None => replayed.push(replay::replay_rust(s, kind, c, &records, road.as_ref())?),
         }
     }
     let wall = start.elapsed().as_secs_f64();
