@@ -7,7 +7,7 @@ mod support;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use support::{DEADLINE, emsus, path_arg, pythonfmu, read_csv, root, summary};
+use support::{DEADLINE, bytes, emsus, path_arg, pythonfmu, read_csv, root, run_ok, summary};
 
 /// The Python with pythonfmu, or `None` (skip) when it cannot be had and CI does not require it.
 fn python() -> Option<PathBuf> {
@@ -31,26 +31,6 @@ fn scenario(dir: &Path, name: &str, controller: &str) -> PathBuf {
     path
 }
 
-/// `emsus run SCENARIO --csv --no-record --out DIR EXTRA...`, which must succeed.
-fn run(scenario: &Path, dir: &Path, extra: &[&str]) -> support::Run {
-    let mut args = vec![
-        "run",
-        path_arg(scenario),
-        "--csv",
-        "--no-record",
-        "--out",
-        path_arg(dir),
-    ];
-    args.extend(extra);
-    let r = emsus(&args, DEADLINE);
-    assert_eq!(r.code, Some(0), "{args:?}: {}", r.stderr);
-    r
-}
-
-fn bytes(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
 #[test]
 fn a_pythonfmu_skyhook_at_every_corner_commands_what_the_built_in_skyhook_does_to_the_byte() {
     let Some(python) = python() else {
@@ -65,10 +45,10 @@ fn a_pythonfmu_skyhook_at_every_corner_commands_what_the_built_in_skyhook_does_t
         "[controller]\nkind = \"fmu\"\nfmu = \"Skyhook.fmu\"\n",
     );
     let plain = scenario(t, "plain", "[controller]\nkind = \"passive\"\n");
-    run(&s, &t.join("bus"), &[]);
-    run(&plain, &t.join("builtin"), &["--controller", "skyhook"]);
+    run_ok(&s, &t.join("bus"), &[]);
+    run_ok(&plain, &t.join("builtin"), &["--controller", "skyhook"]);
     // The same FMU named on the command line, in process: four instances in one process.
-    run(
+    run_ok(
         &plain,
         &t.join("inproc"),
         &["--in-process", "--controller-fmu", path_arg(&fmu)],
@@ -106,8 +86,8 @@ fn a_pythonfmu_skyhook_at_every_corner_commands_what_the_built_in_skyhook_does_t
         "plain-faults",
         &format!("[controller]\nkind = \"skyhook\"\n{faults}"),
     );
-    run(&s, &t.join("bus-faults"), &[]);
-    run(&plain, &t.join("builtin-faults"), &[]);
+    run_ok(&s, &t.join("bus-faults"), &[]);
+    run_ok(&plain, &t.join("builtin-faults"), &[]);
     let want = bytes(&t.join("builtin-faults/timeseries.csv"));
     assert!(
         bytes(&t.join("bus-faults/timeseries.csv")) == want,
@@ -171,9 +151,9 @@ fn the_reference_state_space_fmu_as_a_linear_law_runs_as_the_same_law_in_python(
         "[controller]\nkind = \"python\"\nscript = \"linear.py\"\nclass = \"Linear\"\n\
          params = { d = [-0.05, -2.0, -0.5] }\n",
     );
-    run(&with_fmu, &t.join("fmu"), &[]);
-    run(&with_fmu, &t.join("fmu-inproc"), &["--in-process"]);
-    run(&with_python, &t.join("python"), &[]);
+    run_ok(&with_fmu, &t.join("fmu"), &[]);
+    run_ok(&with_fmu, &t.join("fmu-inproc"), &["--in-process"]);
+    run_ok(&with_python, &t.join("python"), &[]);
     assert!(
         bytes(&t.join("fmu/timeseries.csv")) == bytes(&t.join("fmu-inproc/timeseries.csv")),
         "the FMU over the bus and in process"

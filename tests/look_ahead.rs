@@ -5,7 +5,7 @@ mod support;
 
 use std::path::{Path, PathBuf};
 
-use support::{DEADLINE, emsus, path_arg, read_csv, refused, summary};
+use support::{DEADLINE, bytes, emsus, path_arg, read_csv, refused, run_ok, summary};
 
 const SCENARIO: &str = "scenarios/c-grade-road-look-ahead.toml";
 
@@ -17,33 +17,13 @@ fn scenario_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
     path
 }
 
-/// Runs `emsus run SCENARIO --csv --no-record --out DIR ARGS`; expects exit 0.
-fn run(scenario: &Path, dir: &Path, args: &[&str]) -> support::Run {
-    let mut all = vec![
-        "run",
-        path_arg(scenario),
-        "--csv",
-        "--no-record",
-        "--out",
-        path_arg(dir),
-    ];
-    all.extend(args);
-    let r = emsus(&all, DEADLINE);
-    assert_eq!(r.code, Some(0), "{all:?}\n{}", r.stderr);
-    r
-}
-
-fn bytes(p: &Path) -> Vec<u8> {
-    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
 #[test]
 fn the_sensor_gives_the_same_run_in_process_and_over_the_bus() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let scenario = support::root().join(SCENARIO);
     let (a, b) = (tmp.path().join("in-process"), tmp.path().join("bus"));
-    run(&scenario, &a, &["--in-process"]);
-    run(&scenario, &b, &[]);
+    run_ok(&scenario, &a, &["--in-process"]);
+    run_ok(&scenario, &b, &[]);
     assert_eq!(
         bytes(&a.join("timeseries.csv")),
         bytes(&b.join("timeseries.csv")),
@@ -77,7 +57,7 @@ fn the_sensor_gives_the_same_run_in_process_and_over_the_bus() {
     // Its frames are the seed's: a run of another seed on the same road (a bump, the same for
     // every seed) commands other currents, the same seed the same ones.
     let bump = |seed: &str, out: &Path| {
-        run(
+        run_ok(
             &support::root().join("scenarios/speed-bump.toml"),
             out,
             &[
@@ -104,13 +84,13 @@ fn a_blinded_sensor_leaves_the_lqr_on_feedback_only_and_says_so() {
     let blind = "[[fault]]\nat_s = 1.0\nuntil_s = 4.5\ntarget = \"sensor\"\nkind = \"blind\"";
     let scenario = scenario_with(tmp.path(), "blind", blind);
     let (a, b) = (tmp.path().join("in-process"), tmp.path().join("bus"));
-    let r = run(&scenario, &a, &["--in-process"]);
+    let r = run_ok(&scenario, &a, &["--in-process"]);
     assert!(
         r.stderr.contains("FL look-ahead off at step"),
         "{}",
         r.stderr
     );
-    run(&scenario, &b, &[]);
+    run_ok(&scenario, &b, &[]);
     assert_eq!(
         bytes(&a.join("timeseries.csv")),
         bytes(&b.join("timeseries.csv"))
@@ -150,7 +130,7 @@ fn a_killed_sensor_process_leaves_the_run_going_on_feedback_only() {
     let kill = "[[fault]]\nat_s = 1.0\ntarget = \"process:sensor\"\nkind = \"kill\"";
     let scenario = scenario_with(tmp.path(), "kill", kill);
     let dir = tmp.path().join("bus");
-    run(&scenario, &dir, &[]);
+    run_ok(&scenario, &dir, &[]);
     let s = summary(&dir);
     assert!(s["bus"]["lost_roles"]["sensor"].is_u64(), "{s}");
     // The sensor runs ahead: what it sent before it died still lasts a while, then the corners

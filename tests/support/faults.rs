@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{Csv, DEADLINE, emsus, path_arg, read_csv, summary};
+use super::{Csv, read_csv, summary};
 
 /// `scenarios/actuator-fault-fl.toml` with its `[[fault]]` replaced by `fault` (TOML lines).
 pub fn with_fault(dir: &Path, name: &str, fault: &str) -> PathBuf {
@@ -16,17 +16,7 @@ pub fn with_fault(dir: &Path, name: &str, fault: &str) -> PathBuf {
 }
 
 pub fn run_csv(scenario: &Path, dir: &Path, extra: &[&str]) -> Csv {
-    let mut args = vec![
-        "run",
-        path_arg(scenario),
-        "--csv",
-        "--no-record",
-        "--out",
-        path_arg(dir),
-    ];
-    args.extend(extra);
-    let run = emsus(&args, DEADLINE);
-    assert_eq!(run.code, Some(0), "{args:?}\n{}", run.stderr);
+    super::run_ok(scenario, dir, extra);
     read_csv(&dir.join("timeseries.csv"))
 }
 

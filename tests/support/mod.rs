@@ -305,6 +305,27 @@ pub fn path_arg(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
+/// `emsus run SCENARIO --csv --no-record --out DIR EXTRA...`, which must succeed.
+pub fn run_ok(scenario: &Path, dir: &Path, extra: &[&str]) -> Run {
+    let mut args = vec![
+        "run",
+        path_arg(scenario),
+        "--csv",
+        "--no-record",
+        "--out",
+        path_arg(dir),
+    ];
+    args.extend(extra);
+    let r = emsus(&args, DEADLINE);
+    assert_eq!(r.code, Some(0), "{args:?}: {}", r.stderr);
+    r
+}
+
+/// A file's bytes.
+pub fn bytes(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 /// The summary of a run directory.
 pub fn summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");

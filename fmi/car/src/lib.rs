@@ -307,16 +307,7 @@ impl Car {
     /// The road of `s` (its seed's), as [`Car::new`] builds it: built once, it makes several cars
     /// on the same road with [`Car::on_road`].
     pub fn road(s: &Scenario, profile: Option<emsus_road::Profile>) -> Result<Road, CarError> {
-        Road::new(
-            &s.road,
-            &s.vehicle,
-            s.speed_m_per_s(),
-            s.duration_s,
-            s.seed,
-            profile,
-            &mut |_| {},
-        )
-        .map_err(|e| CarError(e.to_string()))
+        Road::of_scenario(s, profile, &mut |_| {}).map_err(|e| CarError(e.to_string()))
     }
 
     /// The car of `s` on `road` (of [`Car::road`] for `s`), as [`Car::new`].

@@ -176,6 +176,24 @@ impl Road {
         })
     }
 
+    /// The road of a validated scenario `s` (its road, vehicle, speed, duration and seed; see
+    /// [`Road::new`]).
+    pub fn of_scenario(
+        s: &emsus_types::Scenario,
+        profile: Option<Profile>,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Self, RoadError> {
+        Self::new(
+            &s.road,
+            &s.vehicle,
+            s.speed_m_per_s(),
+            s.duration_s,
+            s.seed,
+            profile,
+            progress,
+        )
+    }
+
     /// Road distance (m) under the wheel of `corner` at time `t_s`.
     pub fn distance_m(&self, corner: Corner, t_s: f64) -> f64 {
         let front = self.front_start_m + self.speed_m_per_s * t_s;

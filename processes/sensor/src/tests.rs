@@ -13,16 +13,7 @@ fn scenario(duration_s: f64, road: &str, sensor: &str, faults: &str) -> Scenario
 }
 
 fn road_of(s: &Scenario) -> Road {
-    Road::new(
-        &s.road,
-        &s.vehicle,
-        s.speed_m_per_s(),
-        s.duration_s,
-        s.seed,
-        None,
-        &mut |_| {},
-    )
-    .expect("a road")
+    Road::of_scenario(s, None, &mut |_| {}).expect("a road")
 }
 
 /// Every sample of a run.

@@ -97,14 +97,5 @@ pub fn road_with_progress(
     let s = &loaded.scenario;
     let fail = |msg: String| InputError(format!("error: {}", loaded.diagnostic("road.file", msg)));
     let profile = profile(loaded)?;
-    Road::new(
-        &s.road,
-        &s.vehicle,
-        s.speed_m_per_s(),
-        s.duration_s,
-        s.seed,
-        profile,
-        progress,
-    )
-    .map_err(|e| fail(e.to_string()))
+    Road::of_scenario(s, profile, progress).map_err(|e| fail(e.to_string()))
 }
