@@ -1,27 +1,29 @@
 //! A corner's preview from the look-ahead sensor (`controller.preview_source = "sensor"`): the
-//! frames' heights fused into one profile of the road under this wheel, step by step, and the LQR's
-//! optimal feed-forward over it.
+//! frames' heights fused into a profile of the road ahead of this wheel, step by step, on both
+//! tracks of its axle, and the LQR's optimal feed-forward over it.
 //!
-//! The profile holds, for every step n ahead, the estimate of the road's height under this wheel
-//! at t_n: each frame's points (linearly interpolated between them onto the steps they cover)
-//! weighted by the inverse of their variance (the sensor's model: a point's noise grows with its
-//! distance), summed over every frame that saw the spot. That is the least-squares estimate of
-//! the height from all frames (the minimum-variance one for independent Gaussian errors): a spot is
-//! seen from the far limit on, in some thirty frames at 20 km/h, and nearer frames, less noisy,
-//! count more. The feed-forward takes that estimate as the road (certainty equivalence: for a
-//! linear plant with a quadratic cost the optimal control of an uncertain road is the known-road
-//! control of its conditional mean): u = -K x - sum_j K_w[j] w(k + j), the road's velocity
-//! w(n) = (h(n + 1) - h(n)) / dt, over the steps the profile covers without a gap (the road beyond
-//! is taken as level, as the rear preview does beyond its horizon). It minimises the LQR's
-//! expected cost given what the sensor saw.
+//! The profile holds, for every step n ahead, the estimate of the road's height at t_n under this
+//! wheel and under the other wheel of its axle: each frame's points (linearly interpolated between
+//! them onto the steps they cover) weighted by the inverse of their variance (the sensor's model:
+//! a point's noise grows with its distance), summed over every frame that saw the spot. That is
+//! the least-squares estimate of the height from all frames (the minimum-variance one for
+//! independent Gaussian errors): a spot is seen from the far limit on, in some sixty frames at
+//! 20 km/h, and nearer frames, less noisy, count more. The feed-forward takes that estimate as the
+//! road (certainty equivalence: for a linear plant with a quadratic cost the optimal control of an
+//! uncertain road is the known-road control of its conditional mean): u = -K x - sum_j K_w[j]
+//! w(k + j), w(n) = (h(n + 1) - h(n)) / dt the velocity of the axle's road (the mean of its two
+//! tracks: the road the body's heave meets, so that no current goes to the road's roll), over the
+//! steps the profile covers without a gap (the road beyond is taken as level, as the rear preview
+//! does beyond its horizon). It minimises the LQR's expected cost given what the sensor saw. The
+//! filter takes the road under its own wheel.
 //!
 //! Before fusing, a frame is checked against the last one it took: a frame equal to it bit for bit
 //! (a frozen sensor; the car has moved) or whose heights disagree with it beyond both frames' noise
 //! (the mean offset of a frame, its bias, removed; more than [`CHI2_LIMIT`] times the variance
 //! expected) is rejected. The preview is on while the profile covers the road from the wheel to
 //! where the sensor's near limit is: then the sensor is working (the spots nearer than that were
-//! seen when they were farther). When it does not (the run's start, a sensor lost or blinded,
-//! frames rejected), the corner is the LQR on feedback only, and says so.
+//! seen when they were farther). When it does not (a sensor lost or blinded, its frames rejected,
+//! before the first frames came), the corner is the LQR on feedback only, and says so.
 
 use nalgebra::Matrix4x1;
 
