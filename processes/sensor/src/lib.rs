@@ -161,8 +161,9 @@ impl Sensor {
     }
 }
 
-/// The sensor role's step (see `emsus_types::protocol`): `LookAhead{k}` for every step, holding
-/// the frame that arrives at step k, if any.
+/// The sensor role's step (see `emsus_types::protocol`): `LookAhead{k}` at each step a frame is
+/// due, holding the frame that arrives then (or none, lost), after the frames from before the
+/// run.
 #[derive(Debug)]
 pub struct SensorTask<'a> {
     road: &'a Road,
