@@ -181,6 +181,21 @@ fn bad_sensor_values_are_input_errors_naming_the_key() {
         std::fs::write(&path, base.replace(from, to)).expect("write");
         refused(&["run", "--in-process", path_arg(&path)], needle, DEADLINE);
     }
+    // The car FMU does not carry the sensor: its controllers cannot be baked in.
+    let fmu = tmp.path().join("car.fmu");
+    refused(
+        &[
+            "fmu",
+            "export",
+            SCENARIO,
+            "--with-controller",
+            "--out",
+            path_arg(&fmu),
+        ],
+        "read the look-ahead sensor",
+        DEADLINE,
+    );
+    assert!(!fmu.exists());
     // A sensor fault's value too.
     let path = scenario_with(
         tmp.path(),

@@ -317,6 +317,15 @@ impl Car {
         let road_k = road_sample(&road, 0, s.dt_s);
         let state = plant.state(&road_k);
         let controllers = match with_controller {
+            // The look-ahead sensor is a role of its own, not part of the car: its controllers
+            // would run on feedback only.
+            true if s.controller.reads_sensor(None) => {
+                return Err(CarError(
+                    "the car's own controllers read the look-ahead sensor \
+                     (controller.preview_source = \"sensor\"), which the car FMU does not carry"
+                        .into(),
+                ));
+            }
             true => {
                 let [fl, fr, rl, rr] = Corner::ALL.map(|c| {
                     ControllerTask::new(c, None, s, 0)

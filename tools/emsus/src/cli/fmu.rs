@@ -121,6 +121,15 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
         s.road.file = Some(PathBuf::from("profile.csv"));
     }
     if a.with_controller {
+        if loaded.scenario.controller.reads_sensor(None) {
+            return Err(InputError(format!(
+                "error: --with-controller: the controllers of {} read the look-ahead sensor \
+                 (controller.preview_source = \"sensor\"), a role of its own that the car FMU \
+                 does not carry",
+                a.scenario.display()
+            ))
+            .into());
+        }
         // Built here once, so that a controller the FMU cannot run is refused now, by name.
         let road = emsus_run::input::road(&loaded)?;
         for corner in emsus_types::Corner::ALL {
