@@ -343,9 +343,14 @@ impl ControllerParams {
         for rear in [Corner::RearLeft, Corner::RearRight] {
             let front = rear.same_track();
             // With the sensor a rear corner reads the sensor, not its front's stream.
+            // A front that reads the sensor publishes no road preview for it.
+            let publishes = {
+                let f = self.at(front, None);
+                f.preview() && f.preview_source() != PreviewSource::Sensor
+            };
             if self.rear_previews(rear, None)
                 && !self.at(rear, None).reads_sensor_at(rear)
-                && !self.at(front, None).preview()
+                && !publishes
             {
                 let at = match self.corner_table(rear) {
                     Some(_) => format!("controller.{rear}.preview"),
@@ -355,8 +360,8 @@ impl ControllerParams {
                     &at,
                     format!(
                         "needs the front corner on its track ({front}) to have the preview too \
-                         (an lqr with preview = true, or lqr-preview): that corner publishes the \
-                         road {rear} previews"
+                         (an lqr with preview = true, or lqr-preview, from its estimate or the \
+                         road, not the sensor): that corner publishes the road {rear} previews"
                     ),
                 );
             }
