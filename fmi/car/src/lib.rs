@@ -262,6 +262,25 @@ pub fn parameter_value(s: &Scenario, source: Source) -> Option<f64> {
     }
 }
 
+/// The scenario's own controllers as the car runs them baked in (`with_controller`): built-in
+/// kinds, the oracle reading `road` ahead; not those that read the look-ahead sensor, a role of
+/// its own that the car does not carry (they would run on feedback only).
+pub fn baked_controllers(s: &Scenario, road: &Road) -> Result<[ControllerTask; 4], CarError> {
+    if s.controller.reads_sensor(None) {
+        return Err(CarError(
+            "the car's own controllers read the look-ahead sensor \
+             (controller.preview_source = \"sensor\"), which the car FMU does not carry"
+                .into(),
+        ));
+    }
+    let [fl, fr, rl, rr] = Corner::ALL.map(|c| {
+        ControllerTask::new(c, None, s, 0)
+            .map(|t| t.with_road_ahead(|t| road.heights_m(t), s))
+            .map_err(|e| CarError(format!("the {} controller: {e}", c.name())))
+    });
+    Ok([fl?, fr?, rl?, rr?])
+}
+
 /// Why the car cannot be built or stepped.
 #[derive(Debug)]
 pub struct CarError(pub String);
@@ -317,23 +336,7 @@ impl Car {
         let road_k = road_sample(&road, 0, s.dt_s);
         let state = plant.state(&road_k);
         let controllers = match with_controller {
-            // The look-ahead sensor is a role of its own, not part of the car: its controllers
-            // would run on feedback only.
-            true if s.controller.reads_sensor(None) => {
-                return Err(CarError(
-                    "the car's own controllers read the look-ahead sensor \
-                     (controller.preview_source = \"sensor\"), which the car FMU does not carry"
-                        .into(),
-                ));
-            }
-            true => {
-                let [fl, fr, rl, rr] = Corner::ALL.map(|c| {
-                    ControllerTask::new(c, None, s, 0)
-                        .map(|t| t.with_road_ahead(|t| road.heights_m(t), s))
-                        .map_err(|e| CarError(format!("the {} controller: {e}", c.name())))
-                });
-                Some([fl?, fr?, rl?, rr?])
-            }
+            true => Some(baked_controllers(s, &road)?),
             false => None,
         };
         Ok(Self {

@@ -303,7 +303,8 @@ impl SensorPreview {
                     }
                 }
                 false => {
-                    tracing::warn!(
+                    // The run reports each fallback once it is over (summary and terminal).
+                    tracing::info!(
                         step = k,
                         "look-ahead off: the sensor's profile ends {covered} steps ahead, short of \
                          its near limit; feedback only"

@@ -84,7 +84,7 @@ impl ControllerTask {
             })
             .collect();
         let params = s.controller.at(corner, kind);
-        let sensor = params.reads_sensor_at(corner);
+        let sensor = params.reads_sensor_at(corner).then(|| s.sensor());
         let stream = params.preview() && params.preview_source() != PreviewSource::Sensor;
         let preview = stream.then(|| match corner.is_front() {
             true => PreviewPart::Front {
@@ -100,7 +100,7 @@ impl ControllerTask {
         });
         let model = crate::lqr::CornerModel::of(s, corner);
         let mut controller = Controller::new(params.kind, &params, &model, a.max_current_a)?;
-        if let (true, Controller::Lqr(l)) = (sensor, &mut controller) {
+        if let (Some(sensor), Controller::Lqr(l)) = (&sensor, &mut controller) {
             // The rear wheel on a track meets what the sensor saw a wheelbase later.
             let offset_m = match corner.is_front() {
                 true => 0.0,
@@ -110,7 +110,7 @@ impl ControllerTask {
             let look = crate::lookahead::SensorPreview::new(
                 &model,
                 &crate::lqr::Weights::of(&params),
-                &s.sensor(),
+                sensor,
                 track,
                 offset_m,
                 s.speed_m_per_s(),
@@ -128,8 +128,7 @@ impl ControllerTask {
             measured: None,
             last: None,
             preview,
-            sensor: sensor.then(|| {
-                let p = s.sensor();
+            sensor: sensor.map(|p| {
                 let before = p.before_run(s.vehicle.wheelbase_m(), s.speed_m_per_s(), s.dt_s);
                 (p, before.len())
             }),

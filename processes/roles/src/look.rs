@@ -47,28 +47,38 @@ impl LookIn {
         ctx: &RoleContext,
     ) -> Result<(), BusError> {
         // At the start, first the frames from before the run, stamped step 0.
-        let before = if from == 0 {
-            task.look_ahead_before_run()
-        } else {
-            0
-        };
-        let due = (0..before)
-            .map(|_| 0)
-            .chain((from..=to).filter(|&m| task.look_ahead_due(m)));
-        for m in due.collect::<Vec<u64>>() {
-            let got = match self.gone {
-                true => None,
-                false => {
-                    self.inbox
-                        .next_while_alive(m, ctx.sample_timeout, &ctx.config, &self.sensor)?
-                }
-            };
-            if got.is_none() && !self.gone {
-                tracing::warn!(step = m, "the look-ahead sensor is gone");
-                self.gone = true;
+        if from == 0 {
+            for _ in 0..task.look_ahead_before_run() {
+                self.take(task, 0, ctx)?;
             }
-            task.take_look_ahead(m, got.as_ref());
         }
+        for m in from..=to {
+            if task.look_ahead_due(m) {
+                self.take(task, m, ctx)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Hands `task` the sample of step `m`, waited for while the sensor lives (none once gone).
+    fn take(
+        &mut self,
+        task: &mut ControllerTask,
+        m: u64,
+        ctx: &RoleContext,
+    ) -> Result<(), BusError> {
+        let got = match self.gone {
+            true => None,
+            false => {
+                self.inbox
+                    .next_while_alive(m, ctx.sample_timeout, &ctx.config, &self.sensor)?
+            }
+        };
+        if got.is_none() && !self.gone {
+            tracing::warn!(step = m, "the look-ahead sensor is gone");
+            self.gone = true;
+        }
+        task.take_look_ahead(m, got.as_ref());
         Ok(())
     }
 

@@ -91,11 +91,6 @@ impl Sensor {
         c.is_multiple_of(self.frame_steps)
     }
 
-    /// Its model's parameters.
-    pub fn params(&self) -> &SensorParams {
-        &self.params
-    }
-
     /// The frame captured at step `c` (heights per track, ahead of the front wheels), or `None`
     /// when it is lost. `height_m(track, ahead_m)` is the true road's height `ahead_m` ahead of
     /// the front wheel of `TRACKS[track]` at t_c.
@@ -202,11 +197,7 @@ impl<'a> SensorTask<'a> {
         before
             .into_iter()
             .map(|c| {
-                let t = c as f64 * self.dt_s;
-                let road = self.road;
-                let frame = self.sensor.capture(c, |track, ahead| {
-                    road.height_ahead_m(TRACKS[track], t, ahead)
-                });
+                let frame = self.capture(c);
                 let mut out = self.empty(0);
                 out.frame_step = c;
                 if let Some(h) = frame {
@@ -216,6 +207,14 @@ impl<'a> SensorTask<'a> {
                 out
             })
             .collect()
+    }
+
+    /// The frame taken at step `c` of its road (`None`: lost).
+    fn capture(&mut self, c: i64) -> Option<Heights> {
+        let (t, road) = (c as f64 * self.dt_s, self.road);
+        self.sensor.capture(c, |track, ahead| {
+            road.height_ahead_m(TRACKS[track], t, ahead)
+        })
     }
 
     /// The sample of step `k` without a frame.
@@ -245,11 +244,7 @@ impl<'a> SensorTask<'a> {
     /// lost (`frame` 0); `None` at the other steps. Steps must come in order from 0.
     pub fn step(&mut self, k: u64) -> Option<LookAhead> {
         if self.sensor.captures(k) {
-            let t = k as f64 * self.dt_s;
-            let road = self.road;
-            let frame = self.sensor.capture(k as i64, |track, ahead| {
-                road.height_ahead_m(TRACKS[track], t, ahead)
-            });
+            let frame = self.capture(k as i64);
             self.queue.push_back((k + self.latency, k as i64, frame));
         }
         if !self.due(k) {

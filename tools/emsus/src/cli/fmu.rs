@@ -121,29 +121,14 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
         s.road.file = Some(PathBuf::from("profile.csv"));
     }
     if a.with_controller {
-        if loaded.scenario.controller.reads_sensor(None) {
-            return Err(InputError(format!(
-                "error: --with-controller: the controllers of {} read the look-ahead sensor \
-                 (controller.preview_source = \"sensor\"), a role of its own that the car FMU \
-                 does not carry",
-                a.scenario.display()
-            ))
-            .into());
-        }
         // Built here once, so that a controller the FMU cannot run is refused now, by name.
         let road = emsus_run::input::road(&loaded)?;
-        for corner in emsus_types::Corner::ALL {
-            emsus_controller::ControllerTask::new(corner, None, &loaded.scenario, 0)
-                .map(|t| t.with_road_ahead(|t| road.heights_m(t), &loaded.scenario))
-                .map_err(|e| {
-                    InputError(format!(
-                        "error: --with-controller: the {} controller of {}: {e}; an FMU bakes in \
-                         built-in controllers only",
-                        corner.name(),
-                        a.scenario.display()
-                    ))
-                })?;
-        }
+        emsus_car::baked_controllers(&loaded.scenario, &road).map_err(|e| {
+            InputError(format!(
+                "error: --with-controller: {}: {e}; an FMU bakes in built-in controllers only",
+                a.scenario.display()
+            ))
+        })?;
     }
     let toml = toml::to_string(&s).context("cannot write the scenario as TOML")?;
     let guid = guid(&s, a.with_controller);
